@@ -1,0 +1,110 @@
+# roughgas -- top-level build.  `make run` and `make test` do all the set-up on a fresh Debian
+# machine: libgsl-dev through apt-get (when root), Python packages into .venv through pip.
+
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+CC      ?= cc
+PYTHON  ?= python3
+BUILD   := build
+VENV    := .venv
+VPY     := $(VENV)/bin/python
+
+WARN    := -std=c11 -Wall -Wextra -Wshadow -Wconversion -Werror
+OPT     ?= -O3 -march=native -fno-math-errno
+CFLAGS_KERNEL := $(WARN) $(OPT) -fPIC -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src
+SAN     := -O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
+LIBS    := -lgsl -lgslcblas -lm -lpthread
+
+KERNEL_SRC := $(wildcard kernel/src/*.c)
+KERNEL_HDR := $(wildcard kernel/include/*.h kernel/src/*.h)
+KERNEL_OBJ := $(patsubst kernel/src/%.c,$(BUILD)/obj/%.o,$(KERNEL_SRC))
+SAN_OBJ    := $(patsubst kernel/src/%.c,$(BUILD)/san/%.o,$(KERNEL_SRC))
+CTEST_SRC  := $(wildcard tests/kernel/test_*.c)
+CTESTS     := $(patsubst tests/kernel/%.c,$(BUILD)/tests/%,$(CTEST_SRC))
+SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
+GSL_HDR    := /usr/include/gsl/gsl_rng.h
+
+.PHONY: help deps kernel venv run test test-kernel test-python check bench validate clean
+
+help:
+	@echo "make run       build the kernel and run the soda-lime glass case (T, R against tau)"
+	@echo "make test      build everything and run the kernel's and the Python tests"
+	@echo "make check     the kernel's C tests under AddressSanitizer and UBSan"
+	@echo "make bench     benchmarks (kernel, theory), one JSON line per workload"
+	@echo "make validate  slow physics validations (minutes)"
+	@echo "make clean     remove build products"
+
+# --- set-up ---------------------------------------------------------------------------------
+deps: $(GSL_HDR)
+$(GSL_HDR):
+	@if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "installing libgsl-dev"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libgsl-dev) >/dev/null; \
+	else echo "GSL headers missing: install libgsl-dev (or gsl-devel) and run make again" >&2; exit 1; fi
+
+venv: $(VENV)/.stamp
+$(VENV)/.stamp: requirements.txt
+	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install -q --upgrade pip
+	$(VPY) -m pip install -q -r requirements.txt
+	touch $@
+
+# --- the kernel ------------------------------------------------------------------------------
+kernel: $(BUILD)/libroughgas.so $(BUILD)/libroughgas.a
+
+$(BUILD)/obj/%.o: kernel/src/%.c $(KERNEL_HDR) | $(GSL_HDR)
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS_KERNEL) -c $< -o $@
+
+$(BUILD)/libroughgas.so: $(KERNEL_OBJ)
+	$(CC) -shared -o $@ $^ $(LIBS)
+
+$(BUILD)/libroughgas.a: $(KERNEL_OBJ)
+	rm -f $@ && ar rcs $@ $^
+
+$(BUILD)/tests/%: tests/kernel/%.c tests/kernel/harness.h $(BUILD)/libroughgas.a
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS_KERNEL) -Itests/kernel $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
+
+$(BUILD)/san/%.o: kernel/src/%.c $(KERNEL_HDR) | $(GSL_HDR)
+	@mkdir -p $(@D)
+	$(CC) $(WARN) $(SAN) -fPIC -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -c $< -o $@
+
+$(BUILD)/san-tests/%: tests/kernel/%.c tests/kernel/harness.h $(SAN_OBJ)
+	@mkdir -p $(@D)
+	$(CC) $(WARN) $(SAN) -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -Itests/kernel \
+	  $< -o $@ $(SAN_OBJ) $(LIBS)
+
+$(BUILD)/rg-bench: kernel/bench/bench.c $(BUILD)/libroughgas.a
+	$(CC) $(CFLAGS_KERNEL) $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
+
+$(BUILD)/rg-run: kernel/bench/run.c $(BUILD)/libroughgas.a
+	$(CC) $(CFLAGS_KERNEL) $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
+
+# --- use -------------------------------------------------------------------------------------
+run: $(BUILD)/rg-run
+	$(BUILD)/rg-run
+
+test: test-kernel test-python
+
+test-kernel: $(CTESTS)
+	@bash tests/kernel/run-all.sh $(CTESTS)
+
+test-python: venv kernel
+	$(VPY) -m pytest tests -q -m "not slow"
+
+check: $(SANTESTS)
+	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	  RG_TEST_QUICK=1 bash tests/kernel/run-all.sh $(SANTESTS)
+
+bench: $(BUILD)/rg-bench venv
+	$(BUILD)/rg-bench
+	PYTHONPATH=service $(VPY) service/bench/bench_theory.py
+
+validate: $(CTESTS) venv kernel
+	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)
+	$(VPY) -m pytest tests -q -m slow
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,112 @@
+/*
+ * bench.c -- the kernel benchmark behind `make bench`.  One JSON line per workload with the keys
+ * workload, n_particles, volume_fraction, collisions, events, wall_s, collisions_per_s,
+ * events_per_s, bytes_per_particle (plus seeds and setup_s).  Wall time is one core's, measured
+ * around rg_run_until only: creation and equilibration are excluded (reported as setup_s).
+ *
+ * Usage: rg-bench [WORKLOAD ...]   (default: all workloads)
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "roughgas.h"
+
+typedef struct workload {
+    const char *name;
+    uint32_t n;
+    double phi, eps, mu, beta0;
+    double tau;              /* run to this tau, or ...                        */
+    double per_particle;     /* ... this many collisions per particle (tau = 0) */
+    int seeds;
+    double equilibration;
+} workload;
+
+static const workload WORKLOADS[] = {
+    {"paper", 3250, 0.101, 0.97, 0.092, 0.44, 1e5, 0.0, 4, 200.0},
+    {"smooth2916", 2916, 0.1, 0.9, 0.0, 0.5, 0.0, 300.0, 3, 200.0},
+    {"rough2916", 2916, 0.1, 0.9, INFINITY, 0.5, 0.0, 300.0, 3, 200.0},
+    /* large systems: 20 collisions per particle of equilibration keep setup short while
+       mixing the initial lattice order over some 20 cells */
+    {"n1e5", 100000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0},
+    {"n1e6", 1000000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0},
+};
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int run(const workload *w)
+{
+    uint64_t collisions = 0, events = 0;
+    double wall = 0.0, setup = 0.0, bytes = 0.0;
+    for (int seed = 1; seed <= w->seeds; seed++) {
+        rg_params p;
+        rg_params_default(&p);
+        p.n_particles = w->n;
+        p.volume_fraction = w->phi;
+        p.eps = w->eps;
+        p.mu = w->mu;
+        p.beta0 = w->beta0;
+        p.equilibration = w->equilibration;
+        p.seed = (uint64_t)seed;
+        rg_sim *sim = NULL;
+        double t0 = now_s();
+        int rc = rg_create(&sim, &p);
+        if (rc != RG_OK) {
+            fprintf(stderr, "%s: rg_create: %s\n", w->name, rg_errmsg(sim));
+            rg_free(sim);
+            return 1;
+        }
+        double t1 = now_s();
+        if (w->per_particle > 0.0) {
+            uint64_t budget = (uint64_t)(w->per_particle * w->n / 2.0);
+            rc = rg_run_until(sim, 1e300, budget);
+        } else {
+            rc = rg_run_until(sim, w->tau, 0);
+        }
+        double t2 = now_s();
+        if (rc < 0) {
+            fprintf(stderr, "%s: rg_run_until: %s\n", w->name, rg_errmsg(sim));
+            rg_free(sim);
+            return 1;
+        }
+        rg_observables o;
+        rg_info info;
+        rg_observe(sim, &o);
+        rg_get_info(sim, &info);
+        collisions += o.collisions;
+        events += o.events;
+        setup += t1 - t0;
+        wall += t2 - t1;
+        bytes = (double)info.bytes / (double)w->n;
+        rg_free(sim);
+    }
+    printf("{\"workload\": \"%s\", \"n_particles\": %u, \"volume_fraction\": %g, "
+           "\"collisions\": %llu, \"events\": %llu, \"wall_s\": %.4f, "
+           "\"collisions_per_s\": %.0f, \"events_per_s\": %.0f, \"bytes_per_particle\": %.1f, "
+           "\"seeds\": %d, \"setup_s\": %.3f}\n",
+           w->name, w->n, w->phi, (unsigned long long)collisions, (unsigned long long)events,
+           wall, (double)collisions / wall, (double)events / wall, bytes, w->seeds, setup);
+    fflush(stdout);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    size_t count = sizeof WORKLOADS / sizeof WORKLOADS[0];
+    int status = 0;
+    for (size_t i = 0; i < count; i++) {
+        int wanted = argc < 2;
+        for (int a = 1; a < argc; a++)
+            wanted |= strcmp(argv[a], WORKLOADS[i].name) == 0;
+        if (wanted)
+            status |= run(&WORKLOADS[i]);
+    }
+    return status;
+}

@@ -1,0 +1,215 @@
+/*
+ * roughgas.h -- the public C API of libroughgas, an event-driven simulation kernel for the free
+ * cooling of inelastic rough spheres with Coulomb friction (Walton's collision model), after
+ * Herbst, Huthmann and Zippelius (2000), "Dynamics of inelastically colliding spheres with Coulomb
+ * friction: relaxation of translational and rotational energy".
+ *
+ * Units.  The sphere diameter a = 1, the mass m = 1 and the initial translational temperature
+ * T_tr(0) = 1 (the velocity unit is sqrt(T_tr(0)/m)).  Reported times are the paper's reduced time
+ * tau = nu sqrt(T_tr(0)) t with nu = (16/3) sqrt(pi/m) a^2 n g(a), n = N/V, and the Carnahan-Starling
+ * contact value g(a) = (1 - phi/2)/(1 - phi)^3.  Reported temperatures are T = T_tr/T_tr(0) and
+ * R = T_rot/T_tr(0), where (3/2) T_tr and (3/2) T_rot are the translational and rotational kinetic
+ * energies per particle.  The volume fraction is phi = (pi/6) a^3 N/V (the paper's formula is
+ * misprinted; see shared/paper/NOTES.md).
+ *
+ * Threads.  The library has no global or static mutable state.  Distinct handles may be used from
+ * distinct threads at the same time; one handle must not be used from two threads at once.
+ *
+ * Errors.  Functions return RG_OK (0) or a negative RG_ERR_* code; rg_strerror() names the code and
+ * rg_errmsg() returns the detail text of the last error on a handle (for parameter errors it names
+ * the field and its allowed range).
+ */
+#ifndef ROUGHGAS_H
+#define ROUGHGAS_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define RG_VERSION_MAJOR 0
+#define RG_VERSION_MINOR 1
+#define RG_VERSION_PATCH 0
+#define RG_VERSION_STRING "0.1.0"
+
+/* Return codes.  RG_PARTIAL is not an error: rg_run_until() stopped at its collision budget. */
+enum {
+    RG_OK = 0,
+    RG_PARTIAL = 1,
+    RG_ERR_PARAM = -1,   /* a parameter is out of range; the detail text names it        */
+    RG_ERR_NOMEM = -2,   /* memory could not be allocated                                  */
+    RG_ERR_ARG = -3,     /* a function argument is invalid (NULL handle, tau in the past)  */
+    RG_ERR_BUFFER = -4,  /* a caller buffer is too short                                   */
+    RG_ERR_STATE = -5,   /* the handle is unusable (its creation failed)                   */
+    RG_ERR_NUMERIC = -6  /* an internal consistency check failed (overlap beyond 1e-9 a)   */
+};
+
+/* How a collision that falls under the t_c rule is made elastic (see rg_params.t_c). */
+enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
+
+/* Largest number of particles a handle accepts (indices are 32-bit). */
+#define RG_MAX_PARTICLES 268435456u
+
+/*
+ * Simulation parameters.  Fill with rg_params_default() and change what you need.
+ *
+ *   n_particles      N, number of spheres, [2, RG_MAX_PARTICLES]                     (3250)
+ *   volume_fraction  phi = (pi/6) N / V, (0, phi_max(N)] where phi_max is the largest
+ *                    value for which the initial simple-cubic lattice (the smallest with
+ *                    >= N sites) keeps the spheres apart and the box edge is >= 3 a   (0.101)
+ *   q                4 I/(m a^2), (0, 1]; 0.4 for homogeneous spheres                   (0.4)
+ *   eps              normal restitution, [0, 1]                                          (0.97)
+ *   mu               Coulomb friction coefficient, [0, inf]; INFINITY = constant beta0   (0.092)
+ *   beta0            tangential restitution of sticking contacts, (-1, 1]               (0.44)
+ *   beta_min         roughness floor, beta(gamma) >= beta_min, [-1, beta0]; -1 = off     (-1)
+ *   cohesion         C = F0 a c^(-4/5)/m >= 0 in units of velocity^(6/5); 0 = off; see the
+ *                    cohesion-modified Coulomb law in collide.c (paper section 4)        (0)
+ *   t_c              the t_c model against inelastic collapse, in units of tau, [0, inf):
+ *                    a collision is elastic (eps = 1, beta = -1 or +1 by tc_mode) when
+ *                    either partner's previous collision is less than t_c ago        (1e-5)
+ *   tc_mode          RG_TC_SMOOTH (beta = -1) or RG_TC_ROUGH (beta = +1)          (SMOOTH)
+ *   equilibration    collisions per particle of smooth elastic equilibration before
+ *                    tau = 0, [0, 1e6]                                                   (200)
+ *   seed             seed of the GSL mt19937 generator (0 is replaced by GSL's default)  (1)
+ */
+typedef struct rg_params {
+    uint32_t n_particles;
+    double volume_fraction;
+    double q;
+    double eps;
+    double mu;
+    double beta0;
+    double beta_min;
+    double cohesion;
+    double t_c;
+    int tc_mode;
+    double equilibration;
+    uint64_t seed;
+} rg_params;
+
+/* Observables at the handle's current time.  Counters count collisions since tau = 0. */
+typedef struct rg_observables {
+    double tau;                    /* reduced time reached                                 */
+    double T;                      /* T_tr / T_tr(0)                                       */
+    double R;                      /* T_rot / T_tr(0)                                      */
+    double collisions_per_particle;/* 2 * collisions / N since tau = 0                     */
+    uint64_t collisions;           /* collisions since tau = 0                             */
+    uint64_t events;               /* all events since tau = 0 (collisions, cell crossings,
+                                      stale predictions)                                   */
+    uint64_t sliding;              /* collisions on the Coulomb branch beta = beta*        */
+    uint64_t sticking;             /* collisions with beta = beta0                         */
+    uint64_t floored;              /* collisions raised to beta_min (counted apart from
+                                      sliding and sticking)                                */
+    uint64_t tc_elastic;           /* collisions made elastic by the t_c rule              */
+    double max_overlap;            /* largest overlap 1 - |r1 - r2| / a met at a collision
+                                      since creation (0 if none), units of a               */
+} rg_observables;
+
+/* Fixed facts about a handle, set at creation. */
+typedef struct rg_info {
+    uint32_t n_particles;
+    double box_length;       /* edge of the periodic cube, units of a                          */
+    double nu;               /* nu of the reduced time, tau = nu sqrt(T_tr(0)) t                 */
+    double contact_g;        /* Carnahan-Starling g(a)                                           */
+    uint32_t cells_per_edge; /* cell-list resolution                                            */
+    size_t bytes;            /* heap memory held by the handle                                   */
+} rg_info;
+
+/* The outcome of one collision, from rg_collide(). */
+typedef struct rg_collision {
+    double gamma;  /* impact angle in [pi/2, pi]: cos(gamma) = n.g/|g|                           */
+    double beta;   /* tangential restitution applied                                             */
+    int branch;    /* RG_BRANCH_* below                                                          */
+} rg_collision;
+
+enum { RG_BRANCH_STICKING = 0, RG_BRANCH_SLIDING = 1, RG_BRANCH_FLOORED = 2 };
+
+typedef struct rg_sim rg_sim;
+
+/*
+ * Fill *params with the defaults listed above (soda-lime glass, N = 3250, phi = 0.101).
+ * params must not be NULL.
+ */
+void rg_params_default(rg_params *params);
+
+/*
+ * Check every field of *params.  Returns RG_OK, or RG_ERR_PARAM for the first invalid field with a
+ * message naming the field and its allowed range written to msg (NUL-terminated, truncated to
+ * msg_len bytes; msg may be NULL when msg_len is 0).  RG_ERR_ARG if params is NULL.
+ */
+int rg_params_check(const rg_params *params, char *msg, size_t msg_len);
+
+/*
+ * Create a simulation: validate params, allocate, place the spheres on the lattice, draw
+ * Maxwell-Boltzmann velocities (zero total momentum, T_tr = 1 exactly, zero angular velocities),
+ * equilibrate with smooth elastic collisions for params->equilibration collisions per particle,
+ * then switch the requested collision parameters on and start the clock at tau = 0.
+ *
+ * *sim receives a handle in every case but allocation failure of the handle itself (then *sim is
+ * NULL and RG_ERR_NOMEM is returned).  On failure the handle holds the detail text (rg_errmsg) and
+ * accepts only rg_errmsg and rg_free.  The caller owns the handle and releases it with rg_free.
+ * Returns RG_OK, RG_ERR_PARAM, RG_ERR_NOMEM, RG_ERR_ARG (NULL arguments), RG_ERR_NUMERIC.
+ */
+int rg_create(rg_sim **sim, const rg_params *params);
+
+/* Release a handle and all it holds.  NULL-safe; valid after a failed rg_create. */
+void rg_free(rg_sim *sim);
+
+/*
+ * Advance the simulation to reduced time tau, processing every event at or before it, and stop
+ * exactly there (no particle state is touched at the stop, so running to tau1 and then to tau2 is
+ * bit-identical to running straight to tau2).  When max_collisions > 0 the call also returns after
+ * that many collisions, with RG_PARTIAL and the clock at the last processed event; call again to
+ * go on.  max_collisions = 0 means no budget.
+ * Returns RG_OK (tau reached), RG_PARTIAL, RG_ERR_ARG (tau NaN or before the current time),
+ * RG_ERR_STATE, RG_ERR_NUMERIC.
+ */
+int rg_run_until(rg_sim *sim, double tau, uint64_t max_collisions);
+
+/* Copy the observables at the current time into *out.  O(N).  RG_OK, RG_ERR_ARG, RG_ERR_STATE. */
+int rg_observe(const rg_sim *sim, rg_observables *out);
+
+/* Copy the handle's fixed facts into *out.  RG_OK, RG_ERR_ARG, RG_ERR_STATE. */
+int rg_get_info(const rg_sim *sim, rg_info *out);
+
+/*
+ * Copy the state at the current time into caller buffers of len doubles each, laid out
+ * x0 y0 z0 x1 ... (3 N doubles).  Positions lie in [0, box_length), velocities are in units of
+ * sqrt(T_tr(0)/m) and angular velocities in sqrt(T_tr(0)/m)/a.  Any of the three pointers may be
+ * NULL to skip it.  Returns RG_OK, RG_ERR_BUFFER when len < 3 N, RG_ERR_ARG, RG_ERR_STATE.
+ */
+int rg_get_state(const rg_sim *sim, double *positions, double *velocities, double *angular,
+                 size_t len);
+
+/*
+ * Apply Walton's collision rule (paper eqs. Deltas, betagamma, gamma0x, betax, with the roughness
+ * floor and the cohesion law) to one pair: a pure function of its arguments.  n is the unit vector
+ * from sphere 2 to sphere 1 (normalised here; it must not be zero); v1, v2, w1, w2 (3 doubles
+ * each) are updated in place with the post-collisional velocities.  Only eps, mu, beta0,
+ * beta_min, cohesion and q of params are used, and they are checked as in rg_params_check.  When
+ * the pair is not approaching (n.g >= 0) the velocities are left unchanged and *info->gamma is
+ * set to pi/2.  info may be NULL.  Returns RG_OK, RG_ERR_PARAM (msg as in rg_params_check),
+ * RG_ERR_ARG (NULL or zero n).
+ */
+int rg_collide(const rg_params *params, const double n[3], double v1[3], double v2[3],
+               double w1[3], double w2[3], rg_collision *info, char *msg, size_t msg_len);
+
+/* The static name of a return code, e.g. "invalid parameter".  Never NULL. */
+const char *rg_strerror(int code);
+
+/*
+ * The detail text of the last error on sim ("" if none); owned by the handle, valid until the next
+ * call on it.  NULL-safe (returns a static message for NULL).
+ */
+const char *rg_errmsg(const rg_sim *sim);
+
+/* The library version, RG_VERSION_STRING of the build.  Never NULL. */
+const char *rg_version(void);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* ROUGHGAS_H */

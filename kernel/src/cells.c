@@ -1,0 +1,86 @@
+/*
+ * cells.c -- the periodic cell grid.  Cells have edge w >= a (with a small margin against
+ * round-off), so that two spheres can touch only when they sit in the same or in adjacent cells;
+ * with at least three cells per edge each adjacent cell stands for exactly one periodic image.
+ */
+#include <math.h>
+#include <stdlib.h>
+
+#include "internal.h"
+
+/* The cell edge is at least a (1 + RG_CELL_MARGIN). */
+#define RG_CELL_MARGIN 1e-6
+
+int rg_cells_init(rg_cells *c, uint32_t n, double box)
+{
+    double m = floor(box / (1.0 + RG_CELL_MARGIN));
+    if (m < 3.0)
+        m = 3.0; /* the box is >= 3 a by validation; 3 cells of edge L/3 >= a */
+    /* at very low density cap the grid near n cells: empty cells cost memory and nothing else */
+    double cap = fmax(3.0, floor(cbrt(4.0 * (double)n)));
+    if (m > cap)
+        m = cap;
+    c->m = (uint32_t)m;
+    c->box = box;
+    c->width = box / m;
+    size_t ncell = (size_t)c->m * c->m * c->m;
+    c->head = malloc(ncell * sizeof *c->head);
+    c->next = malloc((size_t)n * sizeof *c->next);
+    c->prev = malloc((size_t)n * sizeof *c->prev);
+    if (c->head == NULL || c->next == NULL || c->prev == NULL) {
+        rg_cells_free(c);
+        return RG_ERR_NOMEM;
+    }
+    for (size_t i = 0; i < ncell; i++)
+        c->head[i] = RG_NONE;
+    return RG_OK;
+}
+
+void rg_cells_free(rg_cells *c)
+{
+    free(c->head);
+    free(c->next);
+    free(c->prev);
+    c->head = c->next = c->prev = NULL;
+}
+
+size_t rg_cells_bytes(const rg_cells *c, uint32_t n)
+{
+    size_t ncell = (size_t)c->m * c->m * c->m;
+    return ncell * sizeof *c->head + 2 * (size_t)n * sizeof *c->next;
+}
+
+uint32_t rg_cells_locate(const rg_cells *c, const double x[3])
+{
+    uint32_t idx[3];
+    for (int d = 0; d < 3; d++) {
+        double k = floor(x[d] / c->width);
+        if (k < 0.0)
+            k = 0.0;
+        if (k > (double)(c->m - 1))
+            k = (double)(c->m - 1);
+        idx[d] = (uint32_t)k;
+    }
+    return (idx[2] * c->m + idx[1]) * c->m + idx[0];
+}
+
+void rg_cells_insert(rg_cells *c, uint32_t i, uint32_t cell)
+{
+    uint32_t h = c->head[cell];
+    c->next[i] = h;
+    c->prev[i] = RG_NONE;
+    if (h != RG_NONE)
+        c->prev[h] = i;
+    c->head[cell] = i;
+}
+
+void rg_cells_remove(rg_cells *c, uint32_t i, uint32_t cell)
+{
+    uint32_t nx = c->next[i], pv = c->prev[i];
+    if (pv != RG_NONE)
+        c->next[pv] = nx;
+    else
+        c->head[cell] = nx;
+    if (nx != RG_NONE)
+        c->prev[nx] = pv;
+}

@@ -1,0 +1,119 @@
+/*
+ * internal.h -- the handle's layout and the functions the kernel's source files share.
+ * Nothing here is part of the public API.
+ */
+#ifndef RG_INTERNAL_H
+#define RG_INTERNAL_H
+
+#include <stdint.h>
+#include <stdio.h>
+
+#include <gsl/gsl_rng.h>
+
+#include "roughgas.h"
+#include "collide.h"
+#include "queue.h"
+
+#define RG_MSG_LEN 256
+#define RG_PI 3.14159265358979323846
+
+/*
+ * The hot data of one sphere: position at its own time stamp t (Lubachevsky's delayed update: the
+ * true position at time s is x + v (s - t)), velocity, its cell and its collision counter, which
+ * marks predictions made with its old velocity as stale.  64 bytes, one cache line.
+ */
+typedef struct rg_particle {
+    double x[3];
+    double v[3];
+    double t;
+    uint32_t cell;
+    uint32_t ncoll;
+} rg_particle;
+
+/*
+ * A particle's predictions.  Only the earliest event of each particle is queued (its key is
+ * min(t_coll, t_cross)); the collision prediction is kept across cell crossings so that a crossing
+ * only has to look into the newly adjacent cells.
+ */
+typedef struct rg_prediction {
+    double t_coll;          /* predicted collision time, INFINITY if none            */
+    double t_cross;         /* time of the next cell-boundary crossing               */
+    uint32_t partner;       /* the collision partner                                 */
+    uint32_t partner_ncoll; /* the partner's counter when predicted (stale if changed) */
+    int32_t cross;          /* crossing: dimension * 2 + (1 if upward)               */
+    uint32_t last_partner;  /* partner of the particle's previous collision          */
+} rg_prediction;
+
+/* The periodic cell grid: cells of edge >= a, doubly linked lists of their particles. */
+typedef struct rg_cells {
+    uint32_t m;          /* cells per edge (>= 3)        */
+    double width;        /* cell edge, >= a              */
+    double box;          /* box edge L                   */
+    uint32_t *head;      /* m^3 list heads, RG_NONE = empty */
+    uint32_t *next;      /* per particle                 */
+    uint32_t *prev;      /* per particle                 */
+} rg_cells;
+
+#define RG_NONE UINT32_MAX
+
+struct rg_sim {
+    int status;                 /* RG_OK, or the error of a failed creation              */
+    char msg[RG_MSG_LEN];       /* detail text of the last error                         */
+    rg_params params;
+    uint32_t n;
+
+    rg_particle *p;             /* N hot records                                         */
+    double *w;                  /* 3 N angular velocities                                */
+    double *t_last;             /* N times of each particle's previous collision         */
+    rg_prediction *pred;        /* N predictions                                         */
+    rg_cells cells;
+    rg_queue queue;
+
+    rg_rule rule;               /* the requested collision rule                          */
+    rg_rule rule_elastic;       /* smooth elastic: equilibration, and t_c when smooth     */
+    rg_rule rule_tc;            /* the t_c rule (smooth or rough elastic)                */
+    const rg_rule *active;      /* rule in force: rule_elastic during equilibration      */
+    double t_c;                 /* t_c in simulation time units; < 0 during equilibration */
+
+    double now;                 /* current simulation time                               */
+    double t_zero;              /* simulation time of tau = 0                            */
+    double tau_per_t;           /* nu sqrt(T_tr(0))                                      */
+    double t_tr0;               /* T_tr at tau = 0                                       */
+    double nu;
+    double contact_g;
+    double max_overlap;
+
+    uint64_t collisions, events, sliding, sticking, floored, tc_elastic;
+};
+
+/* Set the handle's detail text (printf-style) and return code. */
+int rg_fail(rg_sim *sim, int code, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+
+/* params.c */
+double rg_contact_g(double phi);
+double rg_box_length(uint32_t n, double phi);
+uint32_t rg_lattice_side(uint32_t n);
+double rg_phi_max(uint32_t n);
+int rg_check_rule_params(const rg_params *p, char *msg, size_t len);
+
+/* cells.c */
+int rg_cells_init(rg_cells *c, uint32_t n, double box);
+void rg_cells_free(rg_cells *c);
+uint32_t rg_cells_locate(const rg_cells *c, const double x[3]);
+void rg_cells_insert(rg_cells *c, uint32_t i, uint32_t cell);
+void rg_cells_remove(rg_cells *c, uint32_t i, uint32_t cell);
+size_t rg_cells_bytes(const rg_cells *c, uint32_t n);
+
+/* init.c */
+int rg_init_state(rg_sim *sim, gsl_rng *rng);
+
+/* engine.c */
+void rg_engine_file(rg_sim *sim, uint32_t i);
+void rg_engine_start(rg_sim *sim);
+int rg_engine_run(rg_sim *sim, double t_stop, uint64_t max_collisions, int *partial);
+
+#endif /* RG_INTERNAL_H */

@@ -1,0 +1,257 @@
+/*
+ * sim.c -- the handle: create and free, run, observables, snapshots, error text.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "internal.h"
+
+int rg_fail(rg_sim *sim, int code, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(sim->msg, sizeof sim->msg, fmt, ap);
+    va_end(ap);
+    return code;
+}
+
+const char *rg_strerror(int code)
+{
+    switch (code) {
+    case RG_OK: return "ok";
+    case RG_PARTIAL: return "stopped at the collision budget";
+    case RG_ERR_PARAM: return "invalid parameter";
+    case RG_ERR_NOMEM: return "out of memory";
+    case RG_ERR_ARG: return "invalid argument";
+    case RG_ERR_BUFFER: return "buffer too short";
+    case RG_ERR_STATE: return "handle unusable after a failed creation";
+    case RG_ERR_NUMERIC: return "numerical consistency check failed";
+    default: return "unknown error code";
+    }
+}
+
+const char *rg_version(void) { return RG_VERSION_STRING; }
+
+const char *rg_errmsg(const rg_sim *sim)
+{
+    return sim == NULL ? "no handle (allocation of the handle failed)" : sim->msg;
+}
+
+void rg_free(rg_sim *sim)
+{
+    if (sim == NULL)
+        return;
+    free(sim->p);
+    free(sim->w);
+    free(sim->t_last);
+    free(sim->pred);
+    rg_cells_free(&sim->cells);
+    rg_queue_free(&sim->queue);
+    free(sim);
+}
+
+/* Translational temperature T_tr = sum m v^2 / (3 N) (m = 1). */
+static double translational(const rg_sim *s)
+{
+    double sum = 0.0;
+    for (uint32_t i = 0; i < s->n; i++)
+        sum += s->p[i].v[0] * s->p[i].v[0] + s->p[i].v[1] * s->p[i].v[1] +
+               s->p[i].v[2] * s->p[i].v[2];
+    return sum / (3.0 * (double)s->n);
+}
+
+/* Rotational temperature T_rot = sum I w^2 / (3 N), I = q m a^2 / 4. */
+static double rotational(const rg_sim *s)
+{
+    double sum = 0.0;
+    for (size_t i = 0; i < 3 * (size_t)s->n; i++)
+        sum += s->w[i] * s->w[i];
+    return 0.25 * s->params.q * sum / (3.0 * (double)s->n);
+}
+
+static int allocate(rg_sim *s)
+{
+    const size_t n = s->n;
+    /* the hot records are one cache line each, so align them to one */
+    size_t bytes = n * sizeof(rg_particle);
+    bytes = (bytes + 63) / 64 * 64;
+    s->p = aligned_alloc(64, bytes);
+    s->w = malloc(3 * n * sizeof *s->w);
+    s->t_last = malloc(n * sizeof *s->t_last);
+    s->pred = malloc(n * sizeof *s->pred);
+    if (s->p == NULL || s->w == NULL || s->t_last == NULL || s->pred == NULL)
+        return RG_ERR_NOMEM;
+    if (rg_cells_init(&s->cells, s->n, rg_box_length(s->n, s->params.volume_fraction)) != RG_OK)
+        return RG_ERR_NOMEM;
+    if (rg_queue_init(&s->queue, s->n) != RG_OK)
+        return RG_ERR_NOMEM;
+    return RG_OK;
+}
+
+/*
+ * The random generator is assembled by hand from GSL's public struct instead of gsl_rng_alloc,
+ * whose allocation failure would reach GSL's default error handler and abort the caller's process.
+ */
+int rg_create(rg_sim **out, const rg_params *params)
+{
+    if (out == NULL)
+        return RG_ERR_ARG;
+    rg_sim *s = calloc(1, sizeof *s);
+    *out = s;
+    if (s == NULL)
+        return RG_ERR_NOMEM;
+    s->status = RG_ERR_STATE;
+    gsl_rng rng = {gsl_rng_mt19937, NULL};
+    int rc;
+    if (params == NULL) {
+        rc = rg_fail(s, RG_ERR_ARG, "params: NULL");
+        goto out;
+    }
+    rc = rg_params_check(params, s->msg, sizeof s->msg);
+    if (rc != RG_OK)
+        goto out;
+    s->params = *params;
+    s->n = params->n_particles;
+    rc = allocate(s);
+    if (rc != RG_OK) {
+        rc = rg_fail(s, rc, "n_particles: no memory for %u particles", s->n);
+        goto out;
+    }
+    rng.state = malloc(gsl_rng_mt19937->size);
+    if (rng.state == NULL) {
+        rc = rg_fail(s, RG_ERR_NOMEM, "no memory for the random generator");
+        goto out;
+    }
+    gsl_rng_set(&rng, (unsigned long)params->seed);
+
+    const rg_params *p = params;
+    s->rule = rg_rule_make(p->eps, p->mu, p->beta0, p->beta_min, p->cohesion, p->q);
+    s->rule_elastic = rg_rule_make(1.0, 0.0, 1.0, -1.0, 0.0, p->q);
+    s->rule_tc = p->tc_mode == RG_TC_ROUGH ? rg_rule_make(1.0, INFINITY, 1.0, -1.0, 0.0, p->q)
+                                           : s->rule_elastic;
+    s->contact_g = rg_contact_g(p->volume_fraction);
+    double number_density = 6.0 * p->volume_fraction / RG_PI;
+    s->nu = 16.0 / 3.0 * sqrt(RG_PI) * number_density * s->contact_g;
+
+    rc = rg_init_state(s, &rng);
+    if (rc != RG_OK)
+        goto out;
+
+    /* equilibration: smooth elastic spheres (eps = 1, beta = -1), no t_c rule */
+    s->active = &s->rule_elastic;
+    s->t_c = 0.0;
+    rg_engine_start(s);
+    uint64_t equil = (uint64_t)ceil(p->equilibration * (double)s->n / 2.0);
+    if (equil > 0) {
+        int partial;
+        rc = rg_engine_run(s, INFINITY, equil, &partial);
+        if (rc != RG_OK)
+            goto out;
+    }
+
+    /* switch the requested parameters on and start the clock at tau = 0 */
+    s->active = &s->rule;
+    s->t_zero = s->now;
+    s->t_tr0 = translational(s);
+    s->tau_per_t = s->nu * sqrt(s->t_tr0);
+    s->t_c = p->t_c / s->tau_per_t;
+    s->collisions = s->events = s->sliding = s->sticking = s->floored = s->tc_elastic = 0;
+    s->status = RG_OK;
+    s->msg[0] = '\0';
+out:
+    free(rng.state);
+    if (rc != RG_OK)
+        s->status = rc;
+    return rc;
+}
+
+static double current_tau(const rg_sim *s) { return (s->now - s->t_zero) * s->tau_per_t; }
+
+int rg_run_until(rg_sim *s, double tau, uint64_t max_collisions)
+{
+    if (s == NULL)
+        return RG_ERR_ARG;
+    if (s->status != RG_OK)
+        return RG_ERR_STATE;
+    double now_tau = current_tau(s);
+    if (!(isfinite(tau) && tau >= now_tau))
+        return rg_fail(s, RG_ERR_ARG, "tau: must be finite and >= the current tau %.17g, got %g",
+                       now_tau, tau);
+    double t_stop = s->t_zero + tau / s->tau_per_t;
+    if (t_stop < s->now) /* tau == now_tau up to the rounding of the conversion */
+        t_stop = s->now;
+    int partial;
+    int rc = rg_engine_run(s, t_stop, max_collisions, &partial);
+    if (rc != RG_OK)
+        return rc;
+    return partial ? RG_PARTIAL : RG_OK;
+}
+
+int rg_observe(const rg_sim *s, rg_observables *out)
+{
+    if (s == NULL || out == NULL)
+        return RG_ERR_ARG;
+    if (s->status != RG_OK)
+        return RG_ERR_STATE;
+    out->tau = current_tau(s);
+    out->T = translational(s) / s->t_tr0;
+    out->R = rotational(s) / s->t_tr0;
+    out->collisions = s->collisions;
+    out->collisions_per_particle = 2.0 * (double)s->collisions / (double)s->n;
+    out->events = s->events;
+    out->sliding = s->sliding;
+    out->sticking = s->sticking;
+    out->floored = s->floored;
+    out->tc_elastic = s->tc_elastic;
+    out->max_overlap = s->max_overlap;
+    return RG_OK;
+}
+
+int rg_get_info(const rg_sim *s, rg_info *out)
+{
+    if (s == NULL || out == NULL)
+        return RG_ERR_ARG;
+    if (s->status != RG_OK)
+        return RG_ERR_STATE;
+    size_t n = s->n;
+    out->n_particles = s->n;
+    out->box_length = s->cells.box;
+    out->nu = s->nu;
+    out->contact_g = s->contact_g;
+    out->cells_per_edge = s->cells.m;
+    out->bytes = sizeof *s + n * (sizeof(rg_particle) + 3 * sizeof(double) + sizeof(double) +
+                                  sizeof(rg_prediction)) +
+                 rg_cells_bytes(&s->cells, s->n) + rg_queue_bytes(&s->queue);
+    return RG_OK;
+}
+
+int rg_get_state(const rg_sim *s, double *positions, double *velocities, double *angular,
+                 size_t len)
+{
+    if (s == NULL)
+        return RG_ERR_ARG;
+    if (s->status != RG_OK)
+        return RG_ERR_STATE;
+    if (len < 3 * (size_t)s->n)
+        return RG_ERR_BUFFER;
+    const double box = s->cells.box;
+    for (uint32_t i = 0; i < s->n; i++) {
+        const rg_particle *p = &s->p[i];
+        for (int d = 0; d < 3; d++) {
+            size_t k = 3 * (size_t)i + (size_t)d;
+            if (positions != NULL) {
+                double x = fmod(p->x[d] + p->v[d] * (s->now - p->t), box);
+                if (x < 0.0)
+                    x += box;
+                positions[k] = x < box ? x : 0.0;
+            }
+            if (velocities != NULL)
+                velocities[k] = p->v[d];
+            if (angular != NULL)
+                angular[k] = s->w[k];
+        }
+    }
+    return RG_OK;
+}

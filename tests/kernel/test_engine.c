@@ -1,0 +1,448 @@
+/*
+ * test_engine.c -- the event engine: conservation laws, no overlaps, Enskog's collision frequency,
+ * Haff's law, the constant-beta asymptotic ratio, determinism, chunking and thread safety.
+ * RG_TEST_QUICK=1 (make check) shortens the long runs; RG_VALIDATE=1 (make validate) lengthens
+ * them and adds seeds.
+ */
+#include <pthread.h>
+
+#include "harness.h"
+#include "roughgas.h"
+
+#define PI 3.14159265358979323846
+
+static rg_params base(uint32_t n, double phi, uint64_t seed)
+{
+    rg_params p;
+    rg_params_default(&p);
+    p.n_particles = n;
+    p.volume_fraction = phi;
+    p.seed = seed;
+    return p;
+}
+
+static rg_sim *make(const rg_params *p)
+{
+    rg_sim *s = NULL;
+    int rc = rg_create(&s, p);
+    if (rc != RG_OK) {
+        fprintf(stderr, "  rg_create: %s: %s\n", rg_strerror(rc), rg_errmsg(s));
+        rg_free(s);
+        return NULL;
+    }
+    return s;
+}
+
+typedef struct state {
+    double *x, *v, *w;
+    size_t len;
+} state;
+
+static state grab(const rg_sim *s, uint32_t n)
+{
+    state st;
+    st.len = 3 * (size_t)n;
+    st.x = malloc(st.len * sizeof(double));
+    st.v = malloc(st.len * sizeof(double));
+    st.w = malloc(st.len * sizeof(double));
+    if (rg_get_state(s, st.x, st.v, st.w, st.len) != RG_OK)
+        st.len = 0;
+    return st;
+}
+
+static void drop(state *st)
+{
+    free(st->x);
+    free(st->v);
+    free(st->w);
+}
+
+/* Kinetic energy sum (m/2) v^2 + (I/2) w^2 with m = a = 1, I = q/4; and |total momentum|. */
+static void energy_momentum(const state *st, double q, double *energy, double *momentum)
+{
+    double e = 0.0, p[3] = {0.0, 0.0, 0.0};
+    for (size_t k = 0; k < st->len; k++) {
+        e += 0.5 * st->v[k] * st->v[k] + 0.125 * q * st->w[k] * st->w[k];
+        p[k % 3] += st->v[k];
+    }
+    *energy = e;
+    *momentum = sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+}
+
+/*
+ * Elastic smooth spheres (eps = 1, mu = 0) conserve the kinetic energy and the momentum in every
+ * collision (eq. Deltas with eta = 0): 10^6 collisions keep them to 1e-10 and 1e-12 relative.
+ * Elastic perfectly rough spheres (eps = 1, beta0 = 1, mu = inf) conserve the total energy.
+ */
+static void conservation_case(double eps, double mu, double beta0, uint64_t collisions)
+{
+    rg_params p = base(1000, 0.1, 7);
+    p.eps = eps;
+    p.mu = mu;
+    p.beta0 = beta0;
+    p.equilibration = 10.0;
+    rg_sim *s = make(&p);
+    CHECK(s != NULL);
+    if (s == NULL)
+        return;
+    state a = grab(s, p.n_particles);
+    double e0, p0;
+    energy_momentum(&a, p.q, &e0, &p0);
+    CHECK(rg_run_until(s, 1e300, collisions) == RG_PARTIAL);
+    rg_observables o;
+    rg_observe(s, &o);
+    CHECK(o.collisions == collisions);
+    state b = grab(s, p.n_particles);
+    double e1, p1;
+    energy_momentum(&b, p.q, &e1, &p1);
+    double scale = sqrt(2.0 * e0 * p.n_particles); /* sum |v| scale */
+    CHECK_CLOSE(e1 / e0, 1.0, 1e-10);
+    CHECK(p0 / scale < 1e-12);
+    CHECK(p1 / scale < 1e-12);
+    CHECK_CLOSE(o.T + o.R, 1.0, 1e-10);
+    CHECK(o.max_overlap < 1e-9);
+    drop(&a);
+    drop(&b);
+    rg_free(s);
+}
+
+static void test_conservation_smooth(void)
+{
+    conservation_case(1.0, 0.0, 0.5, harness_quick() ? 100000 : 1000000);
+}
+
+static void test_conservation_rough(void)
+{
+    conservation_case(1.0, INFINITY, 1.0, harness_quick() ? 50000 : 300000);
+}
+
+/* All pairs (minimum image) at distance >= a (1 - 1e-9): no pair ever overlaps beyond 1e-9 a. */
+static double min_distance(const state *st, double box)
+{
+    double dmin = INFINITY;
+    size_t n = st->len / 3;
+    for (size_t i = 0; i < n; i++) {
+        for (size_t j = i + 1; j < n; j++) {
+            double r2 = 0.0;
+            for (int d = 0; d < 3; d++) {
+                double x = st->x[3 * i + (size_t)d] - st->x[3 * j + (size_t)d];
+                x -= box * rint(x / box);
+                r2 += x * x;
+            }
+            dmin = fmin(dmin, sqrt(r2));
+        }
+    }
+    return dmin;
+}
+
+static void overlap_case(uint32_t n, double phi, double eps, double mu, double tau_max)
+{
+    rg_params p = base(n, phi, 3);
+    p.eps = eps;
+    p.mu = mu;
+    p.beta0 = 0.5;
+    p.equilibration = 20.0;
+    rg_sim *s = make(&p);
+    CHECK(s != NULL);
+    if (s == NULL)
+        return;
+    rg_info info;
+    rg_get_info(s, &info);
+    double worst = INFINITY;
+    for (double tau = 0.0; tau <= tau_max; tau = tau * 1.37 + 0.013) {
+        CHECK(rg_run_until(s, tau, 0) == RG_OK);
+        state st = grab(s, n);
+        CHECK(st.len == 3 * (size_t)n);
+        for (size_t k = 0; k < st.len; k++)
+            CHECK(st.x[k] >= 0.0 && st.x[k] < info.box_length);
+        worst = fmin(worst, min_distance(&st, info.box_length));
+        drop(&st);
+    }
+    CHECK(worst >= 1.0 - 1e-9);
+    rg_observables o;
+    rg_observe(s, &o);
+    CHECK(o.max_overlap < 1e-9);
+    CHECK(o.collisions > 0);
+    rg_free(s);
+}
+
+/* Brute-force O(N^2) overlap check at sampled times, dilute to dense, elastic and inelastic. */
+static void test_no_overlaps(void)
+{
+    overlap_case(200, 0.1, 0.5, 0.3, 200.0);
+    overlap_case(125, 0.45, 1.0, 0.0, 20.0);
+    overlap_case(64, 0.3, 0.0, INFINITY, 50.0); /* eps = 0: zero normal speed after contact */
+    overlap_case(27, 0.5, 0.2, 0.1, 20.0);
+}
+
+/*
+ * In elastic equilibrium the collision frequency per particle is Enskog's
+ * omega_E = 4 sqrt(pi) n a^2 g(a) sqrt(T/m); with nu = (16/3) sqrt(pi/m) a^2 n g(a) (the paper's
+ * time scale) that is 3/4 collisions per particle per unit tau.  Within 3 % at phi = 0.101.
+ */
+static void test_enskog_frequency(void)
+{
+    rg_params p = base(3250, 0.101, 11);
+    p.eps = 1.0;
+    p.mu = 0.0;
+    p.equilibration = harness_quick() ? 20.0 : 100.0;
+    rg_sim *s = make(&p);
+    CHECK(s != NULL);
+    if (s == NULL)
+        return;
+    double tau = harness_quick() ? 10.0 : 40.0;
+    CHECK(rg_run_until(s, tau, 0) == RG_OK);
+    rg_observables o;
+    rg_observe(s, &o);
+    double rate = o.collisions_per_particle / o.tau;
+    printf("  Enskog: %.4f collisions per particle per tau (theory 0.75)\n", rate);
+    CHECK_CLOSE(rate / 0.75, 1.0, 0.03);
+    rg_info info;
+    rg_get_info(s, &info);
+    double g = (1.0 - 0.101 / 2.0) / pow(1.0 - 0.101, 3.0);
+    CHECK_CLOSE(info.contact_g, g, 1e-14);
+    CHECK_CLOSE(info.nu, 16.0 / 3.0 * sqrt(PI) * (6.0 * 0.101 / PI) * g, 1e-12);
+    CHECK_CLOSE(pow(info.box_length, 3.0), PI * 3250 / (6.0 * 0.101), 1e-8);
+    rg_free(s);
+}
+
+/*
+ * Smooth inelastic spheres (mu = 0) follow Haff's law, the mu = 0 limit of eq. (dgl1):
+ * dT/dtau = -T^(3/2) (1 - eps^2)/4, so T = (1 + (1 - eps^2) tau/8)^(-2).  Within 3 % up to
+ * tau = 100 at eps = 0.9 (mean over seeds), and R stays 0.
+ */
+static void test_haff(void)
+{
+    int seeds = harness_quick() ? 1 : harness_validate() ? 8 : 2;
+    double taus[] = {1.0, 3.0, 10.0, 30.0, 100.0};
+    double mean[5] = {0};
+    for (int seed = 1; seed <= seeds; seed++) {
+        rg_params p = base(3250, 0.101, (uint64_t)seed);
+        p.eps = 0.9;
+        p.mu = 0.0;
+        p.equilibration = harness_quick() ? 20.0 : 200.0;
+        rg_sim *s = make(&p);
+        CHECK(s != NULL);
+        if (s == NULL)
+            return;
+        for (int k = 0; k < 5; k++) {
+            CHECK(rg_run_until(s, taus[k], 0) == RG_OK);
+            rg_observables o;
+            rg_observe(s, &o);
+            mean[k] += o.T / seeds;
+            CHECK(o.R == 0.0);
+            CHECK(o.sliding + o.tc_elastic == o.collisions); /* mu = 0: beta* = -1 always */
+        }
+        rg_free(s);
+    }
+    for (int k = 0; k < 5; k++) {
+        double haff = pow(1.0 + (1.0 - 0.81) * taus[k] / 8.0, -2.0);
+        printf("  Haff: tau %6.1f  T %.5f  law %.5f  ratio %.4f\n", taus[k], mean[k], haff,
+               mean[k] / haff);
+        CHECK_CLOSE(mean[k] / haff, 1.0, 0.03);
+    }
+}
+
+/*
+ * Constant tangential restitution (mu = inf, eps = 0.9, beta0 = 0.5) settles at the ratio
+ * R/T = X + sqrt(X^2 + 1) of eq. (asymratioMARTINx),
+ *   X = q/(2 eta^2) ((1 - eps^2)/4 + eta^2 (1 - q^2)/q^2 - eta (1 - q)/q),  eta = q(1+beta0)/(2(1+q)),
+ * within 5 % over tau = 100 .. 1000 (mean over seeds and times).  The box is small (N = 500,
+ * L = 13.8 a) because at eps = 0.9 a larger one (N = 3250, L = 25.6 a) develops the shear
+ * instability of the homogeneous cooling state by tau ~ 300 and its ratio drifts away (measured:
+ * 0.78 at tau = 1000 for N = 3250, 0.65 for N = 20000): that is physics, not the HCS.
+ */
+static void test_constant_beta_ratio(void)
+{
+    const double q = 0.4, eps = 0.9, beta0 = 0.5;
+    double eta = q * (1.0 + beta0) / (2.0 * (1.0 + q));
+    double X = q / (2.0 * eta * eta) *
+               ((1.0 - eps * eps) / 4.0 + eta * eta * (1.0 - q * q) / (q * q) - eta * (1.0 - q) / q);
+    double k = X + sqrt(X * X + 1.0);
+    int seeds = harness_quick() ? 2 : harness_validate() ? 16 : 6;
+    double sum = 0.0;
+    int count = 0;
+    for (int seed = 1; seed <= seeds; seed++) {
+        rg_params p = base(500, 0.1, (uint64_t)seed);
+        p.eps = eps;
+        p.mu = INFINITY;
+        p.beta0 = beta0;
+        p.equilibration = 50.0;
+        rg_sim *s = make(&p);
+        CHECK(s != NULL);
+        if (s == NULL)
+            return;
+        for (double e = 2.0; e <= 3.0 + 1e-9; e += 0.25) {
+            CHECK(rg_run_until(s, pow(10.0, e), 0) == RG_OK);
+            rg_observables o;
+            rg_observe(s, &o);
+            sum += o.R / o.T;
+            count++;
+            CHECK(o.sticking == o.collisions - o.tc_elastic);
+        }
+        rg_free(s);
+    }
+    printf("  constant beta: R/T %.4f, eq. (asymratioMARTINx) %.4f\n", sum / count, k);
+    CHECK_CLOSE(sum / count / k, 1.0, 0.05);
+}
+
+/*
+ * Determinism and chunking: the same parameters and seed give bit-identical states; running to
+ * tau1 and then tau2, or in collision-budget chunks, gives exactly the state of running straight
+ * to tau2.
+ */
+static void test_determinism_and_chunking(void)
+{
+    rg_params p = base(400, 0.15, 5);
+    p.eps = 0.8;
+    p.mu = 0.2;
+    p.beta0 = 0.4;
+    p.equilibration = 30.0;
+    const double tau2 = 50.0;
+    rg_sim *a = make(&p), *b = make(&p), *c = make(&p);
+    CHECK(a != NULL && b != NULL && c != NULL);
+    if (a == NULL || b == NULL || c == NULL)
+        goto out;
+    CHECK(rg_run_until(a, tau2, 0) == RG_OK);
+    CHECK(rg_run_until(b, 3.7, 0) == RG_OK);
+    CHECK(rg_run_until(b, 3.7, 0) == RG_OK); /* again at the same tau: no-op */
+    CHECK(rg_run_until(b, 20.0, 0) == RG_OK);
+    CHECK(rg_run_until(b, tau2, 0) == RG_OK);
+    int rc, chunks = 0;
+    while ((rc = rg_run_until(c, tau2, 97)) == RG_PARTIAL)
+        chunks++;
+    CHECK(rc == RG_OK);
+    CHECK(chunks > 3);
+    state sa = grab(a, p.n_particles), sb = grab(b, p.n_particles), sc = grab(c, p.n_particles);
+    size_t bytes = sa.len * sizeof(double);
+    CHECK(memcmp(sa.x, sb.x, bytes) == 0 && memcmp(sa.v, sb.v, bytes) == 0 &&
+          memcmp(sa.w, sb.w, bytes) == 0);
+    CHECK(memcmp(sa.x, sc.x, bytes) == 0 && memcmp(sa.v, sc.v, bytes) == 0 &&
+          memcmp(sa.w, sc.w, bytes) == 0);
+    rg_observables oa, ob;
+    rg_observe(a, &oa);
+    rg_observe(b, &ob);
+    CHECK(oa.collisions == ob.collisions && oa.events == ob.events && oa.T == ob.T &&
+          oa.R == ob.R && oa.tau == ob.tau);
+    CHECK(oa.sliding + oa.sticking + oa.floored + oa.tc_elastic == oa.collisions);
+    drop(&sa);
+    drop(&sb);
+    drop(&sc);
+    /* a different seed gives a different state */
+    p.seed = 6;
+    rg_sim *d = make(&p);
+    CHECK(d != NULL);
+    if (d != NULL) {
+        rg_run_until(d, tau2, 0);
+        rg_observables od;
+        rg_observe(d, &od);
+        CHECK(od.T != oa.T);
+        rg_free(d);
+    }
+out:
+    rg_free(a);
+    rg_free(b);
+    rg_free(c);
+}
+
+/* Two simulations on two threads at once give what each gives alone: no shared mutable state. */
+typedef struct job {
+    rg_params p;
+    double T, R;
+    uint64_t collisions;
+    int rc;
+} job;
+
+static void *run_job(void *arg)
+{
+    job *j = arg;
+    rg_sim *s = NULL;
+    j->rc = rg_create(&s, &j->p);
+    if (j->rc == RG_OK)
+        j->rc = rg_run_until(s, 30.0, 0);
+    rg_observables o;
+    if (j->rc == RG_OK && rg_observe(s, &o) == RG_OK) {
+        j->T = o.T;
+        j->R = o.R;
+        j->collisions = o.collisions;
+    }
+    rg_free(s);
+    return NULL;
+}
+
+static void test_threads(void)
+{
+    job jobs[2], alone[2];
+    for (int k = 0; k < 2; k++) {
+        jobs[k].p = base(500, 0.1, (uint64_t)(20 + k));
+        jobs[k].p.equilibration = 20.0;
+        jobs[k].p.mu = k == 0 ? 0.1 : INFINITY;
+        alone[k] = jobs[k];
+    }
+    pthread_t th[2];
+    for (int k = 0; k < 2; k++)
+        CHECK(pthread_create(&th[k], NULL, run_job, &jobs[k]) == 0);
+    for (int k = 0; k < 2; k++)
+        pthread_join(th[k], NULL);
+    for (int k = 0; k < 2; k++) {
+        run_job(&alone[k]);
+        CHECK(jobs[k].rc == RG_OK && alone[k].rc == RG_OK);
+        CHECK(jobs[k].T == alone[k].T && jobs[k].R == alone[k].R &&
+              jobs[k].collisions == alone[k].collisions);
+    }
+}
+
+/* The t_c rule: with t_c larger than any time between collisions every collision is elastic. */
+static void test_tc_rule(void)
+{
+    for (int mode = RG_TC_SMOOTH; mode <= RG_TC_ROUGH; mode++) {
+        rg_params p = base(300, 0.1, 9);
+        p.eps = 0.3;
+        p.mu = 0.5;
+        p.beta0 = 0.5;
+        p.t_c = 1e6;
+        p.tc_mode = mode;
+        p.equilibration = 5.0;
+        rg_sim *s = make(&p);
+        CHECK(s != NULL);
+        if (s == NULL)
+            return;
+        CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
+        rg_observables o;
+        rg_observe(s, &o);
+        /* each particle's first collision after tau = 0 still follows a pre-tau-0 one */
+        CHECK(o.tc_elastic == o.collisions);
+        CHECK_CLOSE(o.T + o.R, 1.0, 1e-10); /* elastic, smooth or perfectly rough */
+        if (mode == RG_TC_SMOOTH)
+            CHECK(o.R == 0.0);
+        else
+            CHECK(o.R > 0.01);
+        rg_free(s);
+    }
+    /* t_c = 0 switches the rule off */
+    rg_params p = base(300, 0.1, 9);
+    p.t_c = 0.0;
+    rg_sim *s = make(&p);
+    CHECK(s != NULL);
+    if (s != NULL) {
+        CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
+        rg_observables o;
+        rg_observe(s, &o);
+        CHECK(o.tc_elastic == 0 && o.collisions > 0);
+        rg_free(s);
+    }
+}
+
+int main(void)
+{
+    RUN(test_conservation_smooth);
+    RUN(test_conservation_rough);
+    RUN(test_no_overlaps);
+    RUN(test_enskog_frequency);
+    RUN(test_haff);
+    RUN(test_constant_beta_ratio);
+    RUN(test_determinism_and_chunking);
+    RUN(test_threads);
+    RUN(test_tc_rule);
+    DONE();
+}
