@@ -24,15 +24,19 @@ int rg_cells_init(rg_cells *c, uint32_t n, double box)
     c->box = box;
     c->width = box / m;
     size_t ncell = (size_t)c->m * c->m * c->m;
+    c->none = n;
     c->head = malloc(ncell * sizeof *c->head);
-    c->next = malloc((size_t)n * sizeof *c->next);
-    c->prev = malloc((size_t)n * sizeof *c->prev);
+    c->next = malloc(((size_t)n + 1) * sizeof *c->next);
+    c->prev = malloc(((size_t)n + 1) * sizeof *c->prev);
     if (c->head == NULL || c->next == NULL || c->prev == NULL) {
         rg_cells_free(c);
         return RG_ERR_NOMEM;
     }
     for (size_t i = 0; i < ncell; i++)
-        c->head[i] = RG_NONE;
+        c->head[i] = n;
+    /* the sentinel n links to itself, so that a list walk may read next[] of an empty slot */
+    c->next[n] = n;
+    c->prev[n] = n;
     return RG_OK;
 }
 
@@ -47,7 +51,7 @@ void rg_cells_free(rg_cells *c)
 size_t rg_cells_bytes(const rg_cells *c, uint32_t n)
 {
     size_t ncell = (size_t)c->m * c->m * c->m;
-    return ncell * sizeof *c->head + 2 * (size_t)n * sizeof *c->next;
+    return ncell * sizeof *c->head + 2 * ((size_t)n + 1) * sizeof *c->next;
 }
 
 uint32_t rg_cells_locate(const rg_cells *c, const double x[3])
@@ -68,8 +72,8 @@ void rg_cells_insert(rg_cells *c, uint32_t i, uint32_t cell)
 {
     uint32_t h = c->head[cell];
     c->next[i] = h;
-    c->prev[i] = RG_NONE;
-    if (h != RG_NONE)
+    c->prev[i] = c->none;
+    if (h != c->none)
         c->prev[h] = i;
     c->head[cell] = i;
 }
@@ -77,10 +81,10 @@ void rg_cells_insert(rg_cells *c, uint32_t i, uint32_t cell)
 void rg_cells_remove(rg_cells *c, uint32_t i, uint32_t cell)
 {
     uint32_t nx = c->next[i], pv = c->prev[i];
-    if (pv != RG_NONE)
+    if (pv != c->none)
         c->next[pv] = nx;
     else
         c->head[cell] = nx;
-    if (nx != RG_NONE)
+    if (nx != c->none)
         c->prev[nx] = pv;
 }

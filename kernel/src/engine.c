@@ -13,6 +13,7 @@
  * (which would be exact for the scale-free rule but not for cohesion and t_c).
  */
 #include <math.h>
+#include <string.h>
 
 #include "internal.h"
 
@@ -36,98 +37,176 @@ static inline uint32_t cell_index(uint32_t m, const uint32_t c[3])
     return (c[2] * m + c[1]) * m + c[0];
 }
 
-/*
- * Earliest collision of particle i with the particles in the cells at offsets lo[d]..hi[d]
- * (each in -1..1) around its cell, at or after time now; improves *best and *partner.
- *
- * For r = x_j - x_i and u = v_j - v_i (at a common time) contact |r + u t| = a is reached at
- *     t = (r^2 - a^2) / (-b + sqrt(b^2 - u^2 (r^2 - a^2))),   b = r.u < 0,
- * the root of the quadratic written so that no cancellation occurs.  A pair already in contact or
- * overlapping by round-off (r^2 <= a^2) and approaching collides at once, except the pair that has
- * just collided with each other, whose normal speed is zero to round-off when eps = 0: treating
- * that as a new contact would repeat the collision forever.
- */
-static void scan_cells(const rg_sim *s, uint32_t i, double now, const int lo[3], const int hi[3],
-                       double *best, uint32_t *partner)
+/* cond ? a : b on the bits, so that the compiler cannot turn it into a branch */
+static inline double select_double(int cond, double a, double b)
 {
-    const rg_particle *P = s->p;
-    const rg_particle *pi = &P[i];
-    const rg_cells *cl = &s->cells;
-    const uint32_t m = cl->m;
-    const double box = cl->box;
-    double dt = now - pi->t;
-    double xi[3] = {pi->x[0] + pi->v[0] * dt, pi->x[1] + pi->v[1] * dt, pi->x[2] + pi->v[2] * dt};
-    const double vi[3] = {pi->v[0], pi->v[1], pi->v[2]};
-    uint32_t c[3];
-    unpack_cell(pi->cell, c);
-
-    /* neighbour coordinates and the periodic shift of their image, per dimension */
-    uint32_t nc[3][3];
-    double shift[3][3];
-    for (int d = 0; d < 3; d++) {
-        for (int o = lo[d]; o <= hi[d]; o++) {
-            int64_t k = (int64_t)c[d] + o;
-            double sh = 0.0;
-            if (k < 0) {
-                k += m;
-                sh = -box;
-            } else if (k >= (int64_t)m) {
-                k -= m;
-                sh = box;
-            }
-            nc[d][o + 1] = (uint32_t)k;
-            shift[d][o + 1] = sh;
-        }
-    }
-
-    double tbest = *best;
-    uint32_t jbest = *partner;
-    uint32_t last = s->pred[i].last_partner;
-    for (int oz = lo[2]; oz <= hi[2]; oz++) {
-        for (int oy = lo[1]; oy <= hi[1]; oy++) {
-            uint32_t row = (nc[2][oz + 1] * m + nc[1][oy + 1]) * m;
-            double rz0 = shift[2][oz + 1] - xi[2];
-            double ry0 = shift[1][oy + 1] - xi[1];
-            for (int ox = lo[0]; ox <= hi[0]; ox++) {
-                double rx0 = shift[0][ox + 1] - xi[0];
-                for (uint32_t j = cl->head[row + nc[0][ox + 1]]; j != RG_NONE; j = cl->next[j]) {
-                    if (j == i)
-                        continue;
-                    const rg_particle *pj = &P[j];
-                    double dtj = now - pj->t;
-                    double ux = pj->v[0] - vi[0], uy = pj->v[1] - vi[1], uz = pj->v[2] - vi[2];
-                    double rx = pj->x[0] + pj->v[0] * dtj + rx0;
-                    double ry = pj->x[1] + pj->v[1] * dtj + ry0;
-                    double rz = pj->x[2] + pj->v[2] * dtj + rz0;
-                    double b = rx * ux + ry * uy + rz * uz;
-                    if (b >= 0.0)
-                        continue;
-                    double u2 = ux * ux + uy * uy + uz * uz;
-                    double c2 = rx * rx + ry * ry + rz * rz - 1.0;
-                    double t;
-                    if (c2 <= 0.0) {
-                        if (j == last && s->pred[j].last_partner == i)
-                            continue;
-                        t = now;
-                    } else {
-                        double disc = b * b - u2 * c2;
-                        if (disc <= 0.0)
-                            continue;
-                        t = now + c2 / (-b + sqrt(disc));
-                    }
-                    if (t < tbest) {
-                        tbest = t;
-                        jbest = j;
-                    }
-                }
-            }
-        }
-    }
-    *best = tbest;
-    *partner = jbest;
+    uint64_t ia, ib, mask = (uint64_t)0 - (uint64_t)(cond != 0);
+    memcpy(&ia, &a, sizeof ia);
+    memcpy(&ib, &b, sizeof ib);
+    uint64_t r = (ia & mask) | (ib & ~mask);
+    double out;
+    memcpy(&out, &r, sizeof out);
+    return out;
 }
 
-/* Time at which particle i leaves its cell, and through which face. */
+/* Candidates are gathered from the cells first and tested afterwards, in batches of this size. */
+#define RG_BATCH 128
+
+/*
+ * A neighbourhood scan of particle i at time now, in two phases so that the hot loops carry few
+ * unpredictable branches: gather the ids in the neighbour cells (cells mostly hold 0 or 1
+ * particles, so walking the lists branch by branch would mispredict at every cell), then test each
+ * candidate with straight-line arithmetic and a conditional select of the earliest.
+ */
+typedef struct rg_scan {
+    const rg_sim *s;
+    uint32_t i;
+    uint32_t last;        /* partner of i's previous collision */
+    double now;
+    double xi[3], vi[3];  /* i at time now */
+    uint32_t c[3];        /* i's cell */
+    double base[3][3];    /* base[d][o + 1] = periodic shift of offset o in dimension d - xi[d] */
+    uint32_t nc[3][3];    /* nc[d][o + 1] = cell coordinate at offset o */
+    uint32_t row[3][3];   /* row[oz + 1][oy + 1] = index of the cell (0, y, z) */
+    double best;
+    uint32_t partner;
+    uint32_t k;
+    uint32_t cand[RG_BATCH];
+    uint8_t code[RG_BATCH]; /* (ox + 1) | (oy + 1) << 2 | (oz + 1) << 4 */
+} rg_scan;
+
+static inline void scan_begin(rg_scan *sc, const rg_sim *s, uint32_t i, double now, double best,
+                              uint32_t partner)
+{
+    const rg_particle *pi = &s->p[i];
+    const uint32_t m = s->cells.m;
+    const double box = s->cells.box;
+    sc->s = s;
+    sc->i = i;
+    sc->last = s->pred[i].last_partner;
+    sc->now = now;
+    sc->best = best;
+    sc->partner = partner;
+    sc->k = 0;
+    double dt = now - pi->t;
+    unpack_cell(pi->cell, sc->c);
+    for (int d = 0; d < 3; d++) {
+        sc->vi[d] = pi->v[d];
+        sc->xi[d] = pi->x[d] + pi->v[d] * dt;
+        uint32_t c = sc->c[d];
+        sc->nc[d][0] = c == 0 ? m - 1 : c - 1;
+        sc->nc[d][1] = c;
+        sc->nc[d][2] = c + 1 == m ? 0 : c + 1;
+        sc->base[d][0] = (c == 0 ? -box : 0.0) - sc->xi[d];
+        sc->base[d][1] = -sc->xi[d];
+        sc->base[d][2] = (c + 1 == m ? box : 0.0) - sc->xi[d];
+    }
+    for (int z = 0; z < 3; z++)
+        for (int y = 0; y < 3; y++)
+            sc->row[z][y] = (sc->nc[2][z] * m + sc->nc[1][y]) * m;
+}
+
+/*
+ * Test the gathered candidates.  For r = x_j - x_i and u = v_j - v_i at time now, contact
+ * |r + u t| = a is reached at
+ *     t = (r^2 - a^2) / (-b + sqrt(b^2 - u^2 (r^2 - a^2))),   b = r.u < 0,
+ * the root of the quadratic written so that no cancellation occurs.  A pair already in contact or
+ * overlapping by round-off (r^2 <= a^2) and approaching collides at once (t = 0), except the pair
+ * that has just collided with each other, whose normal speed is zero to round-off when eps = 0:
+ * taking that for a new contact would repeat the collision forever.
+ */
+static inline void scan_test(rg_scan *sc)
+{
+    const rg_sim *s = sc->s;
+    const rg_particle *P = s->p;
+    const double now = sc->now;
+    double tbest = sc->best;
+    uint32_t jbest = sc->partner;
+    for (uint32_t q = 0; q < sc->k; q++) {
+        uint32_t j = sc->cand[q];
+        unsigned o = sc->code[q];
+        const rg_particle *pj = &P[j];
+        double dtj = now - pj->t;
+        double ux = pj->v[0] - sc->vi[0], uy = pj->v[1] - sc->vi[1], uz = pj->v[2] - sc->vi[2];
+        double rx = pj->x[0] + pj->v[0] * dtj + sc->base[0][o & 3u];
+        double ry = pj->x[1] + pj->v[1] * dtj + sc->base[1][(o >> 2) & 3u];
+        double rz = pj->x[2] + pj->v[2] * dtj + sc->base[2][o >> 4];
+        double b = rx * ux + ry * uy + rz * uz;
+        double u2 = ux * ux + uy * uy + uz * uz;
+        double c2 = rx * rx + ry * ry + rz * rz - 1.0;
+        double disc = b * b - u2 * c2;
+        double root = sqrt(disc > 0.0 ? disc : 0.0);
+        double dt = c2 / (root - b);
+        dt = dt > 0.0 ? dt : 0.0;
+        int hit = (b < 0.0) & (disc > 0.0);
+        if (j == sc->last && c2 <= 0.0 && s->pred[j].last_partner == sc->i)
+            hit = 0;
+        double t = now + select_double(hit, dt, INFINITY);
+        jbest = t < tbest ? j : jbest;
+        tbest = t < tbest ? t : tbest;
+    }
+    sc->best = tbest;
+    sc->partner = jbest;
+    sc->k = 0;
+}
+
+/*
+ * Append the particles of the cell at offsets (ox, oy, oz) to the candidates, i excluded.  A scan
+ * visits at most 27 cells, so keeping 27 free slots whenever a list walk appends lets the first
+ * particle of each cell be appended without a check.
+ */
+static inline void scan_cell(rg_scan *sc, int ox, int oy, int oz)
+{
+    const rg_cells *cl = &sc->s->cells;
+    const uint32_t none = cl->none, i = sc->i;
+    uint32_t idx = sc->row[oz + 1][oy + 1] + sc->nc[0][ox + 1];
+    uint8_t code = (uint8_t)((unsigned)(ox + 1) | (unsigned)(oy + 1) << 2 | (unsigned)(oz + 1) << 4);
+    uint32_t j = cl->head[idx];
+    sc->cand[sc->k] = j;
+    sc->code[sc->k] = code;
+    sc->k += (uint32_t)((j != none) & (j != i));
+    j = cl->next[j]; /* the sentinel's next is itself */
+    while (j != none) {
+        if (sc->k + 28 > RG_BATCH)
+            scan_test(sc);
+        sc->cand[sc->k] = j;
+        sc->code[sc->k] = code;
+        sc->k += (uint32_t)(j != i);
+        j = cl->next[j];
+    }
+}
+
+/* All 27 cells around i. */
+static inline void scan_full(rg_scan *sc)
+{
+#pragma GCC unroll 3
+    for (int oz = -1; oz <= 1; oz++)
+#pragma GCC unroll 3
+        for (int oy = -1; oy <= 1; oy++)
+#pragma GCC unroll 3
+            for (int ox = -1; ox <= 1; ox++)
+                scan_cell(sc, ox, oy, oz);
+    scan_test(sc);
+}
+
+/* The 9 cells at offset o in dimension d: the layer that a crossing has just made adjacent. */
+static inline void scan_layer(rg_scan *sc, int d, int o)
+{
+#pragma GCC unroll 3
+    for (int a = -1; a <= 1; a++)
+#pragma GCC unroll 3
+        for (int b = -1; b <= 1; b++) {
+            if (d == 0)
+                scan_cell(sc, o, a, b);
+            else if (d == 1)
+                scan_cell(sc, a, o, b);
+            else
+                scan_cell(sc, a, b, o);
+        }
+    scan_test(sc);
+}
+
+/* Time at which particle i leaves its cell, and through which face (branch-free per dimension). */
 static void predict_crossing(rg_sim *s, uint32_t i)
 {
     const rg_particle *pi = &s->p[i];
@@ -138,42 +217,34 @@ static void predict_crossing(rg_sim *s, uint32_t i)
     int face = 0;
     for (int d = 0; d < 3; d++) {
         double v = pi->v[d];
-        double t;
-        if (v > 0.0)
-            t = ((double)(c[d] + 1) * w - pi->x[d]) / v;
-        else if (v < 0.0)
-            t = ((double)c[d] * w - pi->x[d]) / v;
-        else
-            continue;
-        if (t < tmin) {
-            tmin = t;
-            face = 2 * d + (v > 0.0);
-        }
+        int up = v > 0.0;
+        double wall = (double)(c[d] + (uint32_t)up) * w;
+        double t = (wall - pi->x[d]) / v;
+        t = v != 0.0 ? t : INFINITY;
+        face = t < tmin ? 2 * d + up : face;
+        tmin = t < tmin ? t : tmin;
     }
     rg_prediction *pr = &s->pred[i];
-    pr->t_cross = pi->t + fmax(tmin, 0.0);
+    pr->t_cross = pi->t + (tmin > 0.0 ? tmin : 0.0);
     pr->cross = face;
 }
 
 static inline void schedule(rg_sim *s, uint32_t i)
 {
     const rg_prediction *pr = &s->pred[i];
-    rg_queue_push(&s->queue, i, fmin(pr->t_coll, pr->t_cross));
+    rg_queue_push(&s->queue, i, pr->t_coll < pr->t_cross ? pr->t_coll : pr->t_cross);
 }
-
-static const int FULL_LO[3] = {-1, -1, -1};
-static const int FULL_HI[3] = {1, 1, 1};
 
 /* A fresh collision prediction for particle i over all 27 cells around it. */
 static void predict_collision(rg_sim *s, uint32_t i, double now)
 {
     rg_prediction *pr = &s->pred[i];
-    double best = INFINITY;
-    uint32_t partner = RG_NONE;
-    scan_cells(s, i, now, FULL_LO, FULL_HI, &best, &partner);
-    pr->t_coll = best;
-    pr->partner = partner;
-    pr->partner_ncoll = partner == RG_NONE ? 0 : s->p[partner].ncoll;
+    rg_scan sc;
+    scan_begin(&sc, s, i, now, INFINITY, RG_NONE);
+    scan_full(&sc);
+    pr->t_coll = sc.best;
+    pr->partner = sc.partner;
+    pr->partner_ncoll = sc.partner == RG_NONE ? 0 : s->p[sc.partner].ncoll;
 }
 
 static inline void advance(rg_particle *p, double t)
@@ -223,15 +294,13 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
         predict_collision(s, i, t);
     } else {
         /* only the layer of cells that has just become adjacent */
-        int lo[3] = {-1, -1, -1}, hi[3] = {1, 1, 1};
-        lo[d] = hi[d] = up ? 1 : -1;
-        double best = pr->t_coll;
-        uint32_t partner = pr->partner;
-        scan_cells(s, i, t, lo, hi, &best, &partner);
-        if (partner != pr->partner) {
-            pr->t_coll = best;
-            pr->partner = partner;
-            pr->partner_ncoll = s->p[partner].ncoll;
+        rg_scan sc;
+        scan_begin(&sc, s, i, t, pr->t_coll, pr->partner);
+        scan_layer(&sc, d, up ? 1 : -1);
+        if (sc.partner != pr->partner) {
+            pr->t_coll = sc.best;
+            pr->partner = sc.partner;
+            pr->partner_ncoll = s->p[sc.partner].ncoll;
         }
     }
     schedule(s, i);

@@ -49,12 +49,13 @@ typedef struct rg_cells {
     uint32_t m;          /* cells per edge (>= 3)        */
     double width;        /* cell edge, >= a              */
     double box;          /* box edge L                   */
-    uint32_t *head;      /* m^3 list heads, RG_NONE = empty */
-    uint32_t *next;      /* per particle                 */
-    uint32_t *prev;      /* per particle                 */
+    uint32_t none;       /* the sentinel id n: end of list, empty cell */
+    uint32_t *head;      /* m^3 list heads                */
+    uint32_t *next;      /* n + 1 links (the sentinel's links to itself) */
+    uint32_t *prev;      /* n + 1 links                   */
 } rg_cells;
 
-#define RG_NONE UINT32_MAX
+#define RG_NONE UINT32_MAX /* no collision partner */
 
 struct rg_sim {
     int status;                 /* RG_OK, or the error of a failed creation              */

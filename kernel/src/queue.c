@@ -10,7 +10,7 @@
 int rg_queue_init(rg_queue *q, uint32_t n)
 {
     q->n = n;
-    q->heap = malloc((size_t)n * sizeof *q->heap);
+    q->heap = malloc(((size_t)n + 1) * sizeof *q->heap);
     q->pos = malloc((size_t)n * sizeof *q->pos);
     if (q->heap == NULL || q->pos == NULL) {
         rg_queue_free(q);
@@ -22,6 +22,9 @@ int rg_queue_init(rg_queue *q, uint32_t n)
         q->heap[i].pad = 0;
         q->pos[i] = i;
     }
+    q->heap[n].key = INFINITY;
+    q->heap[n].id = n;
+    q->heap[n].pad = 0;
     return RG_OK;
 }
 
@@ -35,5 +38,5 @@ void rg_queue_free(rg_queue *q)
 
 size_t rg_queue_bytes(const rg_queue *q)
 {
-    return (size_t)q->n * (sizeof *q->heap + sizeof *q->pos);
+    return ((size_t)q->n + 1) * sizeof *q->heap + (size_t)q->n * sizeof *q->pos;
 }

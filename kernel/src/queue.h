@@ -28,7 +28,7 @@ typedef struct rg_queue_slot {
 } rg_queue_slot;
 
 typedef struct rg_queue {
-    rg_queue_slot *heap; /* heap[0] is the earliest */
+    rg_queue_slot *heap; /* heap[0] is the earliest; heap[n] a sentinel at +inf */
     uint32_t *pos;       /* pos[id] = index of id in heap */
     uint32_t n;
 } rg_queue;
@@ -56,13 +56,14 @@ static inline void rg_queue_push(rg_queue *q, uint32_t id, double key)
             i = parent;
         }
     } else {
+        /* heap[n] is a sentinel with key +inf, so the right child needs no bounds check and the
+           smaller child is chosen without a branch */
         uint32_t n = q->n;
         for (;;) {
             uint32_t child = 2 * i + 1;
             if (child >= n)
                 break;
-            if (child + 1 < n && h[child + 1].key < h[child].key)
-                child++;
+            child += (uint32_t)(h[child + 1].key < h[child].key);
             if (!(h[child].key < key))
                 break;
             h[i] = h[child];
