@@ -17,26 +17,6 @@
 
 #include "internal.h"
 
-#define COORD_BITS 10u
-#define COORD_MASK ((1u << COORD_BITS) - 1u)
-
-static inline uint32_t pack_cell(const uint32_t c[3])
-{
-    return c[0] | (c[1] << COORD_BITS) | (c[2] << (2 * COORD_BITS));
-}
-
-static inline void unpack_cell(uint32_t packed, uint32_t c[3])
-{
-    c[0] = packed & COORD_MASK;
-    c[1] = (packed >> COORD_BITS) & COORD_MASK;
-    c[2] = packed >> (2 * COORD_BITS);
-}
-
-static inline uint32_t cell_index(uint32_t m, const uint32_t c[3])
-{
-    return (c[2] * m + c[1]) * m + c[0];
-}
-
 /* cond ? a : b on the bits, so that the compiler cannot turn it into a branch */
 static inline double select_double(int cond, double a, double b)
 {
@@ -89,7 +69,7 @@ static inline void scan_begin(rg_scan *sc, const rg_sim *s, uint32_t i, double n
     sc->partner = partner;
     sc->k = 0;
     double dt = now - pi->t;
-    unpack_cell(pi->cell, sc->c);
+    rg_unpack_cell(pi->cell, sc->c);
     for (int d = 0; d < 3; d++) {
         sc->vi[d] = pi->v[d];
         sc->xi[d] = pi->x[d] + pi->v[d] * dt;
@@ -212,7 +192,7 @@ static void predict_crossing(rg_sim *s, uint32_t i)
     const rg_particle *pi = &s->p[i];
     const double w = s->cells.width;
     uint32_t c[3];
-    unpack_cell(pi->cell, c);
+    rg_unpack_cell(pi->cell, c);
     double tmin = INFINITY;
     int face = 0;
     for (int d = 0; d < 3; d++) {
@@ -271,8 +251,8 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
     int d = pr->cross >> 1;
     int up = pr->cross & 1;
     uint32_t c[3];
-    unpack_cell(pi->cell, c);
-    rg_cells_remove(cl, i, cell_index(m, c));
+    rg_unpack_cell(pi->cell, c);
+    rg_cells_remove(cl, i, rg_cell_index(m, c));
     if (up) {
         c[d] = c[d] + 1 == m ? 0 : c[d] + 1;
         pi->x[d] = (double)c[d] * cl->width;
@@ -285,8 +265,8 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
             c[d] -= 1;
         }
     }
-    pi->cell = pack_cell(c);
-    rg_cells_insert(cl, i, cell_index(m, c));
+    pi->cell = rg_pack_cell(c);
+    rg_cells_insert(cl, i, rg_cell_index(m, c));
     predict_crossing(s, i);
 
     int valid = pr->partner != RG_NONE && s->p[pr->partner].ncoll == pr->partner_ncoll;
@@ -379,7 +359,7 @@ void rg_engine_file(rg_sim *s, uint32_t i)
     c[0] = idx % m;
     c[1] = (idx / m) % m;
     c[2] = idx / (m * m);
-    s->p[i].cell = pack_cell(c);
+    s->p[i].cell = rg_pack_cell(c);
     rg_cells_insert(&s->cells, i, idx);
 }
 

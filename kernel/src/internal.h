@@ -57,6 +57,27 @@ typedef struct rg_cells {
 
 #define RG_NONE UINT32_MAX /* no collision partner */
 
+/* A particle's cell is filed as its three coordinates packed 10 bits each (m <= 1024). */
+#define RG_COORD_BITS 10u
+#define RG_COORD_MASK ((1u << RG_COORD_BITS) - 1u)
+
+static inline uint32_t rg_pack_cell(const uint32_t c[3])
+{
+    return c[0] | (c[1] << RG_COORD_BITS) | (c[2] << (2 * RG_COORD_BITS));
+}
+
+static inline void rg_unpack_cell(uint32_t packed, uint32_t c[3])
+{
+    c[0] = packed & RG_COORD_MASK;
+    c[1] = (packed >> RG_COORD_BITS) & RG_COORD_MASK;
+    c[2] = packed >> (2 * RG_COORD_BITS);
+}
+
+static inline uint32_t rg_cell_index(uint32_t m, const uint32_t c[3])
+{
+    return (c[2] * m + c[1]) * m + c[0];
+}
+
 struct rg_sim {
     int status;                 /* RG_OK, or the error of a failed creation              */
     char msg[RG_MSG_LEN];       /* detail text of the last error                         */
