@@ -99,6 +99,7 @@ struct rg_sim {
 
     double now;                 /* current simulation time                               */
     double t_zero;              /* simulation time of tau = 0                            */
+    double tau;                 /* reduced time reached                                  */
     double tau_per_t;           /* nu sqrt(T_tr(0))                                      */
     double t_tr0;               /* T_tr at tau = 0                                       */
     double nu;

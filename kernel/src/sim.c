@@ -154,6 +154,7 @@ int rg_create(rg_sim **out, const rg_params *params)
     /* switch the requested parameters on and start the clock at tau = 0 */
     s->active = &s->rule;
     s->t_zero = s->now;
+    s->tau = 0.0;
     s->t_tr0 = translational(s);
     s->tau_per_t = s->nu * sqrt(s->t_tr0);
     s->t_c = p->t_c / s->tau_per_t;
@@ -167,7 +168,6 @@ out:
     return rc;
 }
 
-static double current_tau(const rg_sim *s) { return (s->now - s->t_zero) * s->tau_per_t; }
 
 int rg_run_until(rg_sim *s, double tau, uint64_t max_collisions)
 {
@@ -175,10 +175,9 @@ int rg_run_until(rg_sim *s, double tau, uint64_t max_collisions)
         return RG_ERR_ARG;
     if (s->status != RG_OK)
         return RG_ERR_STATE;
-    double now_tau = current_tau(s);
-    if (!(isfinite(tau) && tau >= now_tau))
-        return rg_fail(s, RG_ERR_ARG, "tau: must be finite and >= the current tau %.17g, got %g",
-                       now_tau, tau);
+    if (!(isfinite(tau) && tau >= s->tau))
+        return rg_fail(s, RG_ERR_ARG, "tau: must be finite and >= the current tau %.17g, got %.17g",
+                       s->tau, tau);
     double t_stop = s->t_zero + tau / s->tau_per_t;
     if (t_stop < s->now) /* tau == now_tau up to the rounding of the conversion */
         t_stop = s->now;
@@ -186,6 +185,10 @@ int rg_run_until(rg_sim *s, double tau, uint64_t max_collisions)
     int rc = rg_engine_run(s, t_stop, max_collisions, &partial);
     if (rc != RG_OK)
         return rc;
+    /* the clock reads the tau asked for, not its round trip through simulation time, so that
+       asking for the same tau again is a no-op */
+    double reached = (s->now - s->t_zero) * s->tau_per_t;
+    s->tau = partial ? fmax(s->tau, fmin(reached, tau)) : tau;
     return partial ? RG_PARTIAL : RG_OK;
 }
 
@@ -195,7 +198,7 @@ int rg_observe(const rg_sim *s, rg_observables *out)
         return RG_ERR_ARG;
     if (s->status != RG_OK)
         return RG_ERR_STATE;
-    out->tau = current_tau(s);
+    out->tau = s->tau;
     out->T = translational(s) / s->t_tr0;
     out->R = rotational(s) / s->t_tr0;
     out->collisions = s->collisions;
