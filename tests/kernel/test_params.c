@@ -1,0 +1,421 @@
+/*
+ * test_params.c -- parameter defaults and validation, handle life cycle and argument errors of
+ * the public API (kernel/include/roughgas.h).  Expected ranges come from the header's table and
+ * NOTES.md (phi = (pi/6) a^3 N/V; the initial simple-cubic lattice with k = ceil(N^(1/3)) sites
+ * per edge must keep the spheres apart, L/k >= a, and the box edge must be L >= 3 a).
+ */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "harness.h"
+#include "roughgas.h"
+
+#define PI 3.14159265358979323846
+
+/* 1 if field occurs in msg as a whole word (so that "mu" does not match "must") */
+static int is_word_char(char c)
+{
+    return c == '_' || (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9');
+}
+static int names_field(const char *msg, const char *field)
+{
+    size_t len = strlen(field);
+    for (const char *s = strstr(msg, field); s != NULL; s = strstr(s + 1, field))
+        if ((s == msg || !is_word_char(s[-1])) && !is_word_char(s[len]))
+            return 1;
+    return 0;
+}
+/* a range is stated: an interval or a bound, with a number */
+static int states_range(const char *msg)
+{
+    return (strpbrk(msg, "[(") != NULL || strstr(msg, ">=") != NULL) &&
+           strpbrk(msg, "0123456789") != NULL;
+}
+
+static void set_field(rg_params *p, const char *field, double value)
+{
+    if (!strcmp(field, "n_particles")) p->n_particles = (uint32_t)value;
+    else if (!strcmp(field, "volume_fraction")) p->volume_fraction = value;
+    else if (!strcmp(field, "q")) p->q = value;
+    else if (!strcmp(field, "eps")) p->eps = value;
+    else if (!strcmp(field, "mu")) p->mu = value;
+    else if (!strcmp(field, "beta0")) p->beta0 = value;
+    else if (!strcmp(field, "beta_min")) p->beta_min = value;
+    else if (!strcmp(field, "cohesion")) p->cohesion = value;
+    else if (!strcmp(field, "t_c")) p->t_c = value;
+    else if (!strcmp(field, "tc_mode")) p->tc_mode = (int)value;
+    else if (!strcmp(field, "equilibration")) p->equilibration = value;
+    else {
+        fprintf(stderr, "  set_field: unknown field %s\n", field);
+        abort();
+    }
+}
+
+/* The documented defaults (roughgas.h), and they pass the check. */
+static void test_defaults(void)
+{
+    rg_params p;
+    memset(&p, 0xff, sizeof p);
+    rg_params_default(&p);
+    CHECK(p.n_particles == 3250);
+    CHECK(p.volume_fraction == 0.101);
+    CHECK(p.q == 0.4);
+    CHECK(p.eps == 0.97);
+    CHECK(p.mu == 0.092);
+    CHECK(p.beta0 == 0.44);
+    CHECK(p.beta_min == -1.0);
+    CHECK(p.cohesion == 0.0);
+    CHECK(p.t_c == 1e-5);
+    CHECK(p.tc_mode == RG_TC_SMOOTH);
+    CHECK(p.equilibration == 200.0);
+    CHECK(p.seed == 1);
+    char msg[256];
+    CHECK(rg_params_check(&p, msg, sizeof msg) == RG_OK);
+    CHECK(rg_params_check(&p, NULL, 0) == RG_OK);
+    CHECK(rg_params_check(NULL, msg, sizeof msg) == RG_ERR_ARG);
+}
+
+/* A failed handle: the check's text from rg_errmsg, RG_ERR_STATE from everything, freeable. */
+static void check_failed_create(const rg_params *p, int code, const char *msg, const char *what)
+{
+    rg_sim *s = NULL;
+    int rc = rg_create(&s, p);
+    if (rc != code || s == NULL) {
+        fprintf(stderr, "  %s: rg_create gave %d (handle %p), expected %d\n", what, rc,
+                (void *)s, code);
+        harness_failures_in_test++;
+        rg_free(s);
+        return;
+    }
+    if (msg != NULL && strcmp(rg_errmsg(s), msg) != 0) {
+        fprintf(stderr, "  %s: rg_errmsg \"%s\" != check's \"%s\"\n", what, rg_errmsg(s), msg);
+        harness_failures_in_test++;
+    }
+    rg_observables o;
+    rg_info info;
+    double buf[6];
+    CHECK(rg_run_until(s, 1.0, 0) == RG_ERR_STATE);
+    CHECK(rg_observe(s, &o) == RG_ERR_STATE);
+    CHECK(rg_get_info(s, &info) == RG_ERR_STATE);
+    CHECK(rg_get_state(s, buf, NULL, NULL, 6) == RG_ERR_STATE);
+    rg_free(s);
+}
+
+/*
+ * Invalid values, one field at a time (the ranges of roughgas.h): RG_ERR_PARAM from
+ * rg_params_check and from rg_create, with a message naming the field and stating its range.
+ * phi_max(N) = (pi/6) N / max(k, 3)^3 with k^3 the smallest cube >= N:
+ * N = 2: pi/81 = 0.038785; N = 28: 28 pi/384 = 0.22907; N = 1001: 1001 pi/7986 = 0.39379.
+ */
+static void test_invalid(void)
+{
+    const struct {
+        const char *field;
+        double value;
+        uint32_t n; /* n_particles for the case, 0 = default */
+    } bad[] = {
+        {"n_particles", 0, 0},
+        {"n_particles", 1, 0},
+        {"n_particles", (double)RG_MAX_PARTICLES + 1.0, 0},
+        {"volume_fraction", 0.0, 0},
+        {"volume_fraction", -0.1, 0},
+        {"volume_fraction", NAN, 0},
+        {"volume_fraction", 0.6, 0},
+        {"volume_fraction", INFINITY, 0},
+        {"volume_fraction", PI / 81.0 * (1.0 + 1e-9), 2},
+        {"volume_fraction", PI * 8.0 / 162.0 * (1.0 + 1e-9), 8},
+        {"volume_fraction", 0.2291, 28},
+        {"volume_fraction", 0.3938, 1001},
+        {"q", 0.0, 0},
+        {"q", 1.5, 0},
+        {"q", NAN, 0},
+        {"q", -0.4, 0},
+        {"eps", -0.1, 0},
+        {"eps", 1.1, 0},
+        {"eps", NAN, 0},
+        {"mu", -1.0, 0},
+        {"mu", NAN, 0},
+        {"mu", -INFINITY, 0},
+        {"beta0", -1.0, 0},
+        {"beta0", 1.1, 0},
+        {"beta0", NAN, 0},
+        {"beta_min", -1.0 - 1e-12, 0},
+        {"beta_min", 0.44 + 1e-12, 0}, /* > beta0 = 0.44 */
+        {"beta_min", NAN, 0},
+        {"cohesion", -1.0, 0},
+        {"cohesion", NAN, 0},
+        {"cohesion", INFINITY, 0},
+        {"t_c", -1.0, 0},
+        {"t_c", NAN, 0},
+        {"t_c", INFINITY, 0},
+        {"tc_mode", 2, 0},
+        {"tc_mode", -1, 0},
+        {"equilibration", -1.0, 0},
+        {"equilibration", NAN, 0},
+        {"equilibration", 2e6, 0},
+        {"equilibration", INFINITY, 0},
+    };
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        rg_params p;
+        rg_params_default(&p);
+        if (bad[k].n != 0)
+            p.n_particles = bad[k].n;
+        set_field(&p, bad[k].field, bad[k].value);
+        char what[96], msg[512];
+        snprintf(what, sizeof what, "%s = %.17g (N = %u)", bad[k].field, bad[k].value,
+                 p.n_particles);
+        memset(msg, 'x', sizeof msg);
+        int rc = rg_params_check(&p, msg, sizeof msg);
+        if (rc != RG_ERR_PARAM || memchr(msg, '\0', sizeof msg) == NULL ||
+            !names_field(msg, bad[k].field) || !states_range(msg)) {
+            fprintf(stderr, "  %s: rg_params_check gave %d, \"%.200s\"\n", what, rc, msg);
+            harness_failures_in_test++;
+            continue;
+        }
+        CHECK(rg_params_check(&p, NULL, 0) == RG_ERR_PARAM);
+        char shortmsg[8];
+        memset(shortmsg, 'x', sizeof shortmsg);
+        CHECK(rg_params_check(&p, shortmsg, sizeof shortmsg) == RG_ERR_PARAM);
+        CHECK(memchr(shortmsg, '\0', sizeof shortmsg) != NULL &&
+              strncmp(shortmsg, msg, strlen(shortmsg)) == 0);
+        if (bad[k].n == 2) /* the message states the limit pi/81 = 0.0387850 */
+            CHECK(strstr(msg, "0.03878") != NULL);
+        check_failed_create(&p, RG_ERR_PARAM, msg, what);
+    }
+}
+
+/* The limits themselves and values just below them pass the check (phi_max as above; N = 1000:
+ * k = 10, phi_max = pi/6 = 0.5236; the largest N with the default phi). */
+static void test_valid_limits(void)
+{
+    const struct {
+        uint32_t n;
+        double phi;
+    } ok[] = {
+        {2, PI / 81.0 * (1.0 - 1e-12)}, {8, PI * 8.0 / 162.0 * (1.0 - 1e-12)},
+        {28, 0.2290},                   {1000, 0.5235},
+        {1001, 0.3937},                 {27, 0.5235},
+        {RG_MAX_PARTICLES, 0.101},      {3250, 1e-6},
+    };
+    for (size_t k = 0; k < sizeof ok / sizeof ok[0]; k++) {
+        rg_params p;
+        rg_params_default(&p);
+        p.n_particles = ok[k].n;
+        p.volume_fraction = ok[k].phi;
+        char msg[512] = "";
+        int rc = rg_params_check(&p, msg, sizeof msg);
+        if (rc != RG_OK) {
+            fprintf(stderr, "  N = %u, phi = %.17g rejected: %s\n", ok[k].n, ok[k].phi, msg);
+            harness_failures_in_test++;
+        }
+    }
+}
+
+/* NULL arguments of rg_create; rg_free(NULL); rg_errmsg(NULL). */
+static void test_null_arguments(void)
+{
+    rg_params p;
+    rg_params_default(&p);
+    CHECK(rg_create(NULL, &p) == RG_ERR_ARG);
+    rg_sim *s = NULL;
+    CHECK(rg_create(&s, NULL) == RG_ERR_ARG);
+    rg_free(s);
+    rg_free(NULL);
+    CHECK(rg_errmsg(NULL) != NULL);
+    rg_observables o;
+    rg_info info;
+    double buf[6];
+    CHECK(rg_run_until(NULL, 1.0, 0) == RG_ERR_ARG);
+    CHECK(rg_observe(NULL, &o) == RG_ERR_ARG);
+    CHECK(rg_get_info(NULL, &info) == RG_ERR_ARG);
+    CHECK(rg_get_state(NULL, buf, buf, buf, 6) == RG_ERR_ARG);
+}
+
+/* rg_strerror: non-empty, distinct names for every code; rg_version = RG_VERSION_STRING. */
+static void test_strings(void)
+{
+    const int codes[] = {RG_OK,         RG_PARTIAL,   RG_ERR_PARAM, RG_ERR_NOMEM,
+                         RG_ERR_ARG,    RG_ERR_BUFFER, RG_ERR_STATE, RG_ERR_NUMERIC};
+    const size_t nc = sizeof codes / sizeof codes[0];
+    for (size_t i = 0; i < nc; i++) {
+        const char *a = rg_strerror(codes[i]);
+        CHECK(a != NULL && a[0] != '\0');
+        for (size_t j = 0; j < i; j++)
+            CHECK(a != NULL && strcmp(a, rg_strerror(codes[j])) != 0);
+    }
+    CHECK(rg_strerror(12345) != NULL);
+    CHECK(rg_version() != NULL && strcmp(rg_version(), RG_VERSION_STRING) == 0);
+    char v[32];
+    snprintf(v, sizeof v, "%d.%d.%d", RG_VERSION_MAJOR, RG_VERSION_MINOR, RG_VERSION_PATCH);
+    CHECK(strcmp(v, RG_VERSION_STRING) == 0);
+}
+
+static rg_params small_params(void)
+{
+    rg_params p;
+    rg_params_default(&p);
+    p.n_particles = 64;
+    p.volume_fraction = 0.05;
+    return p;
+}
+
+/*
+ * Valid edge values, one at a time on N = 64, phi = 0.05: accepted by the check and by rg_create,
+ * and the simulation runs to tau = 1 (RG_OK, clock at 1, finite temperatures, collisions).
+ * Elastic cases conserve the energy: T + R = 1 (units of roughgas.h: (3/2)(T + R) is the kinetic
+ * energy per particle over T_tr(0)); smooth elastic spheres (mu = 0) keep R = 0.
+ */
+static void test_valid_edges(void)
+{
+    const struct {
+        const char *field;
+        double value;
+    } edge[] = {
+        {"mu", INFINITY},  {"mu", 0.0},       {"eps", 0.0},          {"eps", 1.0},
+        {"beta0", 1.0},    {"beta_min", 0.44}, {"beta_min", -1.0},    {"q", 1.0},
+        {"t_c", 0.0},      {"equilibration", 0.0}, {"tc_mode", RG_TC_ROUGH},
+        {"cohesion", 0.5}, {"beta0", -0.999},
+    };
+    for (size_t k = 0; k < sizeof edge / sizeof edge[0] + 2; k++) {
+        rg_params p = small_params();
+        int elastic = 0;
+        if (k < sizeof edge / sizeof edge[0]) {
+            set_field(&p, edge[k].field, edge[k].value);
+        } else if (k == sizeof edge / sizeof edge[0]) { /* smooth elastic */
+            p.eps = 1.0;
+            p.mu = 0.0;
+            elastic = 1;
+        } else { /* perfectly rough elastic */
+            p.eps = 1.0;
+            p.beta0 = 1.0;
+            p.mu = INFINITY;
+            elastic = 2;
+        }
+        char msg[512] = "";
+        CHECK(rg_params_check(&p, msg, sizeof msg) == RG_OK);
+        rg_sim *s = NULL;
+        int rc = rg_create(&s, &p);
+        rg_observables o = {0};
+        int rc_run = rc == RG_OK ? rg_run_until(s, 1.0, 0) : rc;
+        int rc_obs = rc == RG_OK ? rg_observe(s, &o) : rc;
+        if (rc != RG_OK || rc_run != RG_OK || rc_obs != RG_OK || !(fabs(o.tau - 1.0) <= 1e-12) ||
+            !(o.T > 0.0 && isfinite(o.T)) || !(o.R >= 0.0 && isfinite(o.R)) ||
+            o.collisions == 0 || rg_errmsg(s)[0] != '\0') {
+            fprintf(stderr,
+                    "  case %zu: create %d run %d observe %d tau %.17g T %g R %g coll %llu: %s\n",
+                    k, rc, rc_run, rc_obs, o.tau, o.T, o.R, (unsigned long long)o.collisions,
+                    rg_errmsg(s));
+            harness_failures_in_test++;
+        }
+        if (elastic)
+            CHECK_CLOSE(o.T + o.R, 1.0, 1e-9);
+        if (elastic == 1)
+            CHECK(o.R == 0.0);
+        rg_free(s);
+    }
+}
+
+/*
+ * rg_run_until: tau NaN, -inf or before the current time give RG_ERR_ARG and leave the handle
+ * usable; the same tau is fine; a collision budget gives RG_PARTIAL after exactly that many
+ * collisions.  rg_get_info follows roughgas.h: L = (pi N/(6 phi))^(1/3),
+ * g(a) = (1 - phi/2)/(1 - phi)^3, nu = (16/3) sqrt(pi) n g(a) (a = m = 1).  rg_get_state needs
+ * 3 N doubles (RG_ERR_BUFFER below), accepts NULL buffers, positions in [0, L).
+ */
+static void test_run_and_state(void)
+{
+    rg_params p = small_params();
+    rg_sim *s = NULL;
+    CHECK(rg_create(&s, &p) == RG_OK);
+    if (s == NULL)
+        return;
+    rg_observables o;
+    CHECK(rg_run_until(s, 0.5, 0) == RG_OK);
+    CHECK(rg_run_until(s, 0.25, 0) == RG_ERR_ARG);
+    CHECK(rg_run_until(s, NAN, 0) == RG_ERR_ARG);
+    CHECK(rg_run_until(s, -INFINITY, 0) == RG_ERR_ARG);
+    CHECK(rg_observe(s, &o) == RG_OK);
+    CHECK_CLOSE(o.tau, 0.5, 1e-12);
+    CHECK(rg_observe(s, NULL) == RG_ERR_ARG);
+    CHECK(rg_run_until(s, 1.0, 0) == RG_OK);
+    CHECK(rg_observe(s, &o) == RG_OK && o.collisions > 0);
+    CHECK_CLOSE(o.tau, 1.0, 1e-12);
+    uint64_t c0 = o.collisions;
+    CHECK(rg_run_until(s, 1e3, 10) == RG_PARTIAL);
+    CHECK(rg_observe(s, &o) == RG_OK && o.collisions == c0 + 10 && o.tau >= 1.0 && o.tau < 1e3);
+
+    rg_info info;
+    CHECK(rg_get_info(s, &info) == RG_OK);
+    CHECK(rg_get_info(s, NULL) == RG_ERR_ARG);
+    double phi = p.volume_fraction, n = 6.0 * phi / PI; /* number density, a = 1 */
+    double g = (1.0 - phi / 2.0) / pow(1.0 - phi, 3.0);
+    CHECK(info.n_particles == 64);
+    CHECK_CLOSE(info.box_length, cbrt(PI * 64.0 / (6.0 * phi)), 1e-12);
+    CHECK_CLOSE(info.contact_g, g, 1e-12);
+    CHECK_CLOSE(info.nu, 16.0 / 3.0 * sqrt(PI) * n * g, 1e-12);
+    CHECK(info.cells_per_edge >= 3 && info.bytes > 0);
+
+    double x[192], v[192], w[192];
+    CHECK(rg_get_state(s, x, v, w, 191) == RG_ERR_BUFFER);
+    CHECK(rg_get_state(s, x, NULL, NULL, 0) == RG_ERR_BUFFER);
+    CHECK(rg_get_state(s, x, v, w, 192) == RG_OK);
+    CHECK(rg_get_state(s, NULL, v, NULL, 192) == RG_OK);
+    CHECK(rg_get_state(s, NULL, NULL, NULL, 192) == RG_OK);
+    int inside = 1;
+    double e = 0.0;
+    for (int i = 0; i < 192; i++) {
+        inside &= x[i] >= 0.0 && x[i] < info.box_length;
+        e += v[i] * v[i] + 0.25 * p.q * w[i] * w[i];
+    }
+    CHECK(inside);
+    CHECK_CLOSE(e / 192.0, o.T + o.R, 1e-12); /* T + R = sum (v^2 + I w^2) / (3 N) */
+    /* still usable after the errors */
+    CHECK(rg_run_until(s, o.tau + 0.5, 0) == RG_OK);
+    rg_free(s);
+}
+
+/*
+ * rg_run_until stops exactly at the requested tau (roughgas.h), so the clock then reads that tau
+ * and asking for the same tau again is not "before the current time": RG_OK, not RG_ERR_ARG.
+ * With the default equilibration (simulation clock far from 0 at tau = 0) and without it.
+ */
+static void test_same_tau_again(void)
+{
+    for (int e = 0; e < 2; e++) {
+        rg_params p = small_params();
+        p.equilibration = e == 0 ? 200.0 : 0.0;
+        rg_sim *s = NULL;
+        CHECK(rg_create(&s, &p) == RG_OK);
+        if (s == NULL)
+            return;
+        const double taus[] = {0.5, 0.7, 1.0, 1.3};
+        for (int k = 0; k < 4; k++) {
+            rg_observables o = {0};
+            int rc1 = rg_run_until(s, taus[k], 0);
+            int rco = rg_observe(s, &o);
+            int rc2 = rg_run_until(s, taus[k], 0);
+            if (rc1 != RG_OK || rco != RG_OK || rc2 != RG_OK) {
+                fprintf(stderr, "  equilibration %g: run to %g: %d, clock reads %.17g, same tau "
+                        "again: %d (%s)\n", p.equilibration, taus[k], rc1, o.tau, rc2,
+                        rg_errmsg(s));
+                harness_failures_in_test++;
+            }
+        }
+        rg_free(s);
+    }
+}
+
+int main(void)
+{
+    RUN(test_defaults);
+    RUN(test_invalid);
+    RUN(test_valid_limits);
+    RUN(test_null_arguments);
+    RUN(test_strings);
+    RUN(test_valid_edges);
+    RUN(test_run_and_state);
+    RUN(test_same_tau_again);
+    DONE();
+}
