@@ -26,6 +26,7 @@ SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
 .PHONY: help deps kernel venv run test test-kernel test-python check bench validate clean
+.DELETE_ON_ERROR:
 
 help:
 	@echo "make run       build the kernel and run the soda-lime glass case (T, R against tau)"
@@ -43,11 +44,24 @@ $(GSL_HDR):
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libgsl-dev) >/dev/null; \
 	else echo "GSL headers missing: install libgsl-dev (or gsl-devel) and run make again" >&2; exit 1; fi
 
-venv: $(VENV)/.stamp
-$(VENV)/.stamp: requirements.txt
+# .venv/.deps: the third-party packages; .venv/.service and .venv/.client: the project's own
+# packages, installed editable.  The binding embeds the kernel's static archive, so it is rebuilt
+# whenever the kernel changes.
+venv: $(VENV)/.service $(VENV)/.client
+
+$(VENV)/.deps: requirements.txt
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install -q --upgrade pip
 	$(VPY) -m pip install -q -r requirements.txt
+	touch $@
+
+$(VENV)/.service: $(VENV)/.deps $(BUILD)/libroughgas.a kernel/include/roughgas.h \
+                  service/pyproject.toml service/setup.py service/roughgas_service/_build_kernel.py
+	$(VPY) -m pip install -q --no-build-isolation --no-deps -e ./service
+	touch $@
+
+$(VENV)/.client: $(VENV)/.deps $(wildcard client/pyproject.toml)
+	@if [ -f client/pyproject.toml ]; then $(VPY) -m pip install -q --no-build-isolation --no-deps -e ./client; fi
 	touch $@
 
 # --- the kernel ------------------------------------------------------------------------------
@@ -55,32 +69,40 @@ kernel: $(BUILD)/libroughgas.so $(BUILD)/libroughgas.a
 
 $(BUILD)/obj/%.o: kernel/src/%.c $(KERNEL_HDR) | $(GSL_HDR)
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS_KERNEL) -c $< -o $@
+	@echo "  CC      $<"
+	@$(CC) $(CFLAGS_KERNEL) -c $< -o $@
 
 $(BUILD)/libroughgas.so: $(KERNEL_OBJ)
-	$(CC) -shared -o $@ $^ $(LIBS)
+	@echo "  LINK    $@"
+	@$(CC) -shared -o $@ $^ $(LIBS)
 
 $(BUILD)/libroughgas.a: $(KERNEL_OBJ)
-	rm -f $@ && ar rcs $@ $^
+	@echo "  AR      $@"
+	@rm -f $@ && ar rcs $@ $^
 
 $(BUILD)/tests/%: tests/kernel/%.c tests/kernel/harness.h $(BUILD)/libroughgas.a
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS_KERNEL) -Itests/kernel $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
+	@echo "  CC      $@"
+	@$(CC) $(CFLAGS_KERNEL) -Itests/kernel $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
 
 $(BUILD)/san/%.o: kernel/src/%.c $(KERNEL_HDR) | $(GSL_HDR)
 	@mkdir -p $(@D)
-	$(CC) $(WARN) $(SAN) -fPIC -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -c $< -o $@
+	@echo "  CC san  $<"
+	@$(CC) $(WARN) $(SAN) -fPIC -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -c $< -o $@
 
 $(BUILD)/san-tests/%: tests/kernel/%.c tests/kernel/harness.h $(SAN_OBJ)
 	@mkdir -p $(@D)
-	$(CC) $(WARN) $(SAN) -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -Itests/kernel \
+	@echo "  CC san  $@"
+	@$(CC) $(WARN) $(SAN) -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -Itests/kernel \
 	  $< -o $@ $(SAN_OBJ) $(LIBS)
 
 $(BUILD)/rg-bench: kernel/bench/bench.c $(BUILD)/libroughgas.a
-	$(CC) $(CFLAGS_KERNEL) $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
+	@echo "  CC      $@"
+	@$(CC) $(CFLAGS_KERNEL) $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
 
 $(BUILD)/rg-run: kernel/bench/run.c $(BUILD)/libroughgas.a
-	$(CC) $(CFLAGS_KERNEL) $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
+	@echo "  CC      $@"
+	@$(CC) $(CFLAGS_KERNEL) $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
 
 # --- use -------------------------------------------------------------------------------------
 run: $(BUILD)/rg-run
@@ -91,7 +113,7 @@ test: test-kernel test-python
 test-kernel: $(CTESTS)
 	@bash tests/kernel/run-all.sh $(CTESTS)
 
-test-python: venv kernel
+test-python: venv
 	$(VPY) -m pytest tests -q -m "not slow"
 
 check: $(SANTESTS)
@@ -100,9 +122,9 @@ check: $(SANTESTS)
 
 bench: $(BUILD)/rg-bench venv
 	$(BUILD)/rg-bench
-	PYTHONPATH=service $(VPY) service/bench/bench_theory.py
+	$(VPY) service/bench/bench_theory.py
 
-validate: $(CTESTS) venv kernel
+validate: $(CTESTS) venv
 	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)
 	$(VPY) -m pytest tests -q -m slow
 

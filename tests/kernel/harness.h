@@ -58,4 +58,20 @@ static inline int harness_quick(void) { return getenv("RG_TEST_QUICK") != NULL; 
 /* 1 when the slow validations are asked for (make validate) */
 static inline int harness_validate(void) { return getenv("RG_VALIDATE") != NULL; }
 
+/* 1 if c can be part of a field name */
+static inline int is_word_char(char c)
+{
+    return c == '_' || (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9');
+}
+
+/* 1 if field occurs in msg as a whole word (so that "mu" does not match "must") */
+static inline int names_field(const char *msg, const char *field)
+{
+    size_t len = strlen(field);
+    for (const char *s = strstr(msg, field); s != NULL; s = strstr(s + 1, field))
+        if ((s == msg || !is_word_char(s[-1])) && !is_word_char(s[len]))
+            return 1;
+    return 0;
+}
+
 #endif /* RG_HARNESS_H */

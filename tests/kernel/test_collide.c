@@ -573,19 +573,6 @@ static void test_normalisation(void)
     }
 }
 
-/* 1 if field occurs in msg as a whole word (so that "mu" does not match "must") */
-static int is_word_char(char c)
-{
-    return c == '_' || (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9');
-}
-static int names_field(const char *msg, const char *field)
-{
-    size_t len = strlen(field);
-    for (const char *s = strstr(msg, field); s != NULL; s = strstr(s + 1, field))
-        if ((s == msg || !is_word_char(s[-1])) && !is_word_char(s[len]))
-            return 1;
-    return 0;
-}
 
 /*
  * Argument errors (roughgas.h): NULL pointers and zero n give RG_ERR_ARG; each invalid rule
