@@ -11,7 +11,8 @@ VENV    := .venv
 VPY     := $(VENV)/bin/python
 
 WARN    := -std=c11 -Wall -Wextra -Wshadow -Wconversion -Werror
-OPT     ?= -O3 -march=native -fno-math-errno
+# -O2 measured ~10 % faster than -O3 on the event loop (smooth2916: 0.92 vs 0.83 M collisions/s)
+OPT     ?= -O2 -march=native -fno-math-errno
 CFLAGS_KERNEL := $(WARN) $(OPT) -fPIC -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src
 SAN     := -O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 LIBS    := -lgsl -lgslcblas -lm -lpthread
