@@ -115,7 +115,7 @@ static inline void scan_test(rg_scan *sc)
         double u2 = ux * ux + uy * uy + uz * uz;
         double c2 = rx * rx + ry * ry + rz * rz - 1.0;
         double disc = b * b - u2 * c2;
-        double root = sqrt(disc > 0.0 ? disc : 0.0);
+        double root = sqrt(select_double(disc > 0.0, disc, 0.0));
         double dt = c2 / (root - b);
         dt = dt > 0.0 ? dt : 0.0;
         int hit = (b < 0.0) & (disc > 0.0);
