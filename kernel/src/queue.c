@@ -7,36 +7,43 @@
 #include "queue.h"
 #include "roughgas.h"
 
+/* slots: 3 of alignment shift, n entries, 3 pads; rounded up to whole cache lines */
+static size_t slot_bytes(uint32_t n)
+{
+    size_t bytes = ((size_t)n + 6) * sizeof(rg_queue_slot);
+    return (bytes + 63) / 64 * 64;
+}
+
 int rg_queue_init(rg_queue *q, uint32_t n)
 {
     q->n = n;
-    q->heap = malloc(((size_t)n + 1) * sizeof *q->heap);
+    q->base = aligned_alloc(64, slot_bytes(n));
     q->pos = malloc((size_t)n * sizeof *q->pos);
-    if (q->heap == NULL || q->pos == NULL) {
+    if (q->base == NULL || q->pos == NULL) {
         rg_queue_free(q);
         return RG_ERR_NOMEM;
     }
-    for (uint32_t i = 0; i < n; i++) {
+    /* children of node i start at 4 i + 1, physically at 4 (i + 1): a cache-line boundary */
+    q->heap = q->base + 3;
+    for (uint32_t i = 0; i < n + 3; i++) {
         q->heap[i].key = INFINITY;
-        q->heap[i].id = i;
+        q->heap[i].id = i < n ? i : n;
         q->heap[i].pad = 0;
-        q->pos[i] = i;
     }
-    q->heap[n].key = INFINITY;
-    q->heap[n].id = n;
-    q->heap[n].pad = 0;
+    for (uint32_t i = 0; i < n; i++)
+        q->pos[i] = i;
     return RG_OK;
 }
 
 void rg_queue_free(rg_queue *q)
 {
-    free(q->heap);
+    free(q->base);
     free(q->pos);
-    q->heap = NULL;
+    q->base = q->heap = NULL;
     q->pos = NULL;
 }
 
 size_t rg_queue_bytes(const rg_queue *q)
 {
-    return ((size_t)q->n + 1) * sizeof *q->heap + (size_t)q->n * sizeof *q->pos;
+    return slot_bytes(q->n) + (size_t)q->n * sizeof *q->pos;
 }
