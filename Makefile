@@ -26,11 +26,12 @@ CTESTS     := $(patsubst tests/kernel/%.c,$(BUILD)/tests/%,$(CTEST_SRC))
 SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: help deps kernel venv run test test-kernel test-python check bench validate clean
+.PHONY: help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean
 .DELETE_ON_ERROR:
 
 help:
-	@echo "make run       build the kernel and run the soda-lime glass case (T, R against tau)"
+	@echo "make run       build, install into .venv and start roughgas-server (API + workers)"
+	@echo "make run-kernel  the kernel alone: the soda-lime glass case, T and R against tau"
 	@echo "make test      build everything and run the kernel's and the Python tests"
 	@echo "make check     the kernel's C tests under AddressSanitizer and UBSan"
 	@echo "make bench     benchmarks (kernel, theory), one JSON line per workload"
@@ -106,7 +107,12 @@ $(BUILD)/rg-run: kernel/bench/run.c $(BUILD)/libroughgas.a
 	@$(CC) $(CFLAGS_KERNEL) $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
 
 # --- use -------------------------------------------------------------------------------------
-run: $(BUILD)/rg-run
+run: venv
+	@mkdir -p data
+	$(VENV)/bin/roughgas-server
+
+# the kernel alone: the soda-lime glass case, T(tau) and R(tau) printed
+run-kernel: $(BUILD)/rg-run
 	$(BUILD)/rg-run
 
 test: test-kernel test-python
@@ -124,6 +130,7 @@ check: $(SANTESTS)
 bench: $(BUILD)/rg-bench venv
 	$(BUILD)/rg-bench
 	$(VPY) service/bench/bench_theory.py
+	$(VPY) service/bench/bench_service.py
 
 validate: $(CTESTS) venv
 	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)

@@ -72,7 +72,8 @@ enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
  *   tc_mode          RG_TC_SMOOTH (beta = -1) or RG_TC_ROUGH (beta = +1)          (SMOOTH)
  *   equilibration    collisions per particle of smooth elastic equilibration before
  *                    tau = 0, [0, 1e6]                                                   (200)
- *   seed             seed of the GSL mt19937 generator (0 is replaced by GSL's default)  (1)
+ *   seed             seed of the GSL mt19937 generator, [0, 2^32 - 1] (mt19937 takes 32 bits;
+ *                    GSL replaces 0 by its default seed 4357)                              (1)
  */
 typedef struct rg_params {
     uint32_t n_particles;

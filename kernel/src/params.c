@@ -121,6 +121,9 @@ int rg_params_check(const rg_params *p, char *msg, size_t len)
     if (p->tc_mode != RG_TC_SMOOTH && p->tc_mode != RG_TC_ROUGH)
         return bad(msg, len, "tc_mode: must be %d (smooth) or %d (rough), got %d", RG_TC_SMOOTH,
                    RG_TC_ROUGH, p->tc_mode);
+    if (p->seed > UINT32_MAX)
+        return bad(msg, len, "seed: must be in [0, 4294967295] (mt19937 is seeded with 32 bits), "
+                   "got %llu", (unsigned long long)p->seed);
     if (!(p->equilibration >= 0.0 && p->equilibration <= 1e6))
         return bad(msg, len, "equilibration: must be in [0, 1e6] collisions per particle, got %g",
                    p->equilibration);

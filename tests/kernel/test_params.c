@@ -34,6 +34,7 @@ static void set_field(rg_params *p, const char *field, double value)
     else if (!strcmp(field, "t_c")) p->t_c = value;
     else if (!strcmp(field, "tc_mode")) p->tc_mode = (int)value;
     else if (!strcmp(field, "equilibration")) p->equilibration = value;
+    else if (!strcmp(field, "seed")) p->seed = (uint64_t)value;
     else {
         fprintf(stderr, "  set_field: unknown field %s\n", field);
         abort();
@@ -143,6 +144,7 @@ static void test_invalid(void)
         {"equilibration", NAN, 0},
         {"equilibration", 2e6, 0},
         {"equilibration", INFINITY, 0},
+        {"seed", 4294967296.0, 0}, /* mt19937 takes 32 bits: a larger seed would alias */
     };
     for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
         rg_params p;

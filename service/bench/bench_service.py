@@ -1,0 +1,196 @@
+"""Benchmarks of the service (issue 4); one JSON line per workload on stdout.
+
+    python service/bench/bench_service.py [--quick]
+
+1. ``paper_end_to_end``: the paper's workload (N = 3250, phi = 0.101, soda-lime glass eps = 0.97,
+   mu = 0.092, beta0 = 0.44, 100 samples to tau_max = 1e5 and 1e6, the paper's range) submitted to a real roughgas-server with one
+   worker, waited for and fetched (job, curve with both theories, histograms), against the bare
+   kernel through the binding doing the same run (create, the same 101 stops, observe at each).
+   Target: ratio <= 1.15.
+2. ``sweep_scaling``: a 16-job sweep on 2 workers against 1 worker (separate databases), jobs per
+   second from submission to the last job done.  Target: speedup >= 1.8 (needs >= 2 free cores).
+3. ``theory_latency``: p50/p90 of GET /theory/critical and /theory/curve (100 points) over 200
+   requests with parameters varied at random (no two alike), and over 200 identical requests.
+   Target: p50 < 30 ms.
+Each server is a subprocess on a free loopback port with a temporary database.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+from roughgas_service.binding import Simulation
+from roughgas_service.worker import sample_times
+
+PAPER = {"n_particles": 3250, "volume_fraction": 0.101, "eps": [0.97], "mu": [0.092],
+         "beta0": [0.44], "samples": 100, "tau_min": 0.01}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    def __init__(self, workers: int, folder: str):
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")}
+        env["ROUGHGAS_LOG_LEVEL"] = "warning"
+        self.log = open(Path(folder) / f"server-{self.port}.log", "wb")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "roughgas_service.server", "--db",
+             str(Path(folder) / f"bench-{self.port}.db"), "--port", str(self.port),
+             "--workers", str(workers)], env=env, stdout=self.log, stderr=subprocess.STDOUT,
+            start_new_session=True)
+        end = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(self.url + "/health").json()["workers_alive"] >= workers:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > end or self.proc.poll() is not None:
+                raise RuntimeError("server did not start")
+            time.sleep(0.1)
+
+    def close(self):
+        self.proc.send_signal(signal.SIGTERM)
+        try:
+            self.proc.wait(30)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        self.log.close()
+
+
+def wait_done(c: httpx.Client, sweep_id: int, poll: float) -> None:
+    while c.get(f"/sweeps/{sweep_id}").json()["state"] not in ("done", "failed", "cancelled"):
+        time.sleep(poll)
+
+
+def bare_kernel(tau_max: float, seed: int) -> float:
+    t0 = time.perf_counter()
+    with Simulation(n_particles=3250, volume_fraction=0.101, eps=0.97, mu=0.092, beta0=0.44,
+                    seed=seed) as sim:
+        for tau in sample_times(0.01, tau_max, 100):
+            sim.run_until(tau)
+            sim.observe()
+    return time.perf_counter() - t0
+
+
+def paper_end_to_end(folder: str, tau_max: float, repeats: int) -> dict:
+    srv = Server(1, folder)
+    try:
+        with httpx.Client(base_url=srv.url, timeout=120) as c:
+            service, bare = [], []
+            for r in range(repeats):
+                t0 = time.perf_counter()
+                out = c.post("/sweeps", json=dict(PAPER, tau_max=tau_max, seed=r + 1,
+                                                  histogram_taus=[tau_max])).json()
+                wait_done(c, out["sweep"]["id"], 0.05)
+                jid = out["job_ids"][0]
+                job = c.get(f"/jobs/{jid}").json()
+                c.get(f"/jobs/{jid}/curve")
+                c.get(f"/jobs/{jid}/histograms")
+                service.append(time.perf_counter() - t0)
+                seed = job["seed"]
+                bare.append(bare_kernel(tau_max, seed))
+    finally:
+        srv.close()
+    s, b = statistics.median(service), statistics.median(bare)
+    return {"workload": "paper_end_to_end", "tau_max": tau_max, "repeats": repeats,
+            "service_s": round(s, 3), "bare_kernel_s": round(b, 3), "ratio": round(s / b, 3),
+            "target": "ratio <= 1.15"}
+
+
+def sweep_scaling(folder: str, tau_max: float) -> dict:
+    body = dict(PAPER, n_particles=2000, eps=[0.97 - 0.001 * i for i in range(16)],
+                tau_max=tau_max, samples=50)
+    rates = {}
+    for workers in (1, 2):
+        srv = Server(workers, folder)
+        try:
+            with httpx.Client(base_url=srv.url, timeout=120) as c:
+                t0 = time.perf_counter()
+                out = c.post("/sweeps", json=body).json()
+                wait_done(c, out["sweep"]["id"], 0.1)
+                rates[workers] = 16 / (time.perf_counter() - t0)
+        finally:
+            srv.close()
+    return {"workload": "sweep_scaling", "jobs": 16, "cores": os.cpu_count(),
+            "jobs_per_s_1_worker": round(rates[1], 3), "jobs_per_s_2_workers": round(rates[2], 3),
+            "speedup": round(rates[2] / rates[1], 3), "target": "speedup >= 1.8"}
+
+
+def theory_latency(folder: str, n: int) -> list[dict]:
+    srv = Server(0, folder)
+    rng = random.Random(7)
+    out = []
+    try:
+        with httpx.Client(base_url=srv.url, timeout=60) as c:
+            c.get("/theory/critical")  # warm up
+            for path, make in (
+                    ("/theory/critical", lambda: {"eps": rng.uniform(0.05, 0.99),
+                                                  "beta0": rng.uniform(-0.9, 0.9)}),
+                    ("/theory/curve", lambda: {"eps": rng.uniform(0.5, 0.99),
+                                               "mu": rng.uniform(0.01, 1.0),
+                                               "beta0": rng.uniform(-0.5, 0.9), "n": 100})):
+                for mode in ("varied", "identical"):
+                    fixed = make()
+                    times = []
+                    for _ in range(n):
+                        params = make() if mode == "varied" else fixed
+                        t0 = time.perf_counter()
+                        r = c.get(path, params=params)
+                        times.append(time.perf_counter() - t0)
+                        assert r.status_code == 200, r.text
+                    ms = np.array(times) * 1e3
+                    out.append({"workload": "theory_latency", "path": path, "params": mode,
+                                "requests": n, "p50_ms": round(float(np.median(ms)), 2),
+                                "p90_ms": round(float(np.percentile(ms, 90)), 2),
+                                "target": "p50 < 30 ms"})
+    finally:
+        srv.close()
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="shorter runs (smoke test)")
+    ap.add_argument("--only", choices=("paper", "scaling", "theory"), action="append",
+                    help="run only these workloads (repeatable)")
+    args = ap.parse_args()
+    only = set(args.only or ("paper", "scaling", "theory"))
+    with tempfile.TemporaryDirectory(prefix="roughgas-bench-") as folder:
+        if "paper" in only:
+            for tau_max in ((1e3,) if args.quick else (1e5, 1e6)):
+                emit(paper_end_to_end(folder, tau_max, 1 if args.quick else 3))
+        if "scaling" in only:
+            emit(sweep_scaling(folder, 1e2 if args.quick else 1e4))
+        if "theory" in only:
+            for line in theory_latency(folder, 20 if args.quick else 200):
+                emit(line)
+    return 0
+
+
+def emit(line: dict) -> None:
+    line["load_avg_1m"] = round(os.getloadavg()[0], 2)  # other work on the machine skews it
+    print(json.dumps(line), flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,211 @@
+"""Summary statistics of a simulated cooling curve, and the theory beside it.  Pure functions of
+numpy arrays (no I/O); the worker calls ``summarize`` when a job ends and the API calls
+``theory_curves`` to put both theories on a job's tau grid.
+
+Late-time exponents.  ``late_exponent(tau, y)`` is the least-squares slope of ln y against ln tau
+over the last decade of the run, tau in [tau_end / 10, tau_end] (at least 3 samples with y > 0,
+otherwise None).
+
+Measured asymptotic behaviour (``classify``), from a_T = d ln T/d ln tau and a_R = d ln R/d ln tau
+over that decade, with d = a_R - a_T = d ln(R/T)/d ln tau:
+  * "undetermined" when an exponent is missing or the gas is not yet cooling algebraically
+    (a_T > -0.5; Haff's law has a_T = -2);
+  * "constant_ratio" when |d| <= 0.25 |a_T|: R/T changes by less than a quarter of the rate at
+    which T decays (both decay with Haff's law, R/T tends to a constant);
+  * "surviving_rotation" when d >= 0.5 |a_T|: R decays at most half as fast as T on a log scale
+    (the smooth phase, where R tends to a constant: a_R -> 0, d -> |a_T|);
+  * "undetermined" in between or when d < -0.25 |a_T| (rotation dying faster than T: a transient).
+The thresholds leave a gap on purpose: a run that ends in the middle of a crossover is not forced
+into either class.
+
+Deviation from theory: (simulation - theory) / theory at every sample with tau >= tau_min where the
+theory's value is > 0; the summary keeps the value at the last sample and the largest magnitude.
+The theory is not applicable with cohesion > 0 (neither variant models it) and, for the "paper"
+variant, with a roughness floor beta_min > -1; its entry then carries an ``error`` instead.  The
+t_c rule is ignored by the theory (it changes a negligible fraction of collisions in a dilute gas;
+the count is in the summary).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import theory as th
+
+THEORIES = ("paper", "consistent")
+CONSTANT_RATIO_TOL = 0.25
+SURVIVING_MIN = 0.5
+COOLING_MIN = -0.5
+
+
+def late_exponent(tau: np.ndarray, y: np.ndarray, decades: float = 1.0) -> float | None:
+    """d ln y / d ln tau over the last ``decades`` decades (least squares); None if < 3 points."""
+    tau = np.asarray(tau, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ok = (tau > 0) & (y > 0) & np.isfinite(y)
+    if not ok.any():
+        return None
+    end = tau[ok].max()
+    sel = ok & (tau >= end / 10.0**decades)
+    if sel.sum() < 3:
+        return None
+    x, z = np.log(tau[sel]), np.log(y[sel])
+    if np.ptp(x) == 0.0:
+        return None
+    slope = np.polyfit(x, z, 1)[0]
+    return float(slope)
+
+
+def classify(a_T: float | None, a_R: float | None) -> str:
+    """"constant_ratio", "surviving_rotation" or "undetermined" (criterion in the module doc)."""
+    if a_T is None or a_R is None or not (math.isfinite(a_T) and math.isfinite(a_R)):
+        return "undetermined"
+    if a_T > COOLING_MIN:
+        return "undetermined"
+    d = a_R - a_T
+    if abs(d) <= CONSTANT_RATIO_TOL * abs(a_T):
+        return "constant_ratio"
+    if d >= SURVIVING_MIN * abs(a_T):
+        return "surviving_rotation"
+    return "undetermined"
+
+
+def histogram(values: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """(edges, counts, excluded): ``bins`` equal bins spanning the finite values (a unit-wide
+    range around them when they are all equal); non-finite values are excluded and counted."""
+    values = np.asarray(values, dtype=float).ravel()
+    finite = values[np.isfinite(values)]
+    excluded = int(values.size - finite.size)
+    if finite.size == 0:
+        lo, hi = 0.0, 1.0
+    else:
+        lo, hi = float(finite.min()), float(finite.max())
+        if hi <= lo:
+            lo, hi = lo - 0.5, hi + 0.5
+    counts, edges = np.histogram(finite, bins=int(bins), range=(lo, hi))
+    return edges.astype(float), counts.astype(float), excluded
+
+
+def ln_abs_w_histogram(w: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Histogram of ln |w| over particles; particles with w = 0 (no logarithm) are excluded."""
+    mag = np.linalg.norm(np.asarray(w, dtype=float).reshape(-1, 3), axis=1)
+    with np.errstate(divide="ignore"):
+        return histogram(np.where(mag > 0, np.log(np.where(mag > 0, mag, 1.0)), -np.inf), bins)
+
+
+def speed_histogram(v: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Histogram of |v| over particles."""
+    return histogram(np.linalg.norm(np.asarray(v, dtype=float).reshape(-1, 3), axis=1), bins)
+
+
+def relative_deviation(sim: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """(sim - ref) / ref where ref > 0, NaN elsewhere."""
+    sim, ref = np.asarray(sim, dtype=float), np.asarray(ref, dtype=float)
+    out = np.full(sim.shape, np.nan)
+    ok = ref > 0
+    out[ok] = (sim[ok] - ref[ok]) / ref[ok]
+    return out
+
+
+def _theory_args(params: Mapping[str, Any]) -> dict[str, Any]:
+    mu = params["mu"]
+    mu = math.inf if mu in ("inf", math.inf) else float(mu)
+    return {"eps": float(params["eps"]), "mu": mu, "beta0": float(params["beta0"]),
+            "q": float(params.get("q", 0.4)), "beta_min": float(params.get("beta_min", -1.0))}
+
+
+def theory_applicable(params: Mapping[str, Any], theory: str) -> str | None:
+    """None if the theory variant models these parameters, else the reason it does not."""
+    if float(params.get("cohesion", 0.0)) > 0.0:
+        return "the HCS theory does not model cohesion (cohesion > 0)"
+    if theory == "paper" and float(params.get("beta_min", -1.0)) > -1.0:
+        return "the paper's theory has no roughness floor (beta_min > -1); use 'consistent'"
+    return None
+
+
+def theory_curves(params: Mapping[str, Any], tau: np.ndarray) -> dict[str, dict[str, Any]]:
+    """For each theory: {"T": array, "R": array} on the grid tau from T(0) = 1, R(0) = 0 (the
+    kernel's initial state), or {"error": reason}."""
+    args = _theory_args(params)
+    tau = np.asarray(tau, dtype=float)
+    out: dict[str, dict[str, Any]] = {}
+    for name in THEORIES:
+        reason = theory_applicable(params, name)
+        if reason:
+            out[name] = {"error": reason}
+            continue
+        try:
+            kw = dict(args)
+            if name == "paper":
+                kw.pop("beta_min")
+            c = th.curve(tau=tau, R0=0.0, theory=name, **kw)
+            out[name] = {"T": np.asarray(c.T, dtype=float), "R": np.asarray(c.R, dtype=float)}
+        except (ValueError, RuntimeError) as exc:
+            out[name] = {"error": str(exc)}
+    return out
+
+
+def _finite(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _max_abs(a: np.ndarray) -> float | None:
+    a = a[np.isfinite(a)]
+    return float(np.max(np.abs(a))) if a.size else None
+
+
+def _last(a: np.ndarray) -> float | None:
+    a = a[np.isfinite(a)]
+    return float(a[-1]) if a.size else None
+
+
+def summarize(curves: Mapping[str, np.ndarray], params: Mapping[str, Any],
+              theory: Mapping[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+    """The summary of a finished job from its recorded curves (keys tau, T, R,
+    collisions_per_particle, collisions, sliding, sticking, floored, tc_elastic) and its
+    parameters (eps, mu, beta0, q, beta_min, cohesion, tau_min); ``theory`` is
+    ``theory_curves(params, tau)`` when the caller has it already."""
+    tau, T, R = (np.asarray(curves[k], dtype=float) for k in ("tau", "T", "R"))
+    a_T, a_R = late_exponent(tau, T), late_exponent(tau, R)
+    measured = classify(a_T, a_R)
+    end = float(tau.max()) if tau.size else 0.0
+    summary: dict[str, Any] = {
+        "final": {"tau": float(tau[-1]), "T": float(T[-1]), "R": float(R[-1]),
+                  "R_over_T": float(R[-1] / T[-1]) if T[-1] > 0 else None,
+                  "collisions_per_particle": float(curves["collisions_per_particle"][-1])},
+        "counts": {k: int(curves[k][-1]) for k in ("collisions", "sliding", "sticking",
+                                                     "floored", "tc_elastic") if k in curves},
+        "exponents": {"T": a_T, "R": a_R, "window": [end / 10.0, end]},
+        "measured": measured,
+        "theory": {},
+    }
+    args = _theory_args(params)
+    tau_min = float(params.get("tau_min", 0.0))
+    late = tau >= tau_min
+    curves_th = theory if theory is not None else theory_curves(params, tau)
+    for name in THEORIES:
+        entry: dict[str, Any] = {}
+        if "error" in curves_th[name]:
+            summary["theory"][name] = dict(curves_th[name])
+            continue
+        try:
+            a = th.asymptote(eps=args["eps"], mu=args["mu"], beta0=args["beta0"], q=args["q"],
+                             theory=name, R0=0.0)
+            entry.update(phase=a.phase, reached=a.reached, ratio=_finite(a.ratio),
+                         zeros=[float(z) for z in a.zeros], mu1=_finite(a.mu1),
+                         mu2=_finite(a.mu2),
+                         agrees=(measured == a.reached) if measured != "undetermined" else None)
+            if args["beta_min"] > -1.0:
+                entry["note"] = "phase and ratio ignore the roughness floor"
+        except (ValueError, RuntimeError) as exc:
+            entry["asymptote_error"] = str(exc)
+        tT, tR = curves_th[name]["T"], curves_th[name]["R"]
+        dT = relative_deviation(T[late], tT[late])
+        dR = relative_deviation(R[late], tR[late])
+        entry.update(final_T=float(tT[-1]), final_R=float(tR[-1]),
+                     deviation={"T_final": _last(dT), "R_final": _last(dR),
+                                "T_max_abs": _max_abs(dT), "R_max_abs": _max_abs(dR)})
+        summary["theory"][name] = entry
+    return summary

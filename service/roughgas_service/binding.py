@@ -1,0 +1,317 @@
+"""The roughgas kernel as a Python object: ``Simulation``, ``collide`` and ``kernel_version``.
+
+The only module that touches cffi's compiled module ``roughgas_service._kernel``, which is built by
+``_build_kernel.py`` with the kernel's static archive linked in (see there): importing this module
+needs nothing at run time but the system's GSL.  Usable on its own, e.g. in a notebook::
+
+    from roughgas_service.binding import Simulation
+    with Simulation(n_particles=500, eps=0.9, mu=0.2, beta0=0.5, seed=3) as sim:
+        sim.run_until(10.0)
+        obs = sim.observe()          # frozen dataclass: tau, T, R, collisions, sliding, ...
+        v = sim.velocities()         # numpy (N, 3), a copy
+
+Units are the kernel's (``roughgas.h``): sphere diameter 1, mass 1, T_tr(0) = 1, the reduced time
+tau.  Kernel errors raise ``KernelError`` (``KernelParamError``, also a ``ValueError``, for
+RG_ERR_PARAM) carrying the kernel's code and detail text, which names the offending field.
+
+The kernel releases the GIL during calls (cffi does so for every call), so distinct
+``Simulation`` objects may run in distinct threads; one object must not be used from two threads
+at once.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ._kernel import ffi, lib
+
+_MSG_LEN = 512
+
+TC_MODES = {"smooth": lib.RG_TC_SMOOTH, "rough": lib.RG_TC_ROUGH}
+BRANCHES = {lib.RG_BRANCH_STICKING: "sticking", lib.RG_BRANCH_SLIDING: "sliding",
+            lib.RG_BRANCH_FLOORED: "floored"}
+MAX_PARTICLES = int(lib.RG_MAX_PARTICLES)
+
+#: the rg_params fields, in the order of the C struct, with the kernel's defaults filled in below
+PARAM_FIELDS = ("n_particles", "volume_fraction", "q", "eps", "mu", "beta0", "beta_min",
+                "cohesion", "t_c", "tc_mode", "equilibration", "seed")
+
+
+class KernelError(RuntimeError):
+    """An error returned by the kernel: ``code`` (RG_ERR_*), ``name`` and the detail ``message``."""
+
+    def __init__(self, code: int, message: str):
+        self.code = int(code)
+        self.name = ffi.string(lib.rg_strerror(self.code)).decode()
+        self.message = message or self.name
+        super().__init__(f"{self.name}: {self.message}" if message else self.name)
+
+    def __reduce__(self):  # picklable across processes
+        return (kernel_error, (self.code, self.message))
+
+
+class KernelParamError(KernelError, ValueError):
+    """RG_ERR_PARAM: a parameter is out of range; ``message`` names the field and its range."""
+
+
+def kernel_error(code: int, message: str) -> KernelError:
+    """The exception for a kernel return code: KernelParamError for RG_ERR_PARAM."""
+    cls = KernelParamError if code == lib.RG_ERR_PARAM else KernelError
+    return cls(code, message)
+
+
+def kernel_version() -> str:
+    """The kernel library's version string (RG_VERSION_STRING of the linked build)."""
+    return ffi.string(lib.rg_version()).decode()
+
+
+def kernel_build() -> str:
+    """A fingerprint of the kernel archive linked into this binding (changes with every kernel
+    rebuild, even when the version string does not)."""
+    return ffi.string(lib.roughgas_service_build_id()).decode()
+
+
+def default_params() -> dict[str, Any]:
+    """The kernel's defaults (rg_params_default) as keyword arguments of ``Simulation``."""
+    p = ffi.new("rg_params *")
+    lib.rg_params_default(p)
+    out = {f: getattr(p, f) for f in PARAM_FIELDS}
+    out["tc_mode"] = {v: k for k, v in TC_MODES.items()}[out["tc_mode"]]
+    return out
+
+
+def _fill_params(kwargs: dict[str, Any]):
+    unknown = set(kwargs) - set(PARAM_FIELDS)
+    if unknown:
+        raise TypeError(f"unknown parameter(s): {', '.join(sorted(unknown))}; "
+                        f"known: {', '.join(PARAM_FIELDS)}")
+    p = ffi.new("rg_params *")
+    lib.rg_params_default(p)
+    for name, value in kwargs.items():
+        if value is None:
+            continue
+        if name == "tc_mode":
+            if isinstance(value, str):
+                if value not in TC_MODES:
+                    raise KernelParamError(lib.RG_ERR_PARAM,
+                                           f"tc_mode: must be 'smooth' or 'rough', got {value!r}")
+                value = TC_MODES[value]
+            p.tc_mode = int(value)
+        elif name in ("n_particles", "seed"):
+            iv = int(value)
+            if iv != value:
+                raise KernelParamError(lib.RG_ERR_PARAM, f"{name}: must be an integer, got {value!r}")
+            limit = 2**32 - 1 if name == "n_particles" else 2**64 - 1
+            if not 0 <= iv <= limit:
+                what = f"[2, {MAX_PARTICLES}]" if name == "n_particles" else "[0, 2^64 - 1]"
+                raise KernelParamError(lib.RG_ERR_PARAM, f"{name}: must be in {what}, got {iv}")
+            setattr(p, name, iv)
+        else:
+            setattr(p, name, float(value))
+    return p
+
+
+def check_params(**kwargs) -> None:
+    """Validate parameters exactly as the kernel does (rg_params_check); KernelParamError if not."""
+    p = _fill_params(kwargs)
+    msg = ffi.new("char[]", _MSG_LEN)
+    rc = lib.rg_params_check(p, msg, _MSG_LEN)
+    if rc != lib.RG_OK:
+        raise kernel_error(rc, ffi.string(msg).decode())
+
+
+@dataclass(frozen=True)
+class Observables:
+    """rg_observables: the state at the current time; counters count collisions since tau = 0."""
+    tau: float
+    T: float
+    R: float
+    collisions_per_particle: float
+    collisions: int
+    events: int
+    sliding: int
+    sticking: int
+    floored: int
+    tc_elastic: int
+    max_overlap: float
+
+
+@dataclass(frozen=True)
+class Info:
+    """rg_info: fixed facts about a handle."""
+    n_particles: int
+    box_length: float
+    nu: float
+    contact_g: float
+    cells_per_edge: int
+    bytes: int
+
+
+@dataclass(frozen=True)
+class CollisionInfo:
+    """rg_collision: impact angle gamma in [pi/2, pi], the beta applied and the branch name."""
+    gamma: float
+    beta: float
+    branch: str
+
+
+class Simulation:
+    """One kernel handle (rg_sim).  Keyword arguments mirror rg_params; omitted ones take the
+    kernel's defaults (``default_params()``).  ``mu`` may be ``math.inf`` (constant beta0),
+    ``tc_mode`` is "smooth" or "rough".  Creation equilibrates and starts the clock at tau = 0;
+    it raises KernelParamError naming the field for an invalid parameter."""
+
+    def __init__(self, **params):
+        self.params = dict(default_params(), **{k: v for k, v in params.items() if v is not None})
+        p = _fill_params(params)
+        handle = ffi.new("rg_sim **")
+        rc = lib.rg_create(handle, p)
+        self._sim = handle[0]
+        if rc != lib.RG_OK:
+            message = ffi.string(lib.rg_errmsg(self._sim)).decode() if self._sim != ffi.NULL else ""
+            lib.rg_free(self._sim)
+            self._sim = ffi.NULL
+            raise kernel_error(rc, message)
+        self._obs = ffi.new("rg_observables *")
+        info = ffi.new("rg_info *")
+        self._check(lib.rg_get_info(self._sim, info))
+        self.info = Info(int(info.n_particles), float(info.box_length), float(info.nu),
+                         float(info.contact_g), int(info.cells_per_edge), int(info.bytes))
+        self.n_particles = self.info.n_particles
+
+    # -- lifetime ---------------------------------------------------------------------------
+    def close(self) -> None:
+        """Release the handle (idempotent); the object is unusable afterwards."""
+        if getattr(self, "_sim", ffi.NULL) != ffi.NULL:
+            lib.rg_free(self._sim)
+            self._sim = ffi.NULL
+
+    @property
+    def closed(self) -> bool:
+        return self._sim == ffi.NULL
+
+    def __enter__(self) -> "Simulation":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown
+            pass
+
+    def __repr__(self) -> str:
+        state = "closed" if self.closed else f"tau={self.tau:g}"
+        return f"Simulation(n_particles={self.params['n_particles']}, {state})"
+
+    # -- running ----------------------------------------------------------------------------
+    def _handle(self):
+        if self._sim == ffi.NULL:
+            raise KernelError(lib.RG_ERR_STATE, "the simulation is closed")
+        return self._sim
+
+    def _check(self, rc: int) -> int:
+        if rc < 0:
+            raise kernel_error(rc, ffi.string(lib.rg_errmsg(self._sim)).decode())
+        return rc
+
+    def run_until(self, tau: float, max_collisions: int = 0) -> bool:
+        """Advance to reduced time ``tau``; with ``max_collisions > 0`` stop after that many
+        collisions.  Returns True when tau was reached, False when the budget stopped it (call
+        again to go on).  Stopping never perturbs the trajectory: any sequence of calls ending at
+        tau gives bit-identical state."""
+        if max_collisions < 0:
+            raise ValueError(f"max_collisions: must be >= 0, got {max_collisions}")
+        rc = self._check(lib.rg_run_until(self._handle(), float(tau), int(max_collisions)))
+        return rc == lib.RG_OK
+
+    def observe(self) -> Observables:
+        """The observables at the current time (O(N))."""
+        self._check(lib.rg_observe(self._handle(), self._obs))
+        o = self._obs
+        return Observables(o.tau, o.T, o.R, o.collisions_per_particle, int(o.collisions),
+                           int(o.events), int(o.sliding), int(o.sticking), int(o.floored),
+                           int(o.tc_elastic), o.max_overlap)
+
+    @property
+    def tau(self) -> float:
+        return self.observe().tau
+
+    # -- state ------------------------------------------------------------------------------
+    def _state(self, which: str) -> np.ndarray:
+        n = self.n_particles
+        out = np.empty((n, 3), dtype=np.float64)
+        buf = ffi.cast("double *", ffi.from_buffer(out))
+        args = [ffi.NULL, ffi.NULL, ffi.NULL]
+        args[("positions", "velocities", "angular").index(which)] = buf
+        self._check(lib.rg_get_state(self._handle(), args[0], args[1], args[2], 3 * n))
+        return out
+
+    def positions(self) -> np.ndarray:
+        """Positions at the current time, (N, 3) float64 in [0, box_length), a copy."""
+        return self._state("positions")
+
+    def velocities(self) -> np.ndarray:
+        """Velocities at the current time, (N, 3) float64 in sqrt(T_tr(0)/m), a copy."""
+        return self._state("velocities")
+
+    def angular_velocities(self) -> np.ndarray:
+        """Angular velocities at the current time, (N, 3) float64 in sqrt(T_tr(0)/m)/a, a copy."""
+        return self._state("angular")
+
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(positions, velocities, angular velocities), each (N, 3), from one rg_get_state call."""
+        n = self.n_particles
+        arrays = [np.empty((n, 3), dtype=np.float64) for _ in range(3)]
+        bufs = [ffi.cast("double *", ffi.from_buffer(a)) for a in arrays]
+        self._check(lib.rg_get_state(self._handle(), bufs[0], bufs[1], bufs[2], 3 * n))
+        return arrays[0], arrays[1], arrays[2]
+
+
+def _vec(name: str, x) -> np.ndarray:
+    a = np.array(x, dtype=np.float64)  # a fresh copy: the caller's arrays are never touched
+    if a.ndim not in (1, 2) or a.shape[-1] != 3:
+        raise ValueError(f"{name}: must have shape (3,) or (M, 3), got {a.shape}")
+    return a
+
+
+def collide(n, v1, v2, w1, w2, *, eps: float, mu: float, beta0: float, q: float = 0.4,
+            beta_min: float = -1.0, cohesion: float = 0.0):
+    """Walton's rule (rg_collide) for one pair, or for M pairs given as (M, 3) arrays.
+
+    ``n`` points from sphere 2 to sphere 1 (normalised by the kernel).  Pure: the inputs are not
+    modified.  Returns ``(v1', v2', w1', w2', info)`` with arrays shaped like the inputs and
+    ``info`` a CollisionInfo (one pair) or a list of them (M pairs).  A pair that is not
+    approaching is returned unchanged with gamma = pi/2."""
+    arrays = [_vec(k, x) for k, x in zip(("n", "v1", "v2", "w1", "w2"), (n, v1, v2, w1, w2))]
+    single = all(a.ndim == 1 for a in arrays)
+    m = max(1 if a.ndim == 1 else a.shape[0] for a in arrays)
+    arrays = [np.ascontiguousarray(np.broadcast_to(a, (m, 3))).copy() for a in arrays]
+    p = _fill_params({"eps": eps, "mu": mu, "beta0": beta0, "q": q, "beta_min": beta_min,
+                      "cohesion": cohesion})
+    info = ffi.new("rg_collision *")
+    msg = ffi.new("char[]", _MSG_LEN)
+    bufs = [ffi.cast("double *", ffi.from_buffer(a)) for a in arrays]
+    infos = []
+    for i in range(m):
+        o = 3 * i
+        rc = lib.rg_collide(p, bufs[0] + o, bufs[1] + o, bufs[2] + o, bufs[3] + o, bufs[4] + o,
+                            info, msg, _MSG_LEN)
+        if rc != lib.RG_OK:
+            raise kernel_error(rc, ffi.string(msg).decode())
+        infos.append(CollisionInfo(float(info.gamma), float(info.beta),
+                                   BRANCHES.get(info.branch, str(info.branch))))
+    _, v1o, v2o, w1o, w2o = arrays
+    if single:
+        return v1o[0], v2o[0], w1o[0], w2o[0], infos[0]
+    return v1o, v2o, w1o, w2o, infos
+
+
+__all__ = ["Simulation", "Observables", "Info", "CollisionInfo", "KernelError",
+           "KernelParamError", "collide", "check_params", "default_params", "kernel_version",
+           "kernel_build",
+           "TC_MODES", "MAX_PARTICLES"]

@@ -1,0 +1,49 @@
+"""Configuration of the service: pydantic-settings, every field from a ``ROUGHGAS_`` variable.
+
+``get_settings()`` is cached (functools.lru_cache); ``roughgas-server`` flags (--db, --host,
+--port, --workers, --lease-s) override the environment by being written into it before the first
+call, so the server, its uvicorn app and the worker processes it starts all see one
+configuration.  Tests call ``get_settings.cache_clear()`` after changing the environment.
+"""
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="ROUGHGAS_", extra="ignore",
+                                      validate_default=True)
+
+    db: str = Field("./data/roughgas.db", description="SQLite database file (ROUGHGAS_DB)")
+    host: str = Field("127.0.0.1", description="address the API binds (ROUGHGAS_HOST)")
+    port: int = Field(8000, ge=0, le=65535, description="port of the API (ROUGHGAS_PORT)")
+    workers: int = Field(default_factory=lambda: os.cpu_count() or 1, ge=0, le=1024,
+                         description="worker processes roughgas-server supervises")
+    lease_s: float = Field(30.0, gt=0.0, le=86400.0,
+                           description="job lease in seconds; renewed between chunks")
+    api_token: str | None = Field(None, description="bearer token required by every "
+                                  "mutating endpoint when set (ROUGHGAS_API_TOKEN)")
+    # caps
+    max_jobs_per_sweep: int = Field(10_000, ge=1, le=10_000_000)
+    max_n_particles: int = Field(2_000_000, ge=2, le=268_435_456)
+    max_tau_max: float = Field(1e12, gt=0.0)
+    max_request_bytes: int = Field(1_048_576, ge=1024)
+    max_samples: int = Field(10_000, ge=2)
+    max_snapshot_values: int = Field(4_000_000, ge=1,
+                                     description="cap on n_particles x len(snapshot_taus)")
+    # worker behaviour
+    chunk_s: float = Field(0.5, gt=0.0, le=60.0,
+                           description="a kernel chunk lasts about this long at most")
+    poll_s: float = Field(0.05, gt=0.0, le=60.0, description="idle worker poll interval "
+                          "(a read; the write lock is taken only when there is work)")
+    heartbeat_s: float = Field(2.0, gt=0.0, le=600.0, description="worker heartbeat interval")
+    busy_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="SQLite busy timeout")
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    return Settings()

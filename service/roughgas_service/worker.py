@@ -1,0 +1,323 @@
+"""``roughgas-worker``: a process that claims jobs from storage and runs them through the kernel.
+
+Never a thread of the web server: ``roughgas-server`` starts K of these, and more can join from
+other shells (``roughgas-worker --db PATH``).  One job at a time:
+
+1. ``claim`` a queued job (with a lease of ROUGHGAS_LEASE_S seconds) for this kernel version;
+2. create the Simulation (equilibration cannot be chunked, so a helper thread renews the lease
+   while ``rg_create`` runs);
+3. run in chunks: one ``run_until`` per stop time (the output samples, the histogram and snapshot
+   times) with a collision budget adapted so that a chunk lasts at most about ROUGHGAS_CHUNK_S
+   (0.5 s).  After every chunk the lease is renewed with the progress (tau, collisions); the
+   answer tells of a cancellation ("cancelled") or a lost lease ("lost"), and either stops the
+   kernel there.  SIGTERM/SIGINT also stop at the next chunk: the job is released unchanged to
+   the queue and the worker exits.  Stopping at a chunk never changes the trajectory (the kernel
+   guarantees that run_until sequences are bit-identical), so a rerun gives the same curve;
+4. record, at the sample times tau = 0 and ``samples`` log-spaced times from tau_min to tau_max:
+   tau, T, R, collisions per particle and the cumulative collision, sliding, sticking, floored and
+   t_c-elastic counts; histograms of ln|w| and |v| at ``histogram_taus``; v and w of every particle
+   at ``snapshot_taus``;
+5. ``complete`` with the curves, histograms, snapshots, both theories' curves on the same tau
+   grid (curve names "theory.paper.T" etc.) and ``analysis.summarize``'s summary.
+
+Errors: a KernelError (deterministic: a rerun would fail the same way) fails the job at once with
+the kernel's message; any other exception requeues it (attempts + 1, failed after 3).
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+import traceback
+import uuid
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import analysis
+from .binding import PARAM_FIELDS, KernelError, Simulation, kernel_build, kernel_version
+from .settings import Settings, get_settings
+from .storage import (Histogram, JobRecord, JobResult, SQLiteStorage, Snapshot, Storage,
+                      decode_params)
+
+log = logging.getLogger("roughgas.worker")
+
+CURVE_FIELDS = ("tau", "T", "R", "collisions_per_particle", "collisions", "sliding", "sticking",
+                "floored", "tc_elastic")
+
+
+def sample_times(tau_min: float, tau_max: float, samples: int) -> np.ndarray:
+    """tau = 0 followed by ``samples`` log-spaced times from tau_min to tau_max (both exact)."""
+    grid = np.logspace(math.log10(tau_min), math.log10(tau_max), int(samples))
+    grid[0], grid[-1] = tau_min, tau_max
+    return np.concatenate([[0.0], grid])
+
+
+def kernel_kwargs(params: dict[str, Any], seed: int) -> dict[str, Any]:
+    kw = {k: params[k] for k in PARAM_FIELDS if k in params}
+    kw["seed"] = int(seed)
+    return kw
+
+
+class Stopped(Exception):
+    """The job must stop here: ``reason`` is "cancelled", "lost" or "shutdown"."""
+
+    def __init__(self, reason: str):
+        self.reason = reason
+        super().__init__(reason)
+
+
+@dataclass
+class Plan:
+    """Stop times of a job and what to record at each."""
+    stops: list[float]
+    roles: dict[float, set[str]] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, p: dict[str, Any]) -> "Plan":
+        roles: dict[float, set[str]] = {}
+        for t in sample_times(p["tau_min"], p["tau_max"], p["samples"]):
+            roles.setdefault(float(t), set()).add("sample")
+        for t in p.get("histogram_taus") or []:
+            roles.setdefault(float(t), set()).add("histogram")
+        for t in p.get("snapshot_taus") or []:
+            roles.setdefault(float(t), set()).add("snapshot")
+        return cls(stops=sorted(roles), roles=roles)
+
+
+class _LeaseKeeper:
+    """Renews a lease from a helper thread while the main thread is inside one long kernel call
+    (rg_create's equilibration), which releases the GIL."""
+
+    def __init__(self, worker: "Worker", job_id: int):
+        self.worker, self.job_id = worker, job_id
+        self.status = "ok"
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        interval = max(0.05, self.worker.settings.lease_s / 3.0)
+        while not self._done.wait(interval):
+            status = self.worker.storage.renew(self.job_id, self.worker.id,
+                                               self.worker.settings.lease_s, 0.0, 0)
+            if status != "ok":
+                self.status = status
+                return
+
+    def __enter__(self) -> "_LeaseKeeper":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._done.set()
+        self._thread.join()
+
+
+class Worker:
+    """Claims and runs jobs from ``storage`` until told to stop."""
+
+    def __init__(self, storage: Storage, settings: Settings | None = None,
+                 worker_id: str | None = None, initial_budget: int = 20_000,
+                 min_budget: int = 1_000):
+        self.storage = storage
+        self.initial_budget, self.min_budget = int(initial_budget), int(min_budget)
+        self.settings = settings or get_settings()
+        self.id = worker_id or f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
+        self.kernel_version = kernel_version()
+        self.stop_requested = False
+        self._last_beat = 0.0
+        self.current_job: int | None = None
+
+    # -- loop -----------------------------------------------------------------------------
+    def beat(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if force or now - self._last_beat >= self.settings.heartbeat_s:
+            self.storage.heartbeat(self.id, self.current_job)
+            self._last_beat = now
+
+    def run_forever(self, max_jobs: int | None = None, idle_exit_s: float | None = None) -> int:
+        """Run jobs until stop is requested, ``max_jobs`` were run, or the queue stayed empty for
+        ``idle_exit_s`` seconds.  Returns the number of jobs run."""
+        done = 0
+        idle_since = time.monotonic()
+        self.beat(force=True)
+        try:
+            while not self.stop_requested and (max_jobs is None or done < max_jobs):
+                job = self.storage.claim(self.id, self.settings.lease_s, self.kernel_version)
+                if job is None:
+                    if idle_exit_s is not None and time.monotonic() - idle_since > idle_exit_s:
+                        break
+                    self.beat()
+                    self._sleep(self.settings.poll_s)
+                    continue
+                self.run_job(job)
+                self._after_job()
+                done += 1
+                idle_since = time.monotonic()
+        finally:
+            try:
+                self.storage.remove_worker(self.id)
+            except Exception:  # the database may be gone at shutdown
+                log.exception("could not deregister worker %s", self.id)
+        return done
+
+    def _sleep(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while not self.stop_requested and time.monotonic() < end:
+            time.sleep(min(0.05, max(0.0, end - time.monotonic())))
+
+    # -- one job --------------------------------------------------------------------------
+    def run_job(self, job: JobRecord) -> str:
+        """Run a claimed job to its end; returns "done", "cancelled", "lost", "released",
+        "failed" or "queued" (requeued after an unexpected error)."""
+        self.current_job = job.id
+        self.beat(force=True)
+        log.info("job %d: start (attempt %d)", job.id, job.attempts + 1)
+        try:
+            result = self._execute(job)
+        except Stopped as stop:
+            if stop.reason == "shutdown":
+                self.storage.release(job.id, self.id)
+                return "released"
+            log.info("job %d: %s", job.id, stop.reason)
+            return stop.reason
+        except KernelError as exc:
+            log.error("job %d: kernel error: %s", job.id, exc)
+            return self.storage.fail(job.id, self.id, f"kernel error: {exc}", retry=False) or "lost"
+        except Exception as exc:  # anything else may be transient: retry up to max_attempts
+            log.error("job %d: %s", job.id, traceback.format_exc())
+            return self.storage.fail(job.id, self.id, f"{type(exc).__name__}: {exc}",
+                                     retry=True) or "lost"
+        finally:
+            self.current_job = None
+        if not self.storage.complete(job.id, self.id, result):
+            return "lost"
+        log.info("job %d: done", job.id)
+        return "done"
+
+    def _after_job(self) -> None:
+        try:
+            self.beat(force=True)  # show the worker free at once (/health)
+        except Exception:
+            log.exception("heartbeat failed")
+
+    def _renew(self, job_id: int, tau: float, collisions: int) -> None:
+        status = self.storage.renew(job_id, self.id, self.settings.lease_s, tau, collisions)
+        if status != "ok":
+            raise Stopped(status)
+        if self.stop_requested:
+            raise Stopped("shutdown")
+        self.beat()
+
+    def _execute(self, job: JobRecord) -> JobResult:
+        t_start = time.perf_counter()
+        params = decode_params(job.params)
+        plan = Plan.of(params)
+        bins = int(params.get("histogram_bins", 50))
+        with _LeaseKeeper(self, job.id) as keeper:
+            sim = Simulation(**kernel_kwargs(params, job.seed))
+        with sim:
+            if keeper.status != "ok":
+                raise Stopped(keeper.status)
+            self._renew(job.id, 0.0, 0)
+            rows: list[tuple] = []
+            histograms: list[Histogram] = []
+            snapshots: list[Snapshot] = []
+            budget, chunks = self.initial_budget, 0
+            target_s = self.settings.chunk_s
+            last = sim.observe()
+            for stop in plan.stops:
+                while True:
+                    before = last.collisions
+                    t0 = time.perf_counter()
+                    reached = sim.run_until(stop, budget)
+                    elapsed = time.perf_counter() - t0
+                    last = sim.observe()
+                    chunks += 1
+                    ran = last.collisions - before
+                    if ran > 0 and elapsed > 1e-4:  # adapt the budget to about 0.8 chunk_s
+                        budget = int(min(1e12, max(self.min_budget,
+                                                 0.8 * target_s * ran / elapsed)))
+                    self._renew(job.id, last.tau, last.collisions)
+                    if reached:
+                        break
+                roles = plan.roles[stop]
+                if "sample" in roles:
+                    rows.append((stop, last.T, last.R, last.collisions_per_particle,
+                                 last.collisions, last.sliding, last.sticking, last.floored,
+                                 last.tc_elastic))
+                if roles & {"histogram", "snapshot"}:
+                    _, v, w = sim.state()
+                    if "histogram" in roles:
+                        for name, fn in (("ln_w", analysis.ln_abs_w_histogram),
+                                         ("v", analysis.speed_histogram)):
+                            edges, counts, excluded = fn(w if name == "ln_w" else v, bins)
+                            histograms.append(Histogram(stop, name, edges, counts, excluded))
+                    if "snapshot" in roles:
+                        snapshots.append(Snapshot(stop, v, w))
+            final = sim.observe()
+        data = np.array(rows, dtype=np.float64)
+        curves = {name: np.ascontiguousarray(data[:, i]) for i, name in enumerate(CURVE_FIELDS)}
+        try:
+            theory = analysis.theory_curves(params, curves["tau"])
+            summary = analysis.summarize(curves, params, theory)
+            # both theories on the job's tau grid, stored beside it ("theory.paper.T", ...)
+            for name, entry in theory.items():
+                for k in ("T", "R"):
+                    if k in entry:
+                        curves[f"theory.{name}.{k}"] = np.ascontiguousarray(entry[k])
+        except Exception as exc:  # keep the simulation's results even if the analysis breaks
+            log.exception("job %d: summary failed", job.id)
+            summary = {"error": f"summary failed: {type(exc).__name__}: {exc}"}
+        summary["run"] = {"wall_s": time.perf_counter() - t_start, "chunks": chunks,
+                          "worker": self.id, "kernel_version": self.kernel_version,
+                          "kernel_build": kernel_build(),
+                          "events": final.events, "max_overlap": final.max_overlap}
+        return JobResult(curves=curves, histograms=histograms, snapshots=snapshots,
+                         summary=summary)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="roughgas-worker", description=__doc__.split("\n")[0])
+    parser.add_argument("--db", help="SQLite database (default: ROUGHGAS_DB or ./data/roughgas.db)")
+    parser.add_argument("--lease-s", type=float, help="job lease in seconds (ROUGHGAS_LEASE_S)")
+    parser.add_argument("--max-jobs", type=int, help="exit after this many jobs")
+    parser.add_argument("--idle-exit", type=float, metavar="S",
+                        help="exit when the queue has been empty for S seconds")
+    parser.add_argument("--id", help="worker id (default host:pid:random)")
+    parser.add_argument("--log-level", default=os.environ.get("ROUGHGAS_LOG_LEVEL", "INFO"))
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
+                        format="%(asctime)s %(name)s[%(process)d] %(levelname)s %(message)s")
+    settings = get_settings()
+    overrides = {k: v for k, v in (("db", args.db), ("lease_s", args.lease_s)) if v is not None}
+    if overrides:
+        settings = settings.model_copy(update=overrides)
+    storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
+    worker = Worker(storage, settings, args.id)
+
+    def stop(signum, frame):  # noqa: ARG001
+        worker.stop_requested = True
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    parent = os.environ.get("ROUGHGAS_PARENT_PID")
+    if parent:  # started by roughgas-server: stop when it dies, however it dies
+        from .server import die_with_parent
+        die_with_parent(int(parent))
+    log.info("worker %s on %s (kernel %s, lease %gs)", worker.id, settings.db,
+             worker.kernel_version, settings.lease_s)
+    worker.run_forever(max_jobs=args.max_jobs, idle_exit_s=args.idle_exit)
+    storage.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

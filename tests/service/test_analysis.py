@@ -1,0 +1,76 @@
+"""analysis: late-time exponents, the asymptotic criterion, histograms, deviation, summary."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from roughgas_service import analysis, theory
+
+TAU = np.concatenate([[0.0], np.logspace(-2, 4, 61)])
+
+
+def test_late_exponent_of_power_laws():
+    assert analysis.late_exponent(TAU, (1 + TAU) ** -2.0) == pytest.approx(-2.0, abs=1e-3)
+    assert analysis.late_exponent(TAU, 3 * TAU**0.5 + 0 * TAU) == pytest.approx(0.5)
+    assert analysis.late_exponent(TAU[:3], TAU[:3]) is None  # fewer than 3 points in the decade
+    assert analysis.late_exponent(TAU, np.zeros_like(TAU)) is None
+
+
+@pytest.mark.parametrize("a_T, a_R, want", [
+    (-2.0, -2.0, "constant_ratio"), (-2.0, -1.6, "constant_ratio"), (-2.0, 0.0, "surviving_rotation"),
+    (-2.0, -1.0, "surviving_rotation"), (-2.0, -1.3, "undetermined"), (-2.0, -3.0, "undetermined"),
+    (-0.2, -0.2, "undetermined"), (None, -2.0, "undetermined"), (-2.0, math.nan, "undetermined"),
+])
+def test_classify(a_T, a_R, want):
+    assert analysis.classify(a_T, a_R) == want
+
+
+def test_histograms():
+    w = np.zeros((10, 3))
+    w[5:, 0] = np.exp(np.arange(5))
+    edges, counts, excluded = analysis.ln_abs_w_histogram(w, 4)
+    assert excluded == 5 and counts.sum() == 5 and edges[0] == 0.0 and edges[-1] == 4.0
+    edges, counts, excluded = analysis.speed_histogram(np.ones((6, 3)), 3)
+    assert excluded == 0 and counts.sum() == 6 and edges[0] < math.sqrt(3) < edges[-1]
+    edges, counts, excluded = analysis.histogram(np.array([]), 5)
+    assert counts.sum() == 0 and len(edges) == 6
+
+
+def test_relative_deviation():
+    d = analysis.relative_deviation(np.array([1.1, 2.0, 1.0]), np.array([1.0, 0.0, 2.0]))
+    assert d[0] == pytest.approx(0.1) and math.isnan(d[1]) and d[2] == -0.5
+
+
+def _curves(T, R):
+    n = TAU.size
+    return {"tau": TAU, "T": T, "R": R, "collisions_per_particle": np.linspace(0, 50, n),
+            "collisions": np.arange(n) * 10.0, "sliding": np.arange(n) * 6.0,
+            "sticking": np.arange(n) * 4.0, "floored": np.zeros(n), "tc_elastic": np.zeros(n)}
+
+
+def test_summary_of_the_theory_itself_has_no_deviation():
+    params = {"eps": 0.9, "mu": 0.3, "beta0": 0.5, "q": 0.4, "beta_min": -1.0,
+              "cohesion": 0.0, "tau_min": 0.01}
+    c = theory.curve(eps=0.9, mu=0.3, beta0=0.5, tau=TAU, theory="consistent")
+    s = analysis.summarize(_curves(c.T, c.R), params)
+    assert s["final"]["T"] == c.T[-1] and s["counts"]["sliding"] == 6 * (TAU.size - 1)
+    assert s["exponents"]["T"] == pytest.approx(-2.0, abs=0.05)
+    assert s["measured"] == "constant_ratio"
+    con = s["theory"]["consistent"]
+    assert abs(con["deviation"]["T_max_abs"]) < 1e-9 and abs(con["deviation"]["R_final"]) < 1e-9
+    assert con["reached"] == "constant_ratio" and con["agrees"] is True
+    assert s["theory"]["paper"]["phase"] in ("rough", "intermediate", "smooth")
+
+
+def test_surviving_rotation_and_inapplicable_theory():
+    T = (1 + 0.1 * TAU) ** -2.0
+    R = 0.1 + 0.0 * TAU
+    params = {"eps": 0.3, "mu": 0.01, "beta0": 0.5, "cohesion": 0.5, "tau_min": 0.01}
+    s = analysis.summarize(_curves(T, R), params)
+    assert s["measured"] == "surviving_rotation"
+    assert "cohesion" in s["theory"]["paper"]["error"]
+    s = analysis.summarize(_curves(T, R), dict(params, cohesion=0.0, beta_min=-0.5))
+    assert "roughness floor" in s["theory"]["paper"]["error"]
+    assert "deviation" in s["theory"]["consistent"]

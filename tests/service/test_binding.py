@@ -1,0 +1,216 @@
+"""The cffi binding: Simulation, collide, errors, snapshots, chunking, determinism."""
+from __future__ import annotations
+
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+from roughgas_service import binding
+from roughgas_service.binding import (KernelError, KernelParamError, Simulation, check_params,
+                                      collide, default_params, kernel_version)
+
+SMALL = dict(n_particles=300, equilibration=20.0, seed=7)
+
+
+def test_kernel_version_and_defaults():
+    assert kernel_version() == "0.1.0"
+    d = default_params()
+    assert d["n_particles"] == 3250 and d["volume_fraction"] == 0.101 and d["tc_mode"] == "smooth"
+    assert d["mu"] == 0.092 and d["beta0"] == 0.44 and d["beta_min"] == -1.0
+
+
+@pytest.mark.parametrize("kw, field", [
+    ({"eps": 1.5}, "eps"), ({"q": 0.0}, "q"), ({"mu": -1.0}, "mu"), ({"beta0": -1.0}, "beta0"),
+    ({"beta_min": 0.9}, "beta_min"), ({"n_particles": 1}, "n_particles"),
+    ({"volume_fraction": 0.6}, "volume_fraction"), ({"t_c": -1.0}, "t_c"),
+    ({"equilibration": 2e6}, "equilibration"), ({"cohesion": math.inf}, "cohesion"),
+    ({"tc_mode": "bumpy"}, "tc_mode"), ({"eps": math.nan}, "eps"),
+])
+def test_errors_carry_the_kernel_message(kw, field):
+    with pytest.raises(KernelParamError) as info:
+        Simulation(**dict(SMALL, **kw))
+    err = info.value
+    assert isinstance(err, ValueError) and isinstance(err, KernelError)
+    assert err.code == -1 and err.name == "invalid parameter"
+    assert err.message.startswith(field + ":"), err.message
+    assert field in str(err)
+    with pytest.raises(KernelParamError):
+        check_params(**dict(SMALL, **kw))
+    clone = pickle.loads(pickle.dumps(err))
+    assert type(clone) is KernelParamError and clone.message == err.message
+
+
+def test_volume_fraction_message_names_the_range():
+    with pytest.raises(KernelParamError, match=r"volume_fraction: must be in \(0, "):
+        Simulation(n_particles=8, volume_fraction=0.3)
+
+
+def test_unknown_parameter_is_a_type_error():
+    with pytest.raises(TypeError, match="unknown parameter"):
+        Simulation(n_particles=300, temperature=2.0)
+
+
+def test_run_until_errors_and_close():
+    sim = Simulation(**SMALL)
+    assert sim.run_until(1.0)
+    with pytest.raises(KernelError) as info:
+        sim.run_until(0.5)  # in the past
+    assert info.value.code == -3 and "tau" in info.value.message
+    assert not isinstance(info.value, ValueError)
+    sim.close()
+    sim.close()  # idempotent
+    assert sim.closed
+    with pytest.raises(KernelError, match="closed"):
+        sim.observe()
+
+
+def test_observe_info_and_state_shapes():
+    with Simulation(**SMALL) as sim:
+        o0 = sim.observe()
+        assert o0.tau == 0.0 and o0.collisions == 0 and abs(o0.T - 1.0) < 1e-12 and o0.R == 0.0
+        info = sim.info
+        assert info.n_particles == 300 and info.box_length > 3 and info.nu > 0
+        sim.run_until(2.0)
+        o = sim.observe()
+        with pytest.raises(Exception):
+            o.T = 3.0  # frozen
+        assert o.collisions > 0 and o.sliding + o.sticking + o.floored + o.tc_elastic == \
+            o.collisions
+        assert o.collisions_per_particle == pytest.approx(2 * o.collisions / 300)
+        x, v, w = sim.positions(), sim.velocities(), sim.angular_velocities()
+        for a in (x, v, w):
+            assert a.shape == (300, 3) and a.dtype == np.float64 and a.flags.c_contiguous
+        assert np.all((x >= 0) & (x < info.box_length))
+        # T and R from the arrays agree with the kernel's observables (m = 1, I = q/4)
+        assert np.sum(v * v) / (3 * 300) == pytest.approx(o.T, rel=1e-12)
+        assert 0.25 * 0.4 * np.sum(w * w) / (3 * 300) == pytest.approx(o.R, rel=1e-12)
+        x2, v2, w2 = sim.state()
+        np.testing.assert_array_equal(x, x2)
+        np.testing.assert_array_equal(v, v2)
+        np.testing.assert_array_equal(w, w2)
+        v[:] = 0.0  # a copy: the kernel's state is untouched
+        assert sim.observe().T == o.T
+
+
+def test_chunked_run_is_bit_identical_to_a_straight_run():
+    kw = dict(SMALL, eps=0.9, mu=0.2, beta0=0.5)
+    with Simulation(**kw) as straight:
+        straight.run_until(30.0)
+        ref = straight.state(), straight.observe()
+    with Simulation(**kw) as chunked:
+        partial = 0
+        for tau in list(np.logspace(-2, math.log10(30.0), 17)[:-1]) + [30.0]:
+            while not chunked.run_until(tau, max_collisions=97):
+                partial += 1
+        got = chunked.state(), chunked.observe()
+    assert partial > 10
+    for a, b in zip(ref[0], got[0]):
+        np.testing.assert_array_equal(a, b)
+    assert got[1].collisions == ref[1].collisions and got[1].T == ref[1].T
+    assert got[1].R == ref[1].R
+
+
+def test_same_seed_same_run_other_seed_other_run():
+    def final(seed):
+        with Simulation(**dict(SMALL, seed=seed)) as s:
+            s.run_until(5.0)
+            return s.velocities()
+    np.testing.assert_array_equal(final(11), final(11))
+    assert not np.array_equal(final(11), final(12))
+
+
+def test_infinite_mu_and_rough_tc_mode():
+    with Simulation(**dict(SMALL, mu=math.inf, tc_mode="rough", t_c=1e-3)) as s:
+        s.run_until(5.0)
+        o = s.observe()
+        assert o.sliding == 0 and o.sticking + o.tc_elastic == o.collisions
+    assert Simulation(**SMALL).params["mu"] == 0.092
+
+
+# ----------------------------------------------------------------------------- collide
+Q = 0.4
+
+
+def numpy_rule(n, v1, v2, w1, w2, eps, mu, beta0, beta_min=-1.0, cohesion=0.0, q=Q):
+    """Eq. (Deltas) with beta(gamma) of eqs. (betagamma), (betax), the roughness floor and the
+    cohesion law (NOTES.md), transcribed as in test_theory.py's Monte Carlo, a = m = 1."""
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    v12 = v1 - v2
+    vn = np.einsum("ij,ij->i", n, v12)
+    g = v12 + 0.5 * np.cross(n, w1 + w2)
+    gn = np.einsum("ij,ij->i", n, g)
+    gt = g - gn[:, None] * n
+    gt_abs = np.linalg.norm(gt, axis=1)
+    cot = gn / gt_abs
+    if math.isinf(mu):
+        b = np.full(len(n), beta0)
+    else:
+        b_star = -1 - (1 + q) / q * mu * ((1 + eps) * cot
+                                          - 2 * cohesion * np.abs(gn) ** -0.2 / gt_abs)
+        b = np.maximum(beta_min, np.minimum(beta0, b_star))
+    eta = (q * (1 + b) / (2 * (1 + q)))[:, None]
+    dv = -(1 + eps) / 2 * vn[:, None] * n - eta * gt
+    dw = 2 * eta / q * np.cross(n, g)
+    approaching = (vn < 0)[:, None]
+    return (np.where(approaching, v1 + dv, v1), np.where(approaching, v2 - dv, v2),
+            np.where(approaching, w1 + dw, w1), np.where(approaching, w2 + dw, w2), b)
+
+
+@pytest.mark.parametrize("eps, mu, beta0, beta_min, cohesion", [
+    (0.9, 0.1, 0.5, -1.0, 0.0), (0.3, 0.2, 0.5, -0.5, 0.0), (0.97, 0.092, 0.44, -1.0, 0.0),
+    (0.8, 0.05, 1.0, -0.7, 0.0), (0.9, math.inf, 0.44, -1.0, 0.0), (0.7, 0.3, 0.2, -1.0, 0.3),
+    (1.0, 0.0, -0.9, -1.0, 0.0),
+])
+def test_collide_matches_numpy_transcription(eps, mu, beta0, beta_min, cohesion):
+    rng = np.random.default_rng(42)
+    m = 2000
+    n = rng.normal(size=(m, 3))
+    v1, v2 = rng.normal(0, 1.0, (2, m, 3))
+    w1, w2 = rng.normal(0, 2.0, (2, m, 3))
+    kw = dict(eps=eps, mu=mu, beta0=beta0, beta_min=beta_min, cohesion=cohesion)
+    got = collide(n, v1, v2, w1, w2, **kw)
+    want = numpy_rule(n, v1, v2, w1, w2, **kw)
+    for a, b in zip(got[:4], want[:4]):
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-12)
+    infos = got[4]
+    approaching = np.einsum("ij,ij->i", n, v1 - v2) < 0
+    betas = np.array([i.beta for i in infos])
+    np.testing.assert_allclose(betas[approaching], want[4][approaching], rtol=1e-12, atol=1e-12)
+    branches = {i.branch for i, a in zip(infos, approaching) if a}
+    assert branches <= {"sticking", "sliding", "floored"}
+    if beta_min > -1.0:
+        assert "floored" in branches
+    gammas = np.array([i.gamma for i in infos])
+    assert np.all((gammas >= math.pi / 2) & (gammas <= math.pi))
+    np.testing.assert_allclose(gammas[~approaching], math.pi / 2)
+
+
+def test_collide_conserves_momentum_and_is_pure():
+    rng = np.random.default_rng(1)
+    n, v1, v2, w1, w2 = rng.normal(size=(5, 3))
+    v1 = -n + 0.1 * v1  # approaching
+    copies = [a.copy() for a in (n, v1, v2, w1, w2)]
+    a1, a2, b1, b2, info = collide(n, v1, v2, w1, w2, eps=0.8, mu=0.3, beta0=0.5)
+    for a, b in zip(copies, (n, v1, v2, w1, w2)):
+        np.testing.assert_array_equal(a, b)  # inputs untouched
+    np.testing.assert_allclose(a1 + a2, v1 + v2, atol=1e-14)
+    assert a1.shape == (3,) and isinstance(info, binding.CollisionInfo)
+    # angular momentum about the contact point: I (w1 + w2) + r x m v, with r = +-n/2
+    nn = n / np.linalg.norm(n)
+    L = lambda va, vb, wa, wb: 0.1 * (wa + wb) + np.cross(0.5 * nn, va) + np.cross(-0.5 * nn, vb)
+    np.testing.assert_allclose(L(a1, a2, b1, b2), L(v1, v2, w1, w2), atol=1e-13)
+    # n.g' = -eps n.g  (eq. rauku4)
+    g = lambda va, vb, wa, wb: va - vb + 0.5 * np.cross(nn, wa + wb)
+    assert nn @ g(a1, a2, b1, b2) == pytest.approx(-0.8 * (nn @ g(v1, v2, w1, w2)))
+
+
+def test_collide_errors():
+    z = np.zeros(3)
+    with pytest.raises(KernelParamError, match="eps"):
+        collide([1, 0, 0], z, z, z, z, eps=2.0, mu=0.1, beta0=0.5)
+    with pytest.raises(KernelError, match="n: must be"):
+        collide([0, 0, 0], z, z, z, z, eps=0.5, mu=0.1, beta0=0.5)
+    with pytest.raises(ValueError, match="shape"):
+        collide([1, 0], z, z, z, z, eps=0.5, mu=0.1, beta0=0.5)

@@ -1,0 +1,109 @@
+"""Request models: bounds, mu as number or "inf", cross-field rules, caps, expansion."""
+from __future__ import annotations
+
+import math
+
+import pytest
+from pydantic import ValidationError
+
+from roughgas_service.models import ALLOWED, CurveQuery, FieldProblem, SweepRequest
+from roughgas_service.settings import Settings
+from roughgas_service.storage import replica_seed
+
+
+def fields_of(exc: ValidationError) -> set[str]:
+    out = set()
+    for e in exc.errors():
+        loc = [p for p in e["loc"] if isinstance(p, str) and not p.startswith("function-")]
+        out.add(loc[0] if loc else e["msg"].split(":")[0].replace("Value error, ", ""))
+    return out
+
+
+def test_defaults_are_the_paper_case():
+    r = SweepRequest()
+    assert r.eps == [0.97] and r.mu == [0.092] and r.beta0 == [0.44] and r.n_particles == 3250
+    assert r.volume_fraction == 0.101 and r.tau_min == 0.01 and r.replicas == 1
+
+
+@pytest.mark.parametrize("mu, want", [("inf", math.inf), ("Infinity", math.inf), (0, 0.0),
+                                      (0.5, 0.5), (float("inf"), math.inf)])
+def test_mu_numbers_or_inf(mu, want):
+    r = SweepRequest(mu=[mu])
+    assert r.mu == [want]
+    dumped = r.model_dump(mode="json")["mu"]
+    assert dumped == (["inf"] if want == math.inf else [want])
+
+
+@pytest.mark.parametrize("body, field", [
+    ({"eps": [1.2]}, "eps"), ({"eps": [math.nan]}, "eps"), ({"mu": [-0.1]}, "mu"),
+    ({"mu": ["big"]}, "mu"), ({"mu": [math.nan]}, "mu"), ({"beta0": [-1.0]}, "beta0"),
+    ({"beta_min": [-1.5]}, "beta_min"), ({"cohesion": [-1]}, "cohesion"),
+    ({"n_particles": 1}, "n_particles"), ({"n_particles": 300.5}, "n_particles"),
+    ({"n_particles": "300"}, "n_particles"), ({"n_particles": True}, "n_particles"),
+    ({"volume_fraction": 0}, "volume_fraction"), ({"q": 1.5}, "q"), ({"tau_max": -1}, "tau_max"),
+    ({"tau_max": math.inf}, "tau_max"), ({"samples": 1}, "samples"), ({"replicas": 0}, "replicas"),
+    ({"seed": -1}, "seed"), ({"priority": 5000}, "priority"), ({"force": "yes"}, "force"),
+    ({"tc_mode": "bumpy"}, "tc_mode"), ({"equilibration": 1e7}, "equilibration"),
+    ({"t_c": -1}, "t_c"), ({"histogram_taus": [-1]}, "histogram_taus"),
+    ({"unknown": 1}, "unknown"), ({"eps": []}, "eps"), ({"histogram_bins": 1}, "histogram_bins"),
+])
+def test_each_field_is_bounded(body, field):
+    with pytest.raises(ValidationError) as info:
+        SweepRequest(**body)
+    assert field in fields_of(info.value)
+
+
+@pytest.mark.parametrize("body, field", [
+    ({"tau_min": 10, "tau_max": 5}, "tau_min"),
+    ({"histogram_taus": [20], "tau_max": 10}, "histogram_taus"),
+    ({"snapshot_taus": [20], "tau_max": 10}, "snapshot_taus"),
+    ({"beta_min": [0.0], "beta0": [0.5, -0.5]}, "beta_min"),
+])
+def test_cross_field_rules(body, field):
+    with pytest.raises(ValidationError) as info:
+        SweepRequest(**body)
+    assert str(info.value).count(field + ":") >= 1
+
+
+def test_allowed_ranges_are_recorded():
+    assert ALLOWED["eps"] == "each value in [0, 1]"
+    assert ALLOWED["beta0"].startswith("each value in (-1, 1]")
+    assert "inf" in ALLOWED["mu"] and ALLOWED["n_particles"].startswith("integer in [2, ")
+
+
+def test_expand_grid_replicas_and_seeds():
+    r = SweepRequest(eps=[0.9, 0.5], mu=[0.1, "inf"], beta0=0.5, replicas=3, seed=9,
+                     n_particles=300, priority=2)
+    specs = r.expand(Settings(), "0.1.0")
+    assert len(specs) == r.n_jobs() == 12
+    assert {s.seed for s in specs} == {replica_seed(9, i) for i in range(3)}
+    assert {(s.params["eps"], s.params["mu"]) for s in specs} == \
+        {(0.9, 0.1), (0.9, math.inf), (0.5, 0.1), (0.5, math.inf)}
+    assert all(s.priority == 2 and s.kernel_version == "0.1.0" for s in specs)
+    assert len({s.identity for s in specs}) == 12
+
+
+@pytest.mark.parametrize("body, settings, field", [
+    ({"eps": [0.1 * i for i in range(10)], "mu": [0.1] * 2, "replicas": 3},
+     {"max_jobs_per_sweep": 50}, "replicas"),
+    ({"n_particles": 5000}, {"max_n_particles": 4000}, "n_particles"),
+    ({"tau_max": 1e6}, {"max_tau_max": 1e5}, "tau_max"),
+    ({"samples": 500}, {"max_samples": 100}, "samples"),
+    ({"snapshot_taus": [1, 2]}, {"max_snapshot_values": 5000}, "snapshot_taus"),
+    ({"n_particles": 8, "volume_fraction": 0.4}, {}, "volume_fraction"),
+])
+def test_caps_and_kernel_check(body, settings, field):
+    with pytest.raises(FieldProblem) as info:
+        SweepRequest(**body).expand(Settings(**settings), "0.1.0")
+    assert info.value.field == field and field in str(info.value)
+
+
+def test_theory_curve_query():
+    q = CurveQuery(mu="inf", eps=0.9, beta0=0.5)
+    assert q.mu == math.inf
+    with pytest.raises(ValidationError):
+        CurveQuery(beta_min=0.0, theory="paper")
+    with pytest.raises(ValidationError):
+        CurveQuery(tau_min=10, tau_max=1)
+    with pytest.raises(ValidationError):
+        CurveQuery(mu="nan")

@@ -1,0 +1,56 @@
+"""Settings: ROUGHGAS_ variables, defaults, the cache, and the server flags writing them."""
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from roughgas_service.settings import Settings, get_settings
+
+
+@pytest.fixture(autouse=True)
+def clean_env(monkeypatch):
+    for k in list(os.environ):
+        if k.startswith("ROUGHGAS_"):
+            monkeypatch.delenv(k)
+    get_settings.cache_clear()
+    yield
+    get_settings.cache_clear()
+
+
+def test_defaults():
+    s = Settings()
+    assert s.db == "./data/roughgas.db" and s.host == "127.0.0.1" and s.port == 8000
+    assert s.workers == (os.cpu_count() or 1) and s.api_token is None
+    assert s.max_jobs_per_sweep == 10_000 and s.max_n_particles == 2_000_000
+    assert s.lease_s == 30.0 and s.chunk_s == 0.5
+
+
+def test_environment_and_cache(monkeypatch):
+    monkeypatch.setenv("ROUGHGAS_DB", "/tmp/x.db")
+    monkeypatch.setenv("ROUGHGAS_PORT", "9001")
+    monkeypatch.setenv("ROUGHGAS_WORKERS", "3")
+    monkeypatch.setenv("ROUGHGAS_LEASE_S", "2.5")
+    monkeypatch.setenv("ROUGHGAS_API_TOKEN", "t")
+    monkeypatch.setenv("ROUGHGAS_MAX_JOBS_PER_SWEEP", "7")
+    s = get_settings()
+    assert (s.db, s.port, s.workers, s.lease_s, s.api_token, s.max_jobs_per_sweep) == \
+        ("/tmp/x.db", 9001, 3, 2.5, "t", 7)
+    monkeypatch.setenv("ROUGHGAS_PORT", "9002")
+    assert get_settings() is s and get_settings().port == 9001  # cached
+    get_settings.cache_clear()
+    assert get_settings().port == 9002
+
+
+def test_invalid_values_are_refused(monkeypatch):
+    monkeypatch.setenv("ROUGHGAS_PORT", "70000")
+    with pytest.raises(Exception, match="port"):
+        Settings()
+
+
+def test_worker_flags_override(monkeypatch, tmp_path):
+    from roughgas_service import worker
+    monkeypatch.setenv("ROUGHGAS_DB", str(tmp_path / "a.db"))
+    # --max-jobs 0 exits at once; the database named by --db is created and migrated
+    assert worker.main(["--db", str(tmp_path / "b.db"), "--max-jobs", "0"]) == 0
+    assert (tmp_path / "b.db").exists() and not (tmp_path / "a.db").exists()

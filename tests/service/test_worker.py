@@ -1,0 +1,257 @@
+"""The worker: what a job records, determinism under chunking, cancellation, graceful stop,
+kernel errors (in process); and fault tolerance against a real server: kill -9 of a worker in
+the middle of a job, and a whole-server stop and restart in the middle of a sweep."""
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from roughgas_service.models import SweepRequest
+from roughgas_service.settings import Settings
+from roughgas_service.storage import JobSpec, SQLiteStorage
+from roughgas_service.worker import Worker, sample_times
+
+import importlib.util as _ilu
+import pathlib as _pl
+
+# the helpers of this folder's conftest.py, loaded by path: a plain `import conftest` could find
+# another folder's conftest.py first
+_spec = _ilu.spec_from_file_location("service_test_helpers",
+                                     _pl.Path(__file__).with_name("conftest.py"))
+_helpers = _ilu.module_from_spec(_spec)
+_spec.loader.exec_module(_helpers)
+LONG = _helpers.LONG
+SMALL = _helpers.SMALL
+post_sweep = _helpers.post_sweep
+wait_for = _helpers.wait_for
+wait_job = _helpers.wait_job
+wait_sweep = _helpers.wait_sweep
+
+
+@pytest.fixture
+def store(tmp_path):
+    s = SQLiteStorage(tmp_path / "w.db")
+    yield s
+    s.close()
+
+
+def submit(store, **body):
+    req = SweepRequest(**body)
+    return store.create_sweep(req.model_dump(mode="json"), req.seed, req.priority,
+                              req.expand(Settings(), "0.1.0"), force=req.force)
+
+
+def run_one(store, settings=None, wid="w", **kw):
+    w = Worker(store, settings or Settings(lease_s=10.0), wid, **kw)
+    job = store.claim(w.id, w.settings.lease_s, w.kernel_version)
+    assert job is not None
+    return w.run_job(job), job.id
+
+
+def test_sample_times():
+    t = sample_times(0.01, 100.0, 5)
+    assert t[0] == 0.0 and t[1] == 0.01 and t[-1] == 100.0 and len(t) == 6
+    np.testing.assert_allclose(t[1:], [0.01, 0.1, 1, 10, 100])
+
+
+def test_job_records_everything_and_a_chunked_rerun_is_identical(store):
+    body = dict(SMALL, eps=[0.9], mu=[0.1], beta0=[0.5], histogram_taus=[1.0, 50.0],
+                snapshot_taus=[5.0], histogram_bins=20)
+    created = submit(store, **body)
+    state, jid = run_one(store)
+    assert state == "done"
+    job = store.get_job(jid)
+    curve = store.get_curve(jid)
+    assert len(curve["tau"]) == SMALL["samples"] + 1 and curve["tau"][0] == 0.0
+    assert curve["tau"][-1] == SMALL["tau_max"] and curve["T"][0] == pytest.approx(1.0)
+    assert np.all(np.diff(curve["collisions"]) >= 0)
+    for name in ("theory.paper.T", "theory.paper.R", "theory.consistent.T",
+                 "theory.consistent.R"):  # both theories stored on the same grid
+        assert curve[name].shape == curve["tau"].shape and curve[name][0] == pytest.approx(
+            1.0 if name.endswith("T") else 0.0)
+    assert curve["sliding"][-1] + curve["sticking"][-1] + curve["floored"][-1] + \
+        curve["tc_elastic"][-1] == curve["collisions"][-1]
+    hists = store.get_histograms(jid)
+    assert [(h.tau, h.quantity) for h in hists] == [(1.0, "ln_w"), (1.0, "v"), (50.0, "ln_w"),
+                                                    (50.0, "v")]
+    assert all(h.counts.sum() + h.excluded == 300 and len(h.edges) == 21 for h in hists)
+    snaps = store.get_snapshots(jid)
+    assert len(snaps) == 1 and snaps[0].v.shape == (300, 3) and snaps[0].w.shape == (300, 3)
+    s = job.summary
+    for key in ("final", "counts", "exponents", "measured", "theory", "run"):
+        assert key in s
+    assert set(s["theory"]) == {"paper", "consistent"}
+    assert "deviation" in s["theory"]["consistent"] and s["final"]["T"] == curve["T"][-1]
+
+    # the same job again (force), in chunks of a few collisions: bit-identical results
+    again = submit(store, **dict(body, force=True))
+    assert again.new == 1
+    tiny = Settings(lease_s=10.0, chunk_s=1e-4)
+    state, jid2 = run_one(store, tiny, initial_budget=7, min_budget=7)
+    assert state == "done" and jid2 != jid
+    assert store.get_job(jid2).summary["run"]["chunks"] > 2 * job.summary["run"]["chunks"]
+    curve2 = store.get_curve(jid2)
+    for k in curve:
+        np.testing.assert_array_equal(curve[k], curve2[k])
+    np.testing.assert_array_equal(store.get_snapshots(jid2)[0].w, snaps[0].w)
+    assert created.job_ids != again.job_ids
+
+
+def _long_job(store):
+    submit(store, **dict(LONG))
+    w = Worker(store, Settings(lease_s=10.0), "w")
+    job = store.claim(w.id, 10.0, w.kernel_version)
+    return w, job
+
+
+def test_cancellation_stops_within_one_chunk(store):
+    w, job = _long_job(store)
+    marks = {}
+
+    def cancel():
+        wait_for(lambda: store.get_job(job.id).progress_tau > 1.0, 60, what="progress")
+        marks["cancel"] = time.monotonic()
+        store.cancel_job(job.id)
+
+    t = threading.Thread(target=cancel)
+    t.start()
+    state = w.run_job(job)
+    stopped = time.monotonic()
+    t.join()
+    assert state == "cancelled"
+    assert stopped - marks["cancel"] < w.settings.chunk_s + 0.5
+    j = store.get_job(job.id)
+    assert j.state == "cancelled" and j.progress_tau < LONG["tau_max"]
+    assert store.get_curve(job.id) is None
+
+
+def test_graceful_stop_releases_the_job(store):
+    w, job = _long_job(store)
+
+    def stop():
+        wait_for(lambda: store.get_job(job.id).progress_tau > 1.0, 60, what="progress")
+        w.stop_requested = True
+
+    t = threading.Thread(target=stop)
+    t.start()
+    assert w.run_job(job) == "released"
+    t.join()
+    j = store.get_job(job.id)
+    assert j.state == "queued" and j.attempts == 0 and j.lease_owner is None
+
+
+def test_kernel_error_fails_the_job_with_the_kernel_message(store):
+    p = SweepRequest(**SMALL).points()[0]
+    p["volume_fraction"] = 0.5  # beyond phi_max(300): only the kernel knows
+    store.create_sweep({}, 1, 0, [JobSpec(p, 1, "0.1.0")])
+    state, jid = run_one(store)
+    j = store.get_job(jid)
+    assert state == "failed" and j.state == "failed" and j.attempts == 1
+    assert "volume_fraction: must be in (0, " in j.error
+
+
+def test_worker_loop_runs_the_queue(store):
+    submit(store, **dict(SMALL, eps=[0.5, 0.6, 0.7]))
+    w = Worker(store, Settings(lease_s=10.0, poll_s=0.01))
+    assert w.run_forever(idle_exit_s=0.2) == 3
+    assert store.queue_depth()["done"] == 3 and store.workers_alive(60) == []
+
+
+# ----------------------------------------------------------------------------- fault tolerance
+def test_kill9_worker_mid_job_completes_with_the_same_curve(make_server, tmp_path):
+    srv = make_server(workers=2, lease_s=2.0).start()
+    with srv.client() as c:
+        out = post_sweep(c, LONG)
+        jid = out["job_ids"][0]
+        wait_job(c, jid, lambda j: j["state"] == "running" and j["progress"]["tau"] > 1.0,
+                 60, "the job to be running")
+        pid = next(w["pid"] for w in srv.health()["workers"] if w["job_id"] == jid)
+        os.kill(pid, signal.SIGKILL)
+        job = wait_job(c, jid, lambda j: j["state"] == "done", 120, "the job to complete")
+        assert job["attempts"] == 1 and "expired" not in (job["error"] or "")
+        assert job["summary"]["run"]["worker"].split(":")[1] != str(pid)
+        curve = c.get(f"/jobs/{jid}/curve").json()
+        # the supervisor restarted the killed worker
+        wait_for(lambda: srv.health()["workers_alive"] == 2 and pid not in srv.worker_pids(),
+                 30, what="the worker to be restarted")
+    # an uninterrupted run of the same job, in this process
+    ref_store = SQLiteStorage(tmp_path / "ref.db")
+    submit(ref_store, **LONG)
+    state, rid = run_one(ref_store)
+    assert state == "done"
+    ref = ref_store.get_curve(rid)
+    ref_store.close()
+    assert curve["tau"] == ref["tau"].tolist()
+    assert curve["simulation"]["T"] == ref["T"].tolist()
+    assert curve["simulation"]["R"] == ref["R"].tolist()
+    assert curve["simulation"]["collisions"] == ref["collisions"].tolist()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("how", ["sigterm", "kill9_server", "kill9_all"])
+def test_server_stop_and_restart_mid_sweep_loses_nothing(make_server, tmp_path, how):
+    """sigterm: graceful (workers hand their jobs back); kill9_server: SIGKILL of the server
+    process alone (its workers get SIGTERM from the kernel and hand their jobs back);
+    kill9_all: SIGKILL of the server and its workers (their leases expire, attempts + 1)."""
+    db = tmp_path / "restart.db"
+    body = dict(LONG, eps=[0.999, 0.9985, 0.998, 0.9975], tau_max=LONG["tau_max"] / 5)
+    lease = 2.0 if how == "kill9_all" else 30.0
+    srv = make_server(db=db, workers=2, lease_s=lease).start()
+    with srv.client() as c:
+        out = post_sweep(c, body)
+        sid, ids = out["sweep"]["id"], out["job_ids"]
+        wait_for(lambda: (lambda s: s["counts"]["done"] >= 1 and s["counts"]["running"] >= 1)(
+            c.get(f"/sweeps/{sid}").json()), 120, what="one job done, one running")
+        before = {j["id"]: j for j in c.get(f"/sweeps/{sid}/jobs").json()["items"]}
+        workers = srv.worker_pids()
+    if how == "sigterm":
+        assert srv.stop(signal.SIGTERM, timeout=30) == 0
+    elif how == "kill9_server":
+        os.kill(srv.proc.pid, signal.SIGKILL)
+        srv.proc.wait()
+    else:
+        srv.kill_group()
+    wait_for(lambda: not any(_pid_alive(p) for p in workers), 20, what="the workers to exit")
+    conn = sqlite3.connect(db)
+    states = dict(conn.execute("SELECT id, state FROM jobs").fetchall())
+    conn.close()
+    if how != "kill9_all":  # handed back to the queue, not left to expire
+        assert "running" not in states.values()
+    done_before = {i for i, j in before.items() if j["state"] == "done"}
+    running_before = {i for i, j in before.items() if j["state"] == "running"}
+
+    srv2 = make_server(db=db, workers=2, lease_s=lease).start()
+    with srv2.client() as c:
+        sweep = wait_sweep(c, sid, 180)
+        assert sweep["counts"] == {"queued": 0, "running": 0, "done": 4, "failed": 0,
+                                   "cancelled": 0}
+        after = {j["id"]: j for j in c.get(f"/sweeps/{sid}/jobs").json()["items"]}
+        assert sorted(after) == sorted(ids)
+        for i in done_before:  # finished jobs were not run again
+            assert after[i]["finished_at"] == before[i]["finished_at"]
+            assert after[i]["attempts"] == 0
+        for i in set(ids) - done_before:
+            want = 1 if how == "kill9_all" and i in running_before else 0
+            assert after[i]["attempts"] == want, (how, i, after[i])
+        assert c.get("/health").json()["jobs"]["done"] == 4
+    conn = sqlite3.connect(db)
+    assert conn.execute("SELECT COUNT(*) FROM jobs").fetchone()[0] == 4
+    assert conn.execute("SELECT COUNT(DISTINCT job_id) FROM curves").fetchone()[0] == 4
+    conn.close()
