@@ -26,7 +26,7 @@ CTESTS     := $(patsubst tests/kernel/%.c,$(BUILD)/tests/%,$(CTEST_SRC))
 SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean
+.PHONY: docker help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean
 .DELETE_ON_ERROR:
 
 help:
@@ -36,6 +36,7 @@ help:
 	@echo "make check     the kernel's C tests under AddressSanitizer and UBSan"
 	@echo "make bench     benchmarks (kernel, theory), one JSON line per workload"
 	@echo "make validate  slow physics validations (minutes)"
+	@echo "make docker    build the container image (needs a Docker engine)"
 	@echo "make clean     remove build products"
 
 # --- set-up ---------------------------------------------------------------------------------
@@ -135,6 +136,10 @@ bench: $(BUILD)/rg-bench venv
 validate: $(CTESTS) venv
 	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)
 	$(VPY) -m pytest tests -q -m slow
+
+# the container image; there is no container engine on the development machines or in CI
+docker:
+	docker build -f docker/Dockerfile -t roughgas:latest .
 
 clean:
 	rm -rf $(BUILD)

@@ -11,7 +11,7 @@
 /* The cell edge is at least a (1 + RG_CELL_MARGIN). */
 #define RG_CELL_MARGIN 1e-6
 
-int rg_cells_init(rg_cells *c, uint32_t n, double box)
+uint32_t rg_cells_per_edge(uint32_t n, double box)
 {
     double m = floor(box / (1.0 + RG_CELL_MARGIN));
     if (m < 3.0)
@@ -23,7 +23,13 @@ int rg_cells_init(rg_cells *c, uint32_t n, double box)
     double cap = fmin(fmax(3.0, floor(cbrt(8.0 * (double)n))), (double)(1u << RG_COORD_BITS));
     if (m > cap)
         m = cap;
-    c->m = (uint32_t)m;
+    return (uint32_t)m;
+}
+
+int rg_cells_init(rg_cells *c, uint32_t n, double box)
+{
+    c->m = rg_cells_per_edge(n, box);
+    double m = (double)c->m;
     c->box = box;
     c->width = box / m;
     size_t ncell = (size_t)c->m * c->m * c->m;

@@ -124,6 +124,7 @@ double rg_phi_max(uint32_t n);
 int rg_check_rule_params(const rg_params *p, char *msg, size_t len);
 
 /* cells.c */
+uint32_t rg_cells_per_edge(uint32_t n, double box);
 int rg_cells_init(rg_cells *c, uint32_t n, double box);
 void rg_cells_free(rg_cells *c);
 uint32_t rg_cells_locate(const rg_cells *c, const double x[3]);

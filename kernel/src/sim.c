@@ -5,6 +5,7 @@
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "internal.h"
 
@@ -71,6 +72,40 @@ static double rotational(const rg_sim *s)
     return 0.25 * s->params.q * sum / (3.0 * (double)s->n);
 }
 
+/*
+ * Heap memory that creating a handle of n particles at volume fraction phi takes: what the handle
+ * holds (rg_get_info's bytes) plus the lattice index arrays of the preparation.
+ */
+static double bytes_needed(uint32_t n, double phi)
+{
+    double m = (double)rg_cells_per_edge(n, rg_box_length(n, phi));
+    double k = (double)rg_lattice_side(n);
+    double per_particle = (double)(sizeof(rg_particle) + 3 * sizeof(double) + sizeof(double) +
+                                   sizeof(rg_prediction) + 2 * sizeof(uint32_t) +
+                                   sizeof(rg_queue_slot) + sizeof(uint32_t) + sizeof(uint32_t));
+    return (double)n * per_particle + (m * m * m + k * k * k) * (double)sizeof(uint32_t);
+}
+
+/*
+ * N too large for this machine: refuse it up front, because with memory overcommit a huge
+ * allocation may succeed and the process be killed later when the memory is touched.
+ */
+static int check_memory(rg_sim *s, const rg_params *p)
+{
+    long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+    if (pages <= 0 || page <= 0)
+        return RG_OK;
+    double physical = (double)pages * (double)page;
+    double need = bytes_needed(p->n_particles, p->volume_fraction);
+    if (need <= 0.9 * physical)
+        return RG_OK;
+    double n_max = floor(0.9 * physical / (need / (double)p->n_particles));
+    return rg_fail(s, RG_ERR_PARAM,
+                   "n_particles: %u particles need %.3g GiB, more than 90 %% of this machine's "
+                   "%.3g GiB; must be in [2, about %.0f] here",
+                   p->n_particles, need / 1073741824.0, physical / 1073741824.0, n_max);
+}
+
 static int allocate(rg_sim *s)
 {
     const size_t n = s->n;
@@ -112,11 +147,15 @@ int rg_create(rg_sim **out, const rg_params *params)
     rc = rg_params_check(params, s->msg, sizeof s->msg);
     if (rc != RG_OK)
         goto out;
+    rc = check_memory(s, params);
+    if (rc != RG_OK)
+        goto out;
     s->params = *params;
     s->n = params->n_particles;
     rc = allocate(s);
     if (rc != RG_OK) {
-        rc = rg_fail(s, rc, "n_particles: no memory for %u particles", s->n);
+        rc = rg_fail(s, rc, "n_particles: no memory for %u particles (%.3g GiB)", s->n,
+                     bytes_needed(s->n, params->volume_fraction) / 1073741824.0);
         goto out;
     }
     rng.state = malloc(gsl_rng_mt19937->size);

@@ -77,9 +77,15 @@ class Server:
         self.log.close()
 
 
-def wait_done(c: httpx.Client, sweep_id: int, poll: float) -> None:
-    while c.get(f"/sweeps/{sweep_id}").json()["state"] not in ("done", "failed", "cancelled"):
-        time.sleep(poll)
+def wait_done(c: httpx.Client, sweep_id: int, poll: float, fine: float = 0.002) -> None:
+    """Poll the sweep every ``poll`` s, and every ``fine`` s once its progress is 1 (every job
+    has reached its last stop: only the summary and the final write are left), so that the
+    benchmark's own polling neither loads the server during the run nor adds ~poll/2 at the end."""
+    while True:
+        sweep = c.get(f"/sweeps/{sweep_id}").json()
+        if sweep["state"] in ("done", "failed", "cancelled"):
+            return
+        time.sleep(fine if sweep["progress"] >= 1.0 - 1e-9 else poll)
 
 
 def bare_kernel(tau_max: float, seed: int) -> float:
@@ -112,9 +118,10 @@ def paper_end_to_end(folder: str, tau_max: float, repeats: int) -> dict:
     finally:
         srv.close()
     s, b = statistics.median(service), statistics.median(bare)
+    pairs = statistics.median(x / y for x, y in zip(service, bare))
     return {"workload": "paper_end_to_end", "tau_max": tau_max, "repeats": repeats,
             "service_s": round(s, 3), "bare_kernel_s": round(b, 3), "ratio": round(s / b, 3),
-            "target": "ratio <= 1.15"}
+            "ratio_median_of_pairs": round(pairs, 3), "target": "ratio <= 1.15"}
 
 
 def sweep_scaling(folder: str, tau_max: float) -> dict:
@@ -173,12 +180,14 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="shorter runs (smoke test)")
     ap.add_argument("--only", choices=("paper", "scaling", "theory"), action="append",
                     help="run only these workloads (repeatable)")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="repeats of the paper workload (medians are reported; default 5)")
     args = ap.parse_args()
     only = set(args.only or ("paper", "scaling", "theory"))
     with tempfile.TemporaryDirectory(prefix="roughgas-bench-") as folder:
         if "paper" in only:
             for tau_max in ((1e3,) if args.quick else (1e5, 1e6)):
-                emit(paper_end_to_end(folder, tau_max, 1 if args.quick else 3))
+                emit(paper_end_to_end(folder, tau_max, 1 if args.quick else args.repeats))
         if "scaling" in only:
             emit(sweep_scaling(folder, 1e2 if args.quick else 1e4))
         if "theory" in only:

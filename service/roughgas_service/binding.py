@@ -1,4 +1,5 @@
-"""The roughgas kernel as a Python object: ``Simulation``, ``collide`` and ``kernel_version``.
+"""The roughgas kernel as a Python object: ``Simulation``, ``collide`` (``collide_many`` for M
+pairs as arrays) and ``kernel_version``.
 
 The only module that touches cffi's compiled module ``roughgas_service._kernel``, which is built by
 ``_build_kernel.py`` with the kernel's static archive linked in (see there): importing this module
@@ -311,7 +312,53 @@ def collide(n, v1, v2, w1, w2, *, eps: float, mu: float, beta0: float, q: float 
     return v1o, v2o, w1o, w2o, infos
 
 
-__all__ = ["Simulation", "Observables", "Info", "CollisionInfo", "KernelError",
-           "KernelParamError", "collide", "check_params", "default_params", "kernel_version",
-           "kernel_build",
-           "TC_MODES", "MAX_PARTICLES"]
+@dataclass(frozen=True, eq=False)
+class Collisions:
+    """rg_collision of M pairs as arrays: impact angles ``gamma`` and the ``beta`` applied
+    (float64, (M,)) and ``branch`` (int32 RG_BRANCH_* codes, (M,); names in ``BRANCHES``)."""
+    gamma: np.ndarray
+    beta: np.ndarray
+    branch: np.ndarray
+
+
+#: numpy view of the C struct rg_collision (offsets and size from the compiled module)
+_COLLISION_DTYPE = np.dtype({"names": ["gamma", "beta", "branch"],
+                             "formats": ["<f8", "<f8", "<i4"],
+                             "offsets": [ffi.offsetof("rg_collision", f)
+                                         for f in ("gamma", "beta", "branch")],
+                             "itemsize": ffi.sizeof("rg_collision")})
+
+
+def collide_many(n, v1, v2, w1, w2, *, eps: float, mu: float, beta0: float, q: float = 0.4,
+                 beta_min: float = -1.0, cohesion: float = 0.0):
+    """``collide`` for M pairs at once, for Monte Carlo averages of the kernel's own rule.
+
+    Inputs are (M, 3) arrays (a (3,) input is broadcast to every pair); the outputs
+    ``(v1', v2', w1', w2', Collisions)`` are (M, 3) float64 arrays and one ``Collisions`` of
+    arrays instead of M CollisionInfo objects.  Bit-identical to ``collide`` pair by pair (the
+    same rg_collide call on contiguous float64 buffers, ffi.from_buffer, no per-pair Python
+    objects: about 1 us a pair).  Pure: the inputs are not modified."""
+    arrays = [_vec(k, x) for k, x in zip(("n", "v1", "v2", "w1", "w2"), (n, v1, v2, w1, w2))]
+    m = max(1 if a.ndim == 1 else a.shape[0] for a in arrays)
+    arrays = [np.ascontiguousarray(np.broadcast_to(a, (m, 3)), dtype=np.float64).copy()
+              for a in arrays]
+    p = _fill_params({"eps": eps, "mu": mu, "beta0": beta0, "q": q, "beta_min": beta_min,
+                      "cohesion": cohesion})
+    out = np.zeros(m, dtype=_COLLISION_DTYPE)
+    info = ffi.cast("rg_collision *", ffi.from_buffer(out))
+    msg = ffi.new("char[]", _MSG_LEN)
+    bn, b1, b2, c1, c2 = (ffi.cast("double *", ffi.from_buffer(a)) for a in arrays)
+    call = lib.rg_collide
+    for i in range(m):
+        o = 3 * i
+        rc = call(p, bn + o, b1 + o, b2 + o, c1 + o, c2 + o, info + i, msg, _MSG_LEN)
+        if rc != lib.RG_OK:
+            raise kernel_error(rc, ffi.string(msg).decode())
+    _, v1o, v2o, w1o, w2o = arrays
+    return v1o, v2o, w1o, w2o, Collisions(out["gamma"].copy(), out["beta"].copy(),
+                                          out["branch"].astype(np.int32))
+
+
+__all__ = ["Simulation", "Observables", "Info", "CollisionInfo", "Collisions", "KernelError",
+           "KernelParamError", "collide", "collide_many", "check_params", "default_params",
+           "kernel_version", "kernel_build", "TC_MODES", "BRANCHES", "MAX_PARTICLES"]

@@ -22,8 +22,8 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PlainSerial
                       field_validator, model_validator)
 
 from . import binding
+from .jobs import JobSpec, replica_seed
 from .settings import Settings
-from .storage import JobSpec, replica_seed
 
 ALLOWED: dict[str, str] = {}
 
@@ -200,7 +200,7 @@ class SweepRequest(BaseModel):
                                                         self.beta_min, self.cohesion)]
 
     def expand(self, settings: Settings, kernel_version: str) -> list[JobSpec]:
-        """Job specs for every grid point and replica (replica seeds: storage.replica_seed),
+        """Job specs for every grid point and replica (replica seeds: jobs.replica_seed),
         after the caps and the kernel's parameter check; FieldProblem if anything is out."""
         self.check_caps(settings)
         points = self.points()

@@ -10,14 +10,12 @@ a short ``BEGIN IMMEDIATE`` transaction (the write lock is taken up front, so a 
 has to upgrade a read lock, which is what produces "database is locked" under load), every value
 bound as a parameter.  Arrays are stored as little-endian float64 BLOBs.
 
-Job identity.  ``job_identity(params, seed, kernel_version)`` is the SHA-256 of the canonical JSON
-of the three (``canonical_params``: floats as Python floats with -0.0 -> 0.0, infinity as the
-string "inf", lists of times sorted and deduplicated, keys sorted).  A sweep reuses the newest job
+Job identity (the canonical parameters and their hash, jobs.py).  A sweep reuses the newest job
 with the same identity that is queued, running or done; failed and cancelled jobs are not reused
 and ``force`` always creates a new job.
 
 Lifecycle (DESIGN.md).  ``claim`` takes the highest-priority oldest queued job atomically and
-gives it a lease; the worker ``renew``s it between chunks (which also tells it of a
+gives it a lease (``changed`` tells an idle worker cheaply when to try again); the worker ``renew``s it between chunks (which also tells it of a
 cancellation); ``complete`` stores all results and the summary in one transaction; ``fail``
 either requeues (retryable errors) or fails the job; ``release`` hands a job back unchanged on a
 graceful stop.  ``requeue_expired`` (also run at every claim) puts a running job whose lease has
@@ -26,7 +24,6 @@ expired back in the queue with attempts + 1, or fails it once attempts reaches `
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -40,6 +37,9 @@ from typing import Any, Iterable, Iterator, Literal, Protocol, Sequence, runtime
 
 import numpy as np
 
+from .jobs import (JobSpec, canonical_json, canonical_params, canonical_value, job_identity,
+                   param_hash)
+
 JOB_STATES = ("queued", "running", "done", "failed", "cancelled")
 SWEEP_STATES = JOB_STATES
 TERMINAL = ("done", "failed", "cancelled")
@@ -47,93 +47,7 @@ MAX_ATTEMPTS = 3
 LeaseStatus = Literal["ok", "cancelled", "lost"]
 
 
-# ------------------------------------------------------------------------- identity
-def _canon_value(v: Any, nan_ok: bool = False) -> Any:
-    """JSON-ready value: infinities as "inf"/"-inf"; NaN an error (parameters) or None
-    (``nan_ok``, for summaries)."""
-    if isinstance(v, bool) or v is None or isinstance(v, str):
-        return v
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        x = float(v)
-        if math.isnan(x):
-            if nan_ok:
-                return None
-            raise ValueError("NaN is not a valid parameter value")
-        if math.isinf(x):
-            return "inf" if x > 0 else "-inf"
-        return 0.0 if x == 0.0 else x
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return [_canon_value(x, nan_ok) for x in v]
-    if isinstance(v, dict):
-        return {str(k): _canon_value(x, nan_ok) for k, x in v.items()}
-    raise TypeError(f"cannot canonicalise {type(v).__name__}")
-
-
-#: parameters whose value is a set of times: order and repeats do not matter
-TIME_SETS = ("histogram_taus", "snapshot_taus")
-#: parameters that are floats even when written as integers (eps=1 and eps=1.0 are one point)
-FLOAT_PARAMS = ("volume_fraction", "q", "eps", "mu", "beta0", "beta_min", "cohesion", "t_c",
-                "equilibration", "tau_min", "tau_max")
-
-
-def canonical_params(params: dict[str, Any]) -> dict[str, Any]:
-    """The canonical form of a job's parameters (see the module docstring); JSON-serialisable."""
-    out: dict[str, Any] = {}
-    for k, v in params.items():
-        if k in FLOAT_PARAMS and not isinstance(v, str) and v is not None:
-            v = float(v)
-        if k in TIME_SETS and v is not None:
-            v = sorted({float(x) + 0.0 for x in v})
-        out[k] = _canon_value(v)
-    return dict(sorted(out.items()))
-
-
-def canonical_json(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
-
-
-def param_hash(params: dict[str, Any]) -> str:
-    return hashlib.sha256(canonical_json(canonical_params(params)).encode()).hexdigest()
-
-
-def job_identity(params: dict[str, Any], seed: int, kernel_version: str) -> str:
-    """SHA-256 of the canonical parameters, the seed and the kernel version."""
-    doc = {"params": canonical_params(params), "seed": int(seed), "kernel": str(kernel_version)}
-    return hashlib.sha256(canonical_json(doc).encode()).hexdigest()
-
-
-def replica_seed(sweep_seed: int, replica: int) -> int:
-    """The kernel seed of replica r of a sweep with seed s: 1 + (the first 8 bytes, little-endian,
-    of SHA-256 of the ASCII text "roughgas-replica:{s}:{r}") mod (2^32 - 1).  It lies in
-    [1, 2^32 - 1] because the kernel's mt19937 uses 32 bits of its seed (and replaces 0).  The
-    same (s, r) gives the same seed at every grid point of the sweep (common random numbers: the
-    points of one replica start from the same initial state when N, phi and equilibration agree)."""
-    digest = hashlib.sha256(f"roughgas-replica:{int(sweep_seed)}:{int(replica)}".encode()).digest()
-    return 1 + int.from_bytes(digest[:8], "little") % (2**32 - 1)
-
-
-def decode_params(params: dict[str, Any]) -> dict[str, Any]:
-    """Stored parameters back to Python values ("inf" -> math.inf)."""
-    return {k: (math.inf if v == "inf" else -math.inf if v == "-inf" else v)
-            for k, v in params.items()}
-
-
 # ------------------------------------------------------------------------- records
-@dataclass
-class JobSpec:
-    """One job to create: canonical parameters, seed, the kernel version it is for, priority."""
-    params: dict[str, Any]
-    seed: int
-    kernel_version: str
-    priority: int = 0
-
-    @property
-    def identity(self) -> str:
-        return job_identity(self.params, self.seed, self.kernel_version)
-
-
 @dataclass
 class JobRecord:
     id: int
@@ -239,6 +153,7 @@ class Storage(Protocol):
     def fail(self, job_id: int, worker_id: str, error: str, retry: bool = False) -> str | None: ...
     def release(self, job_id: int, worker_id: str) -> bool: ...
     def requeue_expired(self, now: float | None = None) -> int: ...
+    def changed(self) -> bool: ...
     # results
     def get_curve(self, job_id: int) -> dict[str, np.ndarray] | None: ...
     def get_histograms(self, job_id: int) -> list[Histogram]: ...
@@ -469,6 +384,7 @@ class SQLiteStorage:
         conn.execute("PRAGMA synchronous = NORMAL")
         conn.execute("PRAGMA foreign_keys = ON")
         self._local.conn, self._local.pid = conn, os.getpid()
+        self._local.data_version = None  # per connection (``changed``)
         with self._lock:
             self._all.append(conn)
         return conn
@@ -521,7 +437,7 @@ class SQLiteStorage:
         with self._write() as c:
             cur = c.execute("INSERT INTO sweeps (created_at, spec, seed, priority, cancelled, "
                             "n_jobs) VALUES (?, ?, ?, ?, 0, ?)",
-                            (now, canonical_json(_canon_value(spec)), int(seed), int(priority),
+                            (now, canonical_json(canonical_value(spec)), int(seed), int(priority),
                              len(prepared)))
             sweep_id = cur.lastrowid
             for pos, (j, params, params_json, phash, ident) in enumerate(prepared):
@@ -671,6 +587,15 @@ class SQLiteStorage:
         with self._write() as c:
             return self._requeue_expired(c, time.time() if now is None else now)
 
+    def changed(self) -> bool:
+        """Whether another connection committed since this thread last asked (True the first
+        time): a cheap hint (``PRAGMA data_version``, about 2 us, no lock) that lets an idle
+        worker look often and ``claim`` only when there may be something new.  The thread's own
+        writes do not count; a True may be spurious (any commit, e.g. another worker's renew)."""
+        version = self._conn().execute("PRAGMA data_version").fetchone()[0]
+        last, self._local.data_version = getattr(self._local, "data_version", None), version
+        return version != last
+
     def claim(self, worker_id: str, lease_s: float,
               kernel_version: str | None = None) -> JobRecord | None:
         """Atomically take the next queued job (highest priority, then oldest) for worker_id
@@ -731,8 +656,8 @@ class SQLiteStorage:
                           "finished_at = ?, updated_at = ?, lease_owner = NULL, "
                           "lease_expires = NULL WHERE id = ? AND state = 'running' AND "
                           "lease_owner = ?",
-                          (canonical_json(_canon_value(result.summary, nan_ok=True)), now, now, jid,
-                           worker_id)).rowcount
+                          (canonical_json(canonical_value(result.summary, nan_ok=True)), now,
+                           now, jid, worker_id)).rowcount
             if n != 1:
                 return False
             for table in ("curves", "histograms", "snapshots"):
@@ -840,7 +765,6 @@ class SQLiteStorage:
                               "snapshots")}
 
 
-__all__ = ["Storage", "SQLiteStorage", "JobSpec", "JobRecord", "SweepRecord", "SweepCreated",
-           "JobResult", "Histogram", "Snapshot", "WorkerRecord", "MIGRATIONS", "SCHEMA_VERSION",
-           "migrate", "schema_version", "canonical_params", "job_identity", "param_hash",
-           "replica_seed", "decode_params", "JOB_STATES", "SWEEP_STATES", "MAX_ATTEMPTS"]
+__all__ = ["Storage", "SQLiteStorage", "JobRecord", "SweepRecord", "SweepCreated", "JobResult",
+           "Histogram", "Snapshot", "WorkerRecord", "MIGRATIONS", "SCHEMA_VERSION", "migrate",
+           "schema_version", "JOB_STATES", "SWEEP_STATES", "MAX_ATTEMPTS"]

@@ -3,14 +3,19 @@
 Never a thread of the web server: ``roughgas-server`` starts K of these, and more can join from
 other shells (``roughgas-worker --db PATH``).  One job at a time:
 
-1. ``claim`` a queued job (with a lease of ROUGHGAS_LEASE_S seconds) for this kernel version;
+1. ``claim`` a queued job (with a lease of ROUGHGAS_LEASE_S seconds) for this kernel version.
+   An idle worker asks ``storage.changed()`` (a lock-free read of a counter) every WAKE_S (5 ms)
+   and claims when another process committed something, or every ROUGHGAS_POLL_S anyway (a
+   lease may have expired without a commit);
 2. create the Simulation (equilibration cannot be chunked, so a helper thread renews the lease
-   while ``rg_create`` runs);
+   while ``rg_create`` runs); meanwhile a second helper thread computes both theories' curves on
+   the job's sample grid (they depend on nothing the run produces), or takes them from the
+   worker's cache of recent parameter points (replicas of a sweep share them);
 3. run in chunks: one ``run_until`` per stop time (the output samples, the histogram and snapshot
    times) with a collision budget adapted so that a chunk lasts at most about ROUGHGAS_CHUNK_S
-   (0.5 s).  After every chunk the lease is renewed with the progress (tau, collisions); the
-   answer tells of a cancellation ("cancelled") or a lost lease ("lost"), and either stops the
-   kernel there.  SIGTERM/SIGINT also stop at the next chunk: the job is released unchanged to
+   (0.5 s).  After a chunk the lease is renewed with the progress (tau, collisions), skipped when
+   the last renewal is under RENEW_MIN_S (50 ms) old, except at the last stop; the answer tells
+   of a cancellation ("cancelled") or a lost lease ("lost"), and either stops the kernel there.  SIGTERM/SIGINT also stop at the next chunk: the job is released unchanged to
    the queue and the worker exits.  Stopping at a chunk never changes the trajectory (the kernel
    guarantees that run_until sequences are bit-identical), so a rerun gives the same curve;
 4. record, at the sample times tau = 0 and ``samples`` log-spaced times from tau_min to tau_max:
@@ -36,6 +41,7 @@ import threading
 import time
 import traceback
 import uuid
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,14 +49,22 @@ import numpy as np
 
 from . import analysis
 from .binding import PARAM_FIELDS, KernelError, Simulation, kernel_build, kernel_version
+from .jobs import decode_params
 from .settings import Settings, get_settings
-from .storage import (Histogram, JobRecord, JobResult, SQLiteStorage, Snapshot, Storage,
-                      decode_params)
+from .storage import Histogram, JobRecord, JobResult, SQLiteStorage, Snapshot, Storage
 
 log = logging.getLogger("roughgas.worker")
 
 CURVE_FIELDS = ("tau", "T", "R", "collisions_per_particle", "collisions", "sliding", "sticking",
                 "floored", "tc_elastic")
+#: an idle worker asks storage.changed() this often (and claims when it says so, or every poll_s)
+WAKE_S = 0.005
+#: progress renewals closer together than this are skipped (not the first, not the last stop)
+RENEW_MIN_S = 0.05
+#: theory curves kept per worker, by parameter point and tau grid
+THEORY_CACHE = 32
+#: the parameters analysis.theory_curves depends on (besides the tau grid)
+THEORY_PARAMS = ("eps", "mu", "beta0", "q", "beta_min", "cohesion")
 
 
 def sample_times(tau_min: float, tau_max: float, samples: int) -> np.ndarray:
@@ -120,6 +134,37 @@ class _LeaseKeeper:
         self._thread.join()
 
 
+class _Background:
+    """Runs ``fn()`` in a daemon thread; ``result()`` waits for it and returns or raises."""
+
+    def __init__(self, fn):
+        self._fn, self._value, self._error = fn, None, None
+        self._thread = threading.Thread(target=self._run, daemon=True, name="theory")
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            self._value = self._fn()
+        except BaseException as exc:  # handed to the caller of result()
+            self._error = exc
+
+    def result(self):
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
+class _Done:
+    """A result already at hand, with _Background's ``result()``."""
+
+    def __init__(self, value):
+        self._value = value
+
+    def result(self):
+        return self._value
+
+
 class Worker:
     """Claims and runs jobs from ``storage`` until told to stop."""
 
@@ -133,7 +178,9 @@ class Worker:
         self.kernel_version = kernel_version()
         self.stop_requested = False
         self._last_beat = 0.0
+        self._last_renew = 0.0
         self.current_job: int | None = None
+        self._theory_cache: OrderedDict[tuple, dict[str, dict[str, Any]]] = OrderedDict()
 
     # -- loop -----------------------------------------------------------------------------
     def beat(self, force: bool = False) -> None:
@@ -155,7 +202,7 @@ class Worker:
                     if idle_exit_s is not None and time.monotonic() - idle_since > idle_exit_s:
                         break
                     self.beat()
-                    self._sleep(self.settings.poll_s)
+                    self._idle(self.settings.poll_s)
                     continue
                 self.run_job(job)
                 self._after_job()
@@ -168,10 +215,17 @@ class Worker:
                 log.exception("could not deregister worker %s", self.id)
         return done
 
-    def _sleep(self, seconds: float) -> None:
+    def _idle(self, seconds: float) -> None:
+        """Wait up to ``seconds`` for work: return early (within WAKE_S) when storage.changed()
+        reports a commit by someone else (e.g. a sweep posted), or when stop is requested."""
         end = time.monotonic() + seconds
-        while not self.stop_requested and time.monotonic() < end:
-            time.sleep(min(0.05, max(0.0, end - time.monotonic())))
+        while not self.stop_requested:
+            left = end - time.monotonic()
+            if left <= 0.0:
+                return
+            time.sleep(min(WAKE_S, left))
+            if self.storage.changed():
+                return
 
     # -- one job --------------------------------------------------------------------------
     def run_job(self, job: JobRecord) -> str:
@@ -210,17 +264,48 @@ class Worker:
 
     def _renew(self, job_id: int, tau: float, collisions: int) -> None:
         status = self.storage.renew(job_id, self.id, self.settings.lease_s, tau, collisions)
+        self._last_renew = time.monotonic()
         if status != "ok":
             raise Stopped(status)
         if self.stop_requested:
             raise Stopped("shutdown")
         self.beat()
 
+    def _progress(self, job_id: int, tau: float, collisions: int, last: bool) -> None:
+        """After a chunk: renew with the progress, unless the last renewal is less than
+        RENEW_MIN_S (a tenth of the lease at most) old and this is not the job's last stop
+        (many short stops would otherwise cost a write each); a stop request counts at once."""
+        gap = min(RENEW_MIN_S, self.settings.lease_s / 10.0)
+        if last or time.monotonic() - self._last_renew >= gap:
+            self._renew(job_id, tau, collisions)
+        elif self.stop_requested:
+            raise Stopped("shutdown")
+
+    # -- theory ---------------------------------------------------------------------------
+    def _theory_soon(self, params: dict[str, Any], tau: np.ndarray):
+        """analysis.theory_curves(params, tau), from the cache or started in a helper thread:
+        it needs only the parameters and the grid, so it runs while the kernel equilibrates
+        (rg_create releases the GIL).  ``.result()`` gives it; ``_theory_done`` caches it."""
+        key = (tuple(repr(params.get(k)) for k in THEORY_PARAMS), tau.tobytes())
+        hit = self._theory_cache.get(key)
+        if hit is not None:
+            self._theory_cache.move_to_end(key)
+            return key, _Done(hit)
+        return key, _Background(lambda: analysis.theory_curves(params, tau))
+
+    def _theory_done(self, key: tuple, value: dict[str, dict[str, Any]]) -> None:
+        self._theory_cache[key] = value
+        self._theory_cache.move_to_end(key)
+        while len(self._theory_cache) > THEORY_CACHE:
+            self._theory_cache.popitem(last=False)
+
     def _execute(self, job: JobRecord) -> JobResult:
         t_start = time.perf_counter()
         params = decode_params(job.params)
         plan = Plan.of(params)
         bins = int(params.get("histogram_bins", 50))
+        grid = np.array([t for t in plan.stops if "sample" in plan.roles[t]], dtype=np.float64)
+        theory_key, theory_soon = self._theory_soon(params, grid)
         with _LeaseKeeper(self, job.id) as keeper:
             sim = Simulation(**kernel_kwargs(params, job.seed))
         with sim:
@@ -245,7 +330,8 @@ class Worker:
                     if ran > 0 and elapsed > 1e-4:  # adapt the budget to about 0.8 chunk_s
                         budget = int(min(1e12, max(self.min_budget,
                                                  0.8 * target_s * ran / elapsed)))
-                    self._renew(job.id, last.tau, last.collisions)
+                    self._progress(job.id, last.tau, last.collisions,
+                                   reached and stop == plan.stops[-1])
                     if reached:
                         break
                 roles = plan.roles[stop]
@@ -266,7 +352,8 @@ class Worker:
         data = np.array(rows, dtype=np.float64)
         curves = {name: np.ascontiguousarray(data[:, i]) for i, name in enumerate(CURVE_FIELDS)}
         try:
-            theory = analysis.theory_curves(params, curves["tau"])
+            theory = theory_soon.result()  # on the grid of curves["tau"] (the sample stops)
+            self._theory_done(theory_key, theory)
             summary = analysis.summarize(curves, params, theory)
             # both theories on the job's tau grid, stored beside it ("theory.paper.T", ...)
             for name, entry in theory.items():

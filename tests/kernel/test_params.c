@@ -9,6 +9,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#include <unistd.h>
+
 #include "harness.h"
 #include "roughgas.h"
 
@@ -396,6 +398,29 @@ static void test_same_tau_again(void)
     }
 }
 
+/*
+ * N too large for the machine's memory is refused up front with a message naming n_particles and
+ * the largest N that fits (the largest N the API allows needs about 45 GiB at phi = 0.1).
+ */
+static void test_too_large_for_memory(void)
+{
+    double physical = (double)sysconf(_SC_PHYS_PAGES) * (double)sysconf(_SC_PAGESIZE);
+    if (!(physical > 0.0 && physical < 40.0 * 1073741824.0)) {
+        printf("  skipped: this machine has %.3g GiB\n", physical / 1073741824.0);
+        return;
+    }
+    rg_params p;
+    rg_params_default(&p);
+    p.n_particles = RG_MAX_PARTICLES;
+    p.volume_fraction = 0.1;
+    p.equilibration = 0.0;
+    rg_sim *s = NULL;
+    CHECK(rg_create(&s, &p) == RG_ERR_PARAM);
+    CHECK(names_field(rg_errmsg(s), "n_particles"));
+    CHECK(strstr(rg_errmsg(s), "must be in [2, about") != NULL);
+    rg_free(s);
+}
+
 int main(void)
 {
     RUN(test_defaults);
@@ -406,5 +431,6 @@ int main(void)
     RUN(test_valid_edges);
     RUN(test_run_and_state);
     RUN(test_same_tau_again);
+    RUN(test_too_large_for_memory);
     DONE();
 }

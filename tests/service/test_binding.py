@@ -1,4 +1,4 @@
-"""The cffi binding: Simulation, collide, errors, snapshots, chunking, determinism."""
+"""The cffi binding: Simulation, collide, collide_many, errors, snapshots, chunking, determinism."""
 from __future__ import annotations
 
 import math
@@ -9,7 +9,7 @@ import pytest
 
 from roughgas_service import binding
 from roughgas_service.binding import (KernelError, KernelParamError, Simulation, check_params,
-                                      collide, default_params, kernel_version)
+                                      collide, collide_many, default_params, kernel_version)
 
 SMALL = dict(n_particles=300, equilibration=20.0, seed=7)
 
@@ -214,3 +214,34 @@ def test_collide_errors():
         collide([0, 0, 0], z, z, z, z, eps=0.5, mu=0.1, beta0=0.5)
     with pytest.raises(ValueError, match="shape"):
         collide([1, 0], z, z, z, z, eps=0.5, mu=0.1, beta0=0.5)
+
+
+@pytest.mark.parametrize("eps, mu, beta0, beta_min, cohesion", [
+    (0.9, 0.1, 0.5, -1.0, 0.0), (0.3, 0.2, 0.5, -0.5, 0.0), (0.7, 0.3, 0.2, -1.0, 0.3),
+    (0.9, math.inf, 0.44, -1.0, 0.0),
+])
+def test_collide_many_is_collide_pair_by_pair(eps, mu, beta0, beta_min, cohesion):
+    """collide_many gives bit-identical velocities, gamma, beta and branch to collide, pair by
+    pair, and leaves its inputs untouched; a (3,) input is broadcast."""
+    rng = np.random.default_rng(5)
+    m = 500
+    n = rng.normal(size=(m, 3))
+    v1, v2 = rng.normal(0, 1.0, (2, m, 3))
+    w1, w2 = rng.normal(0, 2.0, (2, m, 3))
+    copies = [a.copy() for a in (n, v1, v2, w1, w2)]
+    kw = dict(eps=eps, mu=mu, beta0=beta0, beta_min=beta_min, cohesion=cohesion)
+    *vel, col = collide_many(n, v1, v2, w1, w2, **kw)
+    for a, b in zip(copies, (n, v1, v2, w1, w2)):
+        np.testing.assert_array_equal(a, b)
+    assert col.gamma.shape == col.beta.shape == col.branch.shape == (m,)
+    for i in range(m):
+        *one, info = collide(n[i], v1[i], v2[i], w1[i], w2[i], **kw)
+        for a, b in zip(vel, one):
+            np.testing.assert_array_equal(a[i], b)
+        assert (col.gamma[i], col.beta[i]) == (info.gamma, info.beta)
+        assert binding.BRANCHES[int(col.branch[i])] == info.branch
+    *_, c0 = collide_many([0.0, 0.0, 1.0], v1, v2, w1, w2, **kw)  # broadcast n
+    approaching = (v1 - v2)[:, 2] < 0
+    np.testing.assert_array_equal(c0.gamma[~approaching], math.pi / 2)
+    with pytest.raises(KernelParamError, match="eps"):
+        collide_many(n, v1, v2, w1, w2, eps=2.0, mu=0.1, beta0=0.5)

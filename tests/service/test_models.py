@@ -8,7 +8,7 @@ from pydantic import ValidationError
 
 from roughgas_service.models import ALLOWED, CurveQuery, FieldProblem, SweepRequest
 from roughgas_service.settings import Settings
-from roughgas_service.storage import replica_seed
+from roughgas_service.jobs import replica_seed
 
 
 def fields_of(exc: ValidationError) -> set[str]:

@@ -1,4 +1,4 @@
-"""SQLiteStorage: schema and migrations, identity and dedup, the queue (claim atomicity across
+"""SQLiteStorage: schema and migrations, dedup by identity, the queue (claim atomicity across
 processes, leases, attempts), cancellation, results."""
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from roughgas_service import storage as st
-from roughgas_service.storage import (Histogram, JobResult, JobSpec, Snapshot, SQLiteStorage,
-                                      Storage, canonical_params, job_identity, replica_seed)
+from roughgas_service.jobs import JobSpec
+from roughgas_service.storage import Histogram, JobResult, Snapshot, SQLiteStorage, Storage
 
 P = {"n_particles": 300, "volume_fraction": 0.101, "q": 0.4, "eps": 0.9, "mu": 0.1,
      "beta0": 0.5, "beta_min": -1.0, "cohesion": 0.0, "t_c": 1e-5, "tc_mode": "smooth",
@@ -74,29 +74,6 @@ def test_newer_schema_is_refused(tmp_path):
     s.close()
     with pytest.raises(RuntimeError, match="newer"):
         SQLiteStorage(tmp_path / "x.db")
-
-
-def test_canonical_params_and_identity():
-    a = canonical_params(dict(P, eps=1, mu=math.inf, histogram_taus=[5, 1.0, 5.0]))
-    assert a["eps"] == 1.0 and isinstance(a["eps"], float) and a["mu"] == "inf"
-    assert a["histogram_taus"] == [1.0, 5.0] and list(a) == sorted(a)
-    assert math.copysign(1.0, canonical_params(dict(P, cohesion=-0.0))["cohesion"]) == 1.0
-    i1 = job_identity(dict(P, eps=1), 3, "0.1.0")
-    assert i1 == job_identity(dict(P, eps=1.0), 3, "0.1.0")
-    assert i1 != job_identity(dict(P, eps=1.0), 4, "0.1.0")
-    assert i1 != job_identity(dict(P, eps=1.0), 3, "0.2.0")
-    assert i1 != job_identity(dict(P, eps=0.9999999999), 3, "0.1.0")
-    with pytest.raises(ValueError):
-        canonical_params(dict(P, eps=math.nan))
-
-
-def test_replica_seeds():
-    seeds = [replica_seed(1, r) for r in range(1000)]
-    assert len(set(seeds)) == 1000 and all(1 <= s < 2**32 for s in seeds)
-    assert seeds[:3] == [replica_seed(1, 0), replica_seed(1, 1), replica_seed(1, 2)]
-    assert replica_seed(2, 0) != replica_seed(1, 0)
-    assert replica_seed(1, 0) == 1 + int.from_bytes(
-        __import__("hashlib").sha256(b"roughgas-replica:1:0").digest()[:8], "little") % (2**32 - 1)
 
 
 def test_dedup_force_and_reuse_rules(db):

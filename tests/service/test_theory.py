@@ -13,6 +13,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from roughgas_service import theory as th
+from roughgas_service.binding import collide_many
 from roughgas_service.theory_average import gaussian_rates
 
 Q = 0.4
@@ -240,34 +241,73 @@ def test_number_of_zeros(theory: str) -> None:
 
 
 # ----------------------------------------------------------------------------- Gaussian average
+def _gaussian_pairs(
+    rng: np.random.Generator, T: float, Rrot: float, chunk: int
+) -> tuple[np.ndarray, ...]:
+    """chunk pairs from the Gaussian HCS state (eq. hcs), a = m = 1, I = q/4: v1, v2 ~ N(0, T),
+    w1, w2 ~ N(0, R/I) per component, and a contact normal n uniform on the unit sphere."""
+    inertia = Q / 4
+    v1, v2 = rng.normal(0, math.sqrt(T), (2, chunk, 3))
+    w1, w2 = rng.normal(0, math.sqrt(Rrot / inertia), (2, chunk, 3))
+    nv = rng.normal(size=(chunk, 3))
+    nv /= np.linalg.norm(nv, axis=1, keepdims=True)
+    return nv, v1, v2, w1, w2
+
+
+Rule = Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+def _numpy_rule(nv: np.ndarray, v1: np.ndarray, v2: np.ndarray, w1: np.ndarray, w2: np.ndarray,
+                *, eps: float, mu: float, beta0: float, beta_min: float) -> tuple[np.ndarray, ...]:
+    """Eq. (Deltas) with beta(gamma) of eqs. (betagamma), (betax) and the floor, transcribed
+    independently of the kernel (every pair is treated as approaching; the flux weight of the
+    others is 0)."""
+    v12 = v1 - v2
+    vn = np.einsum("ij,ij->i", nv, v12)
+    g = v12 + 0.5 * np.cross(nv, w1 + w2)
+    gn = np.einsum("ij,ij->i", nv, g)
+    gt = g - gn[:, None] * nv
+    cot = gn / np.linalg.norm(gt, axis=1)
+    b_star = -1 - (1 + Q) / Q * (1 + eps) * mu * cot
+    b = np.maximum(beta_min, np.minimum(beta0, b_star))
+    eta = (Q * (1 + b) / (2 * (1 + Q)))[:, None]
+    dv = -(1 + eps) / 2 * vn[:, None] * nv - eta * gt
+    dw = 2 * eta / Q * np.cross(nv, g)
+    return v1 + dv, v2 - dv, w1 + dw, w2 + dw
+
+
+def _kernel_rule(nv: np.ndarray, v1: np.ndarray, v2: np.ndarray, w1: np.ndarray, w2: np.ndarray,
+                 *, eps: float, mu: float, beta0: float, beta_min: float) -> tuple[np.ndarray, ...]:
+    """The kernel's own rg_collide through the binding, on the approaching pairs only (it leaves
+    the others unchanged, and their flux weight is 0 anyway)."""
+    out = [a.copy() for a in (v1, v2, w1, w2)]
+    on = np.einsum("ij,ij->i", nv, v1 - v2) < 0
+    *after, _ = collide_many(nv[on], v1[on], v2[on], w1[on], w2[on], eps=eps, mu=mu,
+                             beta0=beta0, q=Q, beta_min=beta_min)
+    for a, b in zip(out, after):
+        a[on] = b
+    return out[0], out[1], out[2], out[3]
+
+
 def _monte_carlo(
     T: float, Rrot: float, eps: float, mu: float, beta0: float, beta_min: float, seed: int,
-    n: int = 1_000_000, chunk: int = 250_000,
+    n: int = 1_000_000, chunk: int = 250_000, rule: Rule = _numpy_rule,
 ) -> tuple[float, float, float, float]:
-    """Flux-weighted Gaussian average of the collision rule eq. (Deltas), transcribed independently:
-    returns (dT/dtau, its standard error, dR/dtau, its standard error) with nu = 1, a = m = 1."""
+    """Flux-weighted Gaussian average of a collision rule (default: ``_numpy_rule``):
+        dT/dtau = (sqrt(T)/4) <(n.v12)_- dE_tr> / <(n.v12)_->,  dR/dtau likewise with dE_rot,
+    over ``_gaussian_pairs``, with (x)_- = max(-x, 0), dE_tr = sum over the pair of
+    (|v'|^2 - |v|^2)/2 and dE_rot = sum of I (|w'|^2 - |w|^2)/2 (nu = 1, a = m = 1; the
+    normalisation is Haff's law, ``test_monte_carlo_haff_normalisation``).  Returns
+    (dT/dtau, its standard error, dR/dtau, its standard error)."""
     rng = np.random.default_rng(seed)
     inertia = Q / 4
     sums = np.zeros((2, 5))  # per quantity: sum of w, w d, w^2, w^2 d, w^2 d^2 (w: flux weight)
     for _ in range(n // chunk):
-        v1, v2 = rng.normal(0, math.sqrt(T), (2, chunk, 3))
-        w1, w2 = rng.normal(0, math.sqrt(Rrot / inertia), (2, chunk, 3))
-        nv = rng.normal(size=(chunk, 3))
-        nv /= np.linalg.norm(nv, axis=1, keepdims=True)
-        v12 = v1 - v2
-        vn = np.einsum("ij,ij->i", nv, v12)
-        weight = np.maximum(-vn, 0.0)
-        g = v12 + 0.5 * np.cross(nv, w1 + w2)
-        gn = np.einsum("ij,ij->i", nv, g)
-        gt = g - gn[:, None] * nv
-        cot = gn / np.linalg.norm(gt, axis=1)
-        b_star = -1 - (1 + Q) / Q * (1 + eps) * mu * cot
-        b = np.maximum(beta_min, np.minimum(beta0, b_star))
-        eta = (Q * (1 + b) / (2 * (1 + Q)))[:, None]
-        dv = -(1 + eps) / 2 * vn[:, None] * nv - eta * gt
-        dw = 2 * eta / Q * np.cross(nv, g)
-        d_tr = 0.5 * np.sum((v1 + dv) ** 2 - v1**2 + (v2 - dv) ** 2 - v2**2, axis=1)
-        d_rot = 0.5 * inertia * np.sum((w1 + dw) ** 2 - w1**2 + (w2 + dw) ** 2 - w2**2, axis=1)
+        nv, v1, v2, w1, w2 = _gaussian_pairs(rng, T, Rrot, chunk)
+        weight = np.maximum(-np.einsum("ij,ij->i", nv, v1 - v2), 0.0)
+        u1, u2, x1, x2 = rule(nv, v1, v2, w1, w2, eps=eps, mu=mu, beta0=beta0, beta_min=beta_min)
+        d_tr = 0.5 * np.sum(u1**2 - v1**2 + u2**2 - v2**2, axis=1)
+        d_rot = 0.5 * inertia * np.sum(x1**2 - w1**2 + x2**2 - w2**2, axis=1)
         w2_ = weight * weight
         for i, d in enumerate((d_tr, d_rot)):
             sums[i] += [weight.sum(), (weight * d).sum(), w2_.sum(), (w2_ * d).sum(),
@@ -302,6 +342,37 @@ def test_consistent_rhs_is_gaussian_average(case: tuple[float, ...]) -> None:
         p_t, p_r = th.rhs(T, R, eps=eps, mu=mu, beta0=beta0, theory="paper")
         assert abs(p_t - mc_t) > 10 * se_t
         assert p_r == d_r
+
+
+KERNEL_MC_CASES = [  # T, R, eps, mu, beta0, beta_min: R/T = 0.5 without and 0.6 with a floor
+    (1.0, 0.5, 0.9, 0.1, 0.5, -1.0),
+    (0.5, 0.3, 0.8, 0.05, 1.0, -0.7),
+]
+
+
+@pytest.mark.parametrize("case", KERNEL_MC_CASES)
+def test_consistent_rhs_is_average_of_kernel_rule(case: tuple[float, ...]) -> None:
+    """Issue 3: the consistent (dgl1) is the Gaussian average of the KERNEL's own collision rule
+    (binding.collide_many -> rg_collide), not only of a transcription of eq. (Deltas):
+        dT/dtau = (sqrt(T)/4) <(n.v12)_- dE_tr> / <(n.v12)_->  = th.rhs(T, R, "consistent")[0],
+        dR/dtau = (sqrt(T)/4) <(n.v12)_- dE_rot> / <(n.v12)_-> = th.rhs(T, R, "consistent")[1],
+    over the Gaussian state of eq. (hcs) (``_monte_carlo`` with ``rule=_kernel_rule``), within 4
+    Monte Carlo standard errors.  Without a floor the printed translational equation ("paper") is
+    off by more than 10 standard errors (its rotational one is the consistent one); with
+    beta_min > -1 the quadrature of the floor is needed: the floorless equations are off by more
+    than 10 standard errors in both."""
+    T, R, eps, mu, beta0, beta_min = case
+    mc_t, se_t, mc_r, se_r = _monte_carlo(T, R, eps, mu, beta0, beta_min, seed=13,
+                                          rule=_kernel_rule)
+    kw = dict(eps=eps, mu=mu, beta0=beta0)
+    d_t, d_r = th.rhs(T, R, theory="consistent", beta_min=beta_min, **kw)
+    assert abs(d_t - mc_t) < 4 * se_t and abs(d_r - mc_r) < 4 * se_r
+    if beta_min == -1.0:
+        p_t, p_r = th.rhs(T, R, theory="paper", **kw)
+        assert abs(p_t - mc_t) > 10 * se_t and p_r == d_r
+    else:
+        f_t, f_r = th.rhs(T, R, theory="consistent", **kw)
+        assert abs(f_t - mc_t) > 10 * se_t and abs(f_r - mc_r) > 10 * se_r
 
 
 def test_monte_carlo_haff_normalisation() -> None:

@@ -12,9 +12,10 @@ import time
 import numpy as np
 import pytest
 
+from roughgas_service.jobs import JobSpec
 from roughgas_service.models import SweepRequest
 from roughgas_service.settings import Settings
-from roughgas_service.storage import JobSpec, SQLiteStorage
+from roughgas_service.storage import SQLiteStorage
 from roughgas_service.worker import Worker, sample_times
 
 import importlib.util as _ilu

@@ -1,0 +1,32 @@
+"""roughgas: the Python client of the roughgas service.
+
+Drive sweeps of the rough-sphere cooling kernel on a (local or remote) ``roughgas-server`` over
+HTTP, and get numpy arrays, progress bars and plots against the HCS theory back::
+
+    import roughgas
+
+    with roughgas.Client("http://127.0.0.1:8000") as client:
+        sweep = client.submit(eps=[0.9, 0.97], mu=0.092, beta0=0.44, replicas=4)
+        sweep.wait(progress=True)
+        for result in sweep.results():
+            print(result.params["eps"], result.T[-1], result.R[-1])
+        result.plot()                      # simulation against both theories, log-log
+        df = sweep.to_dataframe()          # needs pandas
+        print(client.theory.critical(eps=0.9, beta0=0.5))
+
+The package depends on httpx, pydantic and numpy only; matplotlib (``[plot]``), pandas
+(``[pandas]``) and tqdm (``[progress]``) are optional.  It imports nothing from the service.
+"""
+__version__ = "0.1.0"
+
+from .client import DEFAULT_URL, Client, TheoryAPI  # noqa: E402
+from .errors import (APIError, AuthenticationError, ConflictError, ConnectionError,  # noqa: E402
+                     NotFoundError, RoughgasError, TheoryUnavailableError, TimeoutError,
+                     ValidationError)
+from .sweep import (Asymptote, Critical, Histogram, PhaseDiagram, Result, Snapshot,  # noqa: E402
+                    Sweep, TheoryCurve)
+
+__all__ = ["Client", "TheoryAPI", "DEFAULT_URL", "Sweep", "Result", "TheoryCurve", "Critical",
+           "Asymptote", "PhaseDiagram", "Histogram", "Snapshot", "RoughgasError", "APIError",
+           "ValidationError", "AuthenticationError", "NotFoundError", "ConflictError",
+           "ConnectionError", "TimeoutError", "TheoryUnavailableError", "__version__"]

@@ -1,0 +1,483 @@
+"""``roughgas``: the command line of the roughgas client.
+
+    roughgas submit --eps 0.97 --mu 0.092 --beta0 0.44 --replicas 4 --wait
+    roughgas status [SWEEP]
+    roughgas results SWEEP --csv out.csv
+    roughgas plot JOB -o fig.png
+    roughgas theory critical --eps 0.9 --beta0 0.5
+
+The server is ``--url`` (or $ROUGHGAS_URL, default http://127.0.0.1:8000); the token for
+submitting and cancelling is ``--token`` (or $ROUGHGAS_API_TOKEN).  Results go to stdout (tables,
+or JSON with ``--json``), progress bars and errors to stderr.  Exit codes: 0 ok, 1 an error of the
+server or the connection (or a sweep with failed jobs), 2 bad usage (including parameters the
+server rejected as invalid).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+from typing import Any, Iterable, Sequence, TextIO
+
+from . import __version__
+from .client import DEFAULT_URL, Client
+from .errors import APIError, RoughgasError, ValidationError, describe_detail
+from .sweep import Result, Sweep
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+
+SUMMARY_COLUMNS = ["job_id", "state", "eps", "mu", "beta0", "beta_min", "cohesion",
+                   "n_particles", "seed", "final.T", "final.R", "final.R_over_T", "measured",
+                   "theory.paper.phase", "theory.consistent.phase"]
+
+EPILOG = """\
+environment:
+  ROUGHGAS_URL         server URL (default %s)
+  ROUGHGAS_API_TOKEN   bearer token for submit and cancel, when the server requires one
+
+exit codes: 0 ok, 1 server or connection error (or failed jobs), 2 bad usage or invalid
+parameters (the server names the field and what is allowed)
+
+examples:
+  roughgas submit --eps 0.97 --mu 0.092 --beta0 0.44 --replicas 4 --wait
+  roughgas submit --eps 0.9 0.97 --mu 0.05 inf --beta0 0.44 --n-particles 1000 --tau-max 1e3
+  roughgas status            # every sweep
+  roughgas status 3          # one sweep and its jobs
+  roughgas results 3 --csv out.csv
+  roughgas plot 12 -o fig.png
+  roughgas theory critical --eps 0.9 --beta0 0.5
+  roughgas theory curve --eps 0.97 --mu 0.092 --beta0 0.44 --csv theory.csv
+""" % DEFAULT_URL
+
+
+# ------------------------------------------------------------------------- output helpers
+def _clean(v: Any) -> Any:
+    """JSON-safe: inf -> "inf", NaN -> null, numpy -> Python."""
+    if hasattr(v, "tolist"):
+        v = v.tolist()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    return v
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, float):
+        return "inf" if v == math.inf else f"{v:.6g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_cell(x) for x in v) + "]"
+    return str(v)
+
+
+def print_table(rows: Sequence[dict[str, Any]], columns: Sequence[str],
+                out: TextIO | None = None) -> None:
+    """An aligned text table of ``columns`` (missing values as "-") on ``out`` (stdout)."""
+    out = out if out is not None else sys.stdout
+    cells = [[_cell(r.get(c)) for c in columns] for r in rows]
+    widths = [max([len(c)] + [len(row[i]) for row in cells]) for i, c in enumerate(columns)]
+    print("  ".join(c.ljust(w) for c, w in zip(columns, widths)).rstrip(), file=out)
+    for row in cells:
+        print("  ".join(x.ljust(w) for x, w in zip(row, widths)).rstrip(), file=out)
+
+
+def write_csv(rows: Sequence[dict[str, Any]], path: str,
+              columns: Sequence[str] | None = None) -> None:
+    """Rows as CSV (the union of their keys, in first-seen order, unless ``columns``); "-" is
+    stdout.  Lists are written as JSON, infinities as inf."""
+    if columns is None:
+        seen: dict[str, None] = {}
+        for r in rows:
+            seen.update(dict.fromkeys(r))
+        columns = list(seen)
+
+    def fmt(v: Any) -> Any:
+        if isinstance(v, (list, dict)):
+            return json.dumps(_clean(v))
+        if isinstance(v, float) and not math.isfinite(v):
+            return "" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        return "" if v is None else v
+
+    def emit(f: TextIO) -> None:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(columns)
+        for r in rows:
+            w.writerow([fmt(r.get(c)) for c in columns])
+
+    if path == "-":
+        emit(sys.stdout)
+    else:
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            emit(f)
+
+
+def print_json(obj: Any) -> None:
+    print(json.dumps(_clean(obj), indent=2))
+
+
+def _columns(series: dict[str, Iterable[float]]) -> list[dict[str, Any]]:
+    keys = list(series)
+    return [dict(zip(keys, vals)) for vals in zip(*(list(map(float, series[k])) for k in keys))]
+
+
+# ------------------------------------------------------------------------- commands
+def cmd_health(client: Client, args: argparse.Namespace) -> int:
+    h = client.health()
+    if args.json:
+        print_json(h.model_dump())
+    else:
+        print(f"{client.url}: {h.status}, version {h.version}, kernel {h.kernel_version}, "
+              f"{h.workers_alive} workers alive, {h.queue_depth} jobs queued")
+    return EXIT_OK
+
+
+def _sweep_line(s: Sweep) -> str:
+    c = s.status.counts
+    made = (f" ({s.jobs_new} new, {s.jobs_reused} reused)" if s.jobs_new is not None else "")
+    label = f" '{s.label}'" if s.label else ""
+    return (f"sweep {s.id}{label}: {s.state}, {s.n_jobs} jobs{made}; done {c.done}, running "
+            f"{c.running}, queued {c.queued}, failed {c.failed}, cancelled {c.cancelled}")
+
+
+def cmd_submit(client: Client, args: argparse.Namespace) -> int:
+    sweep = client.submit(
+        eps=args.eps, mu=args.mu, beta0=args.beta0, beta_min=args.beta_min,
+        cohesion=args.cohesion, n_particles=args.n_particles, replicas=args.replicas,
+        volume_fraction=args.volume_fraction, q=args.q, tau_min=args.tau_min,
+        tau_max=args.tau_max, samples=args.samples, histogram_taus=args.histogram_taus,
+        histogram_bins=args.histogram_bins, snapshot_taus=args.snapshot_taus, t_c=args.t_c,
+        tc_mode=args.tc_mode, equilibration=args.equilibration, seed=args.seed,
+        priority=args.priority, label=args.label, force=True if args.force else None)
+    if not args.wait:
+        if args.json:
+            print_json({"sweep": sweep.status.model_dump(), "jobs_new": sweep.jobs_new,
+                        "jobs_reused": sweep.jobs_reused, "job_ids": sweep.job_ids})
+        else:
+            print(_sweep_line(sweep))
+        return EXIT_OK
+    if not args.json:
+        print(_sweep_line(sweep), flush=True)
+    sweep.wait(progress=not args.no_progress, timeout=args.wait_timeout)
+    rows = sweep.table()
+    if args.json:
+        print_json({"sweep": sweep.status.model_dump(), "jobs_new": sweep.jobs_new,
+                    "jobs_reused": sweep.jobs_reused, "results": rows})
+    else:
+        print(_sweep_line(sweep))
+        print_table(rows, SUMMARY_COLUMNS)
+    return _failed_exit(sweep)
+
+
+def _failed_exit(sweep: Sweep) -> int:
+    failed = sweep.status.counts.failed
+    if failed:
+        print(f"roughgas: {failed} of {sweep.n_jobs} jobs of sweep {sweep.id} failed "
+              f"(roughgas status {sweep.id} shows why)", file=sys.stderr)
+        return EXIT_ERROR
+    return EXIT_OK
+
+
+def cmd_status(client: Client, args: argparse.Namespace) -> int:
+    if args.sweep is None:
+        sweeps = client.sweeps(state=args.state)
+        if args.json:
+            print_json([s.status.model_dump() for s in sweeps])
+            return EXIT_OK
+        if not sweeps:
+            print("no sweeps")
+            return EXIT_OK
+        listing = [{"id": s.id, "state": s.state, "done": f"{s.status.counts.done}/{s.n_jobs}",
+                 "running": s.status.counts.running, "failed": s.status.counts.failed,
+                 "progress": f"{100 * s.progress:.0f}%", "label": s.label} for s in sweeps]
+        print_table(listing, ["id", "state", "done", "running", "failed", "progress",
+                              "label"])
+        return EXIT_OK
+    sweep = client.sweep(args.sweep)
+    jobs = sweep.jobs(state=args.state)
+    if args.json:
+        print_json({"sweep": sweep.status.model_dump(), "jobs": [j.model_dump() for j in jobs]})
+        return EXIT_OK
+    print(_sweep_line(sweep))
+    rows: list[dict[str, Any]] = []
+    for j in jobs:
+        r = Result(client, j).params
+        rows.append({"job": j.id, "state": j.state, "eps": r.get("eps"), "mu": r.get("mu"),
+                     "beta0": r.get("beta0"), "seed": j.seed,
+                     "tau": float(j.progress.tau), "progress": f"{100 * j.progress.fraction:.0f}%",
+                     "error": j.error})
+    print_table(rows, ["job", "state", "eps", "mu", "beta0", "seed", "tau", "progress",
+                       "error"])
+    return EXIT_OK
+
+
+def cmd_results(client: Client, args: argparse.Namespace) -> int:
+    sweep = client.sweep(args.sweep)
+    if args.wait:
+        sweep.wait(progress=not args.no_progress, timeout=args.wait_timeout)
+    rows = sweep.table()
+    if args.csv:
+        write_csv(rows, args.csv)
+        if args.csv != "-":
+            print(f"wrote {len(rows)} rows to {args.csv}", file=sys.stderr)
+    elif args.json:
+        print_json(rows)
+    else:
+        print_table(rows, SUMMARY_COLUMNS)
+    return EXIT_OK
+
+
+def cmd_plot(client: Client, args: argparse.Namespace) -> int:
+    from .plotting import save_plot
+    result = client.result(args.job)
+    save_plot(result, args.output, theories=tuple(args.theory), dpi=args.dpi)
+    print(args.output)
+    return EXIT_OK
+
+
+def cmd_cancel(client: Client, args: argparse.Namespace) -> int:
+    if args.job:
+        job = client.cancel_job(args.sweep)
+        if args.json:
+            print_json(job.model_dump())
+        else:
+            print(f"job {job.id}: {job.state}")
+        return EXIT_OK
+    sweep = client.sweep(args.sweep)
+    sweep.cancel()
+    if args.json:
+        print_json(sweep.status.model_dump())
+    else:
+        print(_sweep_line(sweep))
+    return EXIT_OK
+
+
+def cmd_theory(client: Client, args: argparse.Namespace) -> int:
+    common: dict[str, Any] = dict(theory=args.theory, q=args.q)
+    values: dict[str, Any]
+    what = args.what
+    if what == "critical":
+        o = client.theory.critical(args.eps, args.beta0, **common)
+        values = {"theory": o.theory, "eps": o.eps, "beta0": o.beta0, "q": o.q, "mu1": o.mu1,
+                  "mu2": o.mu2}
+    elif what == "asymptote":
+        a = client.theory.asymptote(args.eps, args.mu, args.beta0, R0=args.R0, **common)
+        values = {"theory": a.theory, "phase": a.phase, "ratio": a.ratio, "reached": a.reached,
+                  "zeros": a.zeros.tolist(), "mu1": a.mu1, "mu2": a.mu2}
+    elif what == "curve":
+        c = client.theory.curve(args.eps, args.mu, args.beta0, R0=args.R0,
+                                beta_min=args.beta_min, tau_min=args.tau_min,
+                                tau_max=args.tau_max, n=args.n, **common)
+        return _emit_series(args, {"tau": c.tau, "T": c.T, "R": c.R})
+    else:
+        d = client.theory.phase_diagram(args.beta0, eps_min=args.eps_min, eps_max=args.eps_max,
+                                        eps_points=args.eps_points, **common)
+        return _emit_series(args, {"eps": d.eps, "mu1": d.mu1, "mu2": d.mu2})
+    if args.json:
+        print_json(values)
+    else:
+        for k, v in values.items():
+            print(f"{k:8s} {_cell(v)}")
+    return EXIT_OK
+
+
+def _emit_series(args: argparse.Namespace, series: dict[str, Any]) -> int:
+    rows = _columns(series)
+    if args.csv:
+        write_csv(rows, args.csv, columns=list(series))
+    elif args.json:
+        print_json({k: v for k, v in series.items()})
+    else:
+        print_table(rows, list(series))
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------------- parser
+def _common_parser() -> argparse.ArgumentParser:
+    """Options every command takes, before or after the command name."""
+    p = argparse.ArgumentParser(add_help=False)
+    g = p.add_argument_group("connection and output")
+    g.add_argument("--url", default=argparse.SUPPRESS,
+                   help=f"server URL (default: $ROUGHGAS_URL or {DEFAULT_URL})")
+    g.add_argument("--token", default=argparse.SUPPRESS,
+                   help="API token (default: $ROUGHGAS_API_TOKEN)")
+    g.add_argument("--timeout", type=float, default=argparse.SUPPRESS,
+                   help="seconds per HTTP request (default 30)")
+    g.add_argument("--retries", type=int, default=argparse.SUPPRESS,
+                   help="retries of a failed request when safe (default 5)")
+    g.add_argument("--json", action="store_true", default=argparse.SUPPRESS,
+                   help="print JSON instead of tables")
+    return p
+
+
+def _wait_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-progress", action="store_true", help="no progress bar while waiting")
+    p.add_argument("--wait-timeout", type=float, metavar="S",
+                   help="give up waiting after S seconds (exit 1; the sweep goes on)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = _common_parser()
+    parser = argparse.ArgumentParser(
+        prog="roughgas", parents=[common], epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Submit sweeps of the rough-sphere cooling simulation to a roughgas "
+                    "server, follow them, fetch results, plot them against the HCS theory, "
+                    "and query the theory.")
+    parser.add_argument("--version", action="version", version=f"roughgas {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    def add(name: str, help_: str, **kw: Any) -> argparse.ArgumentParser:
+        return sub.add_parser(name, parents=[common], help=help_, description=help_, **kw)
+
+    add("health", "show the server's status (versions, workers, queue)")
+
+    p = add("submit", "submit a sweep: every combination of the grid values, REPLICAS times")
+    g = p.add_argument_group("grid (one value or several each)")
+    g.add_argument("--eps", type=float, nargs="+", help="normal restitution, in [0, 1]")
+    g.add_argument("--mu", type=float, nargs="+",
+                   help="friction coefficient >= 0, or inf (perfectly rough)")
+    g.add_argument("--beta0", type=float, nargs="+", help="tangential restitution, (-1, 1]")
+    g.add_argument("--beta-min", type=float, nargs="+", help="roughness floor, [-1, beta0]")
+    g.add_argument("--cohesion", type=float, nargs="+", help="cohesion, >= 0")
+    g = p.add_argument_group("common to every job (server defaults when left out)")
+    g.add_argument("--replicas", type=int, help="runs per grid point with derived seeds")
+    g.add_argument("--n-particles", type=int, help="particles per run")
+    g.add_argument("--volume-fraction", type=float, help="packing fraction phi")
+    g.add_argument("--q", type=float, help="reduced moment of inertia (0.4: solid sphere)")
+    g.add_argument("--tau-min", type=float, help="first sample time")
+    g.add_argument("--tau-max", type=float, help="end of the run")
+    g.add_argument("--samples", type=int, help="log-spaced samples of the curve")
+    g.add_argument("--histogram-taus", type=float, nargs="+", help="times of histograms")
+    g.add_argument("--histogram-bins", type=int, help="bins per histogram")
+    g.add_argument("--snapshot-taus", type=float, nargs="+", help="times of velocity snapshots")
+    g.add_argument("--t-c", type=float, help="contact duration of the t_c rule")
+    g.add_argument("--tc-mode", choices=["smooth", "rough"], help="elastic branch of t_c")
+    g.add_argument("--equilibration", type=float, help="elastic equilibration time")
+    g.add_argument("--seed", type=int, help="base seed of the replicas")
+    g.add_argument("--priority", type=int, help="queue priority (higher runs first)")
+    g.add_argument("--label", help="a name for the sweep")
+    g.add_argument("--force", action="store_true", help="rerun jobs the server already has")
+    p.add_argument("--wait", action="store_true",
+                   help="wait for the sweep (progress bar on stderr), then print its results")
+    _wait_options(p)
+
+    p = add("status", "list sweeps, or show one sweep and its jobs")
+    p.add_argument("sweep", type=int, nargs="?", metavar="SWEEP", help="sweep id")
+    p.add_argument("--state", choices=["queued", "running", "done", "failed", "cancelled"],
+                   help="only sweeps (or jobs) in this state")
+
+    p = add("results", "parameters and summaries of a sweep's jobs (table, CSV or JSON)")
+    p.add_argument("sweep", type=int, metavar="SWEEP", help="sweep id")
+    p.add_argument("--csv", metavar="PATH", help="write every column as CSV to PATH (- stdout)")
+    p.add_argument("--wait", action="store_true", help="wait for the sweep first")
+    _wait_options(p)
+
+    p = add("plot", "plot a job's T and R against both theories (log-log) into a file")
+    p.add_argument("job", type=int, metavar="JOB", help="job id")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="image file; the format follows the suffix (png, pdf, svg)")
+    p.add_argument("--theory", nargs="+", choices=["paper", "consistent"],
+                   default=["paper", "consistent"], help="theories to draw (default both)")
+    p.add_argument("--dpi", type=int, default=120, help="resolution of raster images")
+
+    p = add("cancel", "cancel a sweep (or, with --job, one job)")
+    p.add_argument("sweep", type=int, metavar="ID", help="sweep id (job id with --job)")
+    p.add_argument("--job", action="store_true", help="ID is a job id")
+
+    p = add("theory", "query the HCS theory (critical, asymptote, curve, phase-diagram)")
+    tsub = p.add_subparsers(dest="what", metavar="QUERY", required=True)
+    tcommon = argparse.ArgumentParser(add_help=False)
+    tcommon.add_argument("--theory", choices=["paper", "consistent"],
+                         help="the paper's equations or the self-consistent variant "
+                              "(default paper)")
+    tcommon.add_argument("--q", type=float, help="reduced moment of inertia (default 0.4)")
+
+    def tadd(name: str, help_: str) -> argparse.ArgumentParser:
+        return tsub.add_parser(name, parents=[common, tcommon], help=help_, description=help_)
+
+    t = tadd("critical", "critical friction coefficients mu1 <= mu2 at (eps, beta0)")
+    t.add_argument("--eps", type=float, required=True)
+    t.add_argument("--beta0", type=float, required=True)
+    t = tadd("asymptote", "phase and asymptotic R/T at (eps, mu, beta0)")
+    t.add_argument("--eps", type=float, required=True)
+    t.add_argument("--mu", type=float, required=True, help="friction, or inf")
+    t.add_argument("--beta0", type=float, required=True)
+    t.add_argument("--R0", type=float, help="initial R/T (default 0)")
+    t = tadd("curve", "T(tau) and R(tau) on a log grid")
+    t.add_argument("--eps", type=float, required=True)
+    t.add_argument("--mu", type=float, required=True, help="friction, or inf")
+    t.add_argument("--beta0", type=float, required=True)
+    t.add_argument("--R0", type=float, help="initial R/T (default 0)")
+    t.add_argument("--beta-min", type=float, help="roughness floor (needs --theory consistent)")
+    t.add_argument("--tau-min", type=float)
+    t.add_argument("--tau-max", type=float)
+    t.add_argument("--n", type=int, help="points (default 100)")
+    t.add_argument("--csv", metavar="PATH", help="write tau,T,R as CSV to PATH (- stdout)")
+    t = tadd("phase-diagram", "mu1(eps) and mu2(eps) at fixed beta0")
+    t.add_argument("--beta0", type=float, required=True)
+    t.add_argument("--eps-min", type=float)
+    t.add_argument("--eps-max", type=float)
+    t.add_argument("--eps-points", type=int)
+    t.add_argument("--csv", metavar="PATH", help="write eps,mu1,mu2 as CSV to PATH (- stdout)")
+    return parser
+
+
+COMMANDS = {"health": cmd_health, "submit": cmd_submit, "status": cmd_status,
+            "results": cmd_results, "plot": cmd_plot, "cancel": cmd_cancel,
+            "theory": cmd_theory}
+
+
+def _report(exc: BaseException) -> None:
+    if isinstance(exc, ValidationError):
+        print("roughgas: error: invalid parameters" +
+              (f" (HTTP {exc.status})" if exc.status else ""), file=sys.stderr)
+        problems = exc.problems or [{"msg": describe_detail(exc.detail)}]
+        for p in problems:
+            line = f"  {p.get('msg', p)}"
+            if p.get("allowed"):
+                line += f" (allowed: {p['allowed']})"
+            print(line, file=sys.stderr)
+    elif isinstance(exc, APIError):
+        print(f"roughgas: error: {describe_detail(exc.detail)} (HTTP {exc.status})",
+              file=sys.stderr)
+    else:
+        print(f"roughgas: error: {exc}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (the console script exits with it)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    args.json = getattr(args, "json", False)
+    url = getattr(args, "url", None) or os.environ.get("ROUGHGAS_URL") or DEFAULT_URL
+    token = getattr(args, "token", None) or os.environ.get("ROUGHGAS_API_TOKEN") or None
+    kw: dict[str, Any] = {}
+    if hasattr(args, "timeout"):
+        kw["timeout"] = args.timeout
+    if hasattr(args, "retries"):
+        kw["max_retries"] = args.retries
+    try:
+        with Client(url=url, token=token, **kw) as client:
+            return COMMANDS[args.command](client, args)
+    except ValidationError as exc:
+        _report(exc)
+        return EXIT_USAGE
+    except (RoughgasError, ImportError, OSError) as exc:
+        _report(exc)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("roughgas: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

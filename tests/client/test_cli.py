@@ -1,0 +1,216 @@
+"""The ``roughgas`` command line against the real server: in-process through ``cli.main`` (fast,
+output captured) and through the installed console script (real exit codes and streams)."""
+from __future__ import annotations
+
+import csv
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import roughgas
+from roughgas.cli import main
+
+from .conftest import BIN, SMALL, TOKEN
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+SMALL_ARGS = ["--n-particles", str(SMALL["n_particles"]), "--tau-max", str(SMALL["tau_max"]),
+              "--samples", str(SMALL["samples"]), "--equilibration",
+              str(SMALL["equilibration"])]
+
+
+def roughgas_cmd(*args: str, env: dict[str, str] | None = None,
+                 timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / "roughgas"), *args], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+@pytest.fixture
+def env(server, monkeypatch):
+    """The server and token through the environment, as a user would set them."""
+    monkeypatch.setenv("ROUGHGAS_URL", server.url)
+    monkeypatch.setenv("ROUGHGAS_API_TOKEN", TOKEN)
+
+
+@pytest.fixture(scope="module")
+def cli_sweep(server, tmp_path_factory):
+    """``roughgas submit ... --replicas 4 --wait``, run once: (exit code, stdout, stderr)."""
+    out = roughgas_cmd("--url", server.url, "submit", "--eps", "0.97", "--mu", "0.092",
+                       "--beta0", "0.44", "--replicas", "4", "--seed", "51", *SMALL_ARGS,
+                       "--token", TOKEN, "--wait")
+    return out
+
+
+# ------------------------------------------------------------------------- help and usage
+def test_help():
+    out = roughgas_cmd("--help")
+    assert out.returncode == 0 and out.stderr == ""
+    for word in ("submit", "status", "results", "plot", "theory", "cancel", "health",
+                 "ROUGHGAS_URL", "ROUGHGAS_API_TOKEN", "exit codes", "--url", "--token"):
+        assert word in out.stdout, word
+    theory = roughgas_cmd("theory", "--help")
+    assert theory.returncode == 0
+    for word in ("critical", "asymptote", "curve", "phase-diagram"):
+        assert word in theory.stdout
+    submit = roughgas_cmd("submit", "--help")
+    assert submit.returncode == 0 and "--wait" in submit.stdout and "--replicas" in submit.stdout
+    assert roughgas_cmd("--version").stdout.strip() == f"roughgas {roughgas.__version__}"
+
+
+@pytest.mark.parametrize("argv", [[], ["bogus"], ["submit", "--replicas", "x"],
+                                  ["theory", "critical", "--eps", "0.9"], ["plot", "3"],
+                                  ["status", "not-a-number"]])
+def test_bad_usage_exits_2(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    captured = capsys.readouterr()
+    assert "usage: roughgas" in captured.err and captured.out == ""
+
+
+# ------------------------------------------------------------------------- the tour
+def test_submit_wait(cli_sweep):
+    assert cli_sweep.returncode == 0, cli_sweep.stderr
+    lines = cli_sweep.stdout.splitlines()
+    assert re.match(r"sweep \d+: queued, 4 jobs \(4 new, 0 reused\)", lines[0]), lines[0]
+    assert re.match(r"sweep \d+: done, 4 jobs", lines[1])
+    assert lines[2].split()[:5] == ["job_id", "state", "eps", "mu", "beta0"]
+    rows = [ln.split() for ln in lines[3:]]
+    assert len(rows) == 4 and all(r[1:5] == ["done", "0.97", "0.092", "0.44"] for r in rows)
+    assert "4.0/4 jobs" in cli_sweep.stderr  # the progress bar went to stderr
+
+
+def _sweep_id(cli_sweep) -> int:
+    return int(re.match(r"sweep (\d+)", cli_sweep.stdout).group(1))
+
+
+def test_status(cli_sweep, env, capsys):
+    sid = _sweep_id(cli_sweep)
+    assert main(["status"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].split() == ["id", "state", "done", "running", "failed",
+                                           "progress", "label"]
+    assert any(ln.split()[:3] == [str(sid), "done", "4/4"] for ln in out.splitlines())
+    assert main(["status", str(sid)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"sweep {sid}: done, 4 jobs") and len(out.splitlines()) == 6
+    assert main(["status", str(sid), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["sweep"]["id"] == sid and len(data["jobs"]) == 4
+    assert main(["--json", "status", "--state", "done"]) == 0  # options before the command
+    assert sid in [s["id"] for s in json.loads(capsys.readouterr().out)]
+
+
+def test_results_csv(cli_sweep, env, tmp_path, capsys):
+    sid = _sweep_id(cli_sweep)
+    path = tmp_path / "out.csv"
+    assert main(["results", str(sid), "--csv", str(path)]) == 0
+    assert f"wrote 4 rows to {path}" in capsys.readouterr().err
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4
+    for r in rows:
+        assert (r["state"], float(r["eps"]), float(r["mu"]), float(r["beta0"])) == \
+            ("done", 0.97, 0.092, 0.44)
+        assert 0 < float(r["final.T"]) < 1 and r["measured"] and r["theory.paper.phase"]
+    with roughgas.Client() as c:  # the same numbers as the library
+        finals = sorted(res.T[-1] for res in c.sweep(sid).results())
+    assert sorted(float(r["final.T"]) for r in rows) == pytest.approx(finals)
+    assert main(["results", str(sid)]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == 5
+    assert main(["results", str(sid), "--csv", "-"]) == 0
+    assert capsys.readouterr().out.startswith("job_id,state,seed,")
+
+
+def test_plot(cli_sweep, env, tmp_path, capsys):
+    with roughgas.Client() as c:
+        job = c.sweep(_sweep_id(cli_sweep)).jobs()[0].id
+    path = tmp_path / "fig.png"
+    assert main(["plot", str(job), "-o", str(path)]) == 0
+    assert capsys.readouterr().out.strip() == str(path)
+    data = path.read_bytes()
+    assert data[:8] == PNG_MAGIC and len(data) > 10_000
+    pdf = tmp_path / "fig.pdf"
+    assert main(["plot", str(job), "-o", str(pdf), "--theory", "consistent"]) == 0
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+
+
+def test_theory_commands(env, tmp_path, capsys):
+    with roughgas.Client() as c:
+        crit = c.theory.critical(0.9, 0.5)
+        curve = c.theory.curve(0.97, 0.092, 0.44, n=5)
+    assert main(["theory", "critical", "--eps", "0.9", "--beta0", "0.5"]) == 0
+    lines = dict(ln.split(None, 1) for ln in capsys.readouterr().out.splitlines())
+    assert float(lines["mu1"]) == pytest.approx(crit.mu1, rel=1e-5)
+    assert float(lines["mu2"]) == pytest.approx(crit.mu2, rel=1e-5)
+    assert main(["theory", "critical", "--eps", "0.9", "--beta0", "0.5", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["mu1"] == crit.mu1
+    assert main(["theory", "asymptote", "--eps", "0.9", "--mu", "inf", "--beta0", "0.5",
+                 "--json"]) == 0
+    a = json.loads(capsys.readouterr().out)
+    assert a["phase"] == "rough" and a["ratio"] > 0
+    path = tmp_path / "curve.csv"
+    assert main(["theory", "curve", "--eps", "0.97", "--mu", "0.092", "--beta0", "0.44",
+                 "--n", "5", "--csv", str(path)]) == 0
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r["T"]) for r in rows] == pytest.approx(list(curve.T), rel=1e-12)
+    assert main(["theory", "curve", "--eps", "0.97", "--mu", "0.092", "--beta0", "0.44",
+                 "--n", "5", "--theory", "consistent"]) == 0
+    assert capsys.readouterr().out.split()[:3] == ["tau", "T", "R"]
+    assert main(["theory", "phase-diagram", "--beta0", "0.5", "--eps-points", "4",
+                 "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert len(d["eps"]) == len(d["mu1"]) == len(d["mu2"]) == 4
+
+
+def test_cancel_and_health(env, capsys, long_params):
+    assert main(["health"]) == 0
+    assert "2 workers alive" in capsys.readouterr().out
+    assert main(["submit", "--eps", "1", "--mu", "0", "--beta0", "0.5", "--n-particles",
+                 "500", "--tau-max", "1e6", "--seed", "81", "--json"]) == 0
+    created = json.loads(capsys.readouterr().out)
+    assert created["jobs_new"] == 1
+    sid = created["sweep"]["id"]
+    assert main(["cancel", str(sid)]) == 0
+    assert capsys.readouterr().out.startswith(f"sweep {sid}: cancelled")
+
+
+# ------------------------------------------------------------------------- errors
+def test_server_errors_exit_1_and_go_to_stderr(env, capsys, port, monkeypatch):
+    assert main(["status", "999999999"]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == "" and "sweep 999999999 not found (HTTP 404)" in captured.err
+    assert main(["plot", "999999999", "-o", "x.png"]) == 1
+    assert "not found" in capsys.readouterr().err
+    monkeypatch.delenv("ROUGHGAS_API_TOKEN")
+    assert main(["submit", "--eps", "0.9"]) == 1
+    assert "Bearer" in capsys.readouterr().err
+    assert main(["--url", f"http://127.0.0.1:{port}", "--retries", "0", "health"]) == 1
+    captured = capsys.readouterr()
+    assert "cannot reach the roughgas server" in captured.err and captured.out == ""
+
+
+def test_invalid_parameters_exit_2_naming_the_field(env, capsys):
+    assert main(["submit", "--eps", "2", "--n-particles", "300"]) == 2
+    err = capsys.readouterr().err
+    assert "invalid parameters (HTTP 422)" in err
+    assert "eps: Input should be less than or equal to 1 (allowed: each value in [0, 1])" in err
+    assert main(["theory", "critical", "--eps", "0.9", "--beta0", "-3"]) == 2
+    assert "beta0" in capsys.readouterr().err
+
+
+def test_console_script_streams_and_codes(server, port):
+    ok = roughgas_cmd("theory", "critical", "--eps", "0.9", "--beta0", "0.5",
+                      "--url", server.url)
+    assert ok.returncode == 0 and "mu1" in ok.stdout and ok.stderr == ""
+    bad = roughgas_cmd("--url", server.url, "--token", TOKEN, "submit", "--eps", "2")
+    assert bad.returncode == 2 and bad.stdout == "" and "eps" in bad.stderr
+    down = roughgas_cmd("--url", f"http://127.0.0.1:{port}", "--retries", "0", "status")
+    assert down.returncode == 1 and down.stdout == "" and "cannot reach" in down.stderr
+    env = {"ROUGHGAS_URL": server.url, "PATH": str(Path(sys.executable).parent)}
+    via_env = roughgas_cmd("health", env=env)
+    assert via_env.returncode == 0 and server.url in via_env.stdout

@@ -1,0 +1,283 @@
+"""The drift check: the client's pydantic models against the server's OpenAPI schema.
+
+The schema is taken from the running server (``/openapi.json``) and, when the service is
+importable here, built in-process from ``roughgas_service.api.create_app`` (the client package
+itself never imports the service; tests may).  For every model the check compares, field by
+field: the set of names, which are required, the type (normalized: bounds, titles and
+descriptions are ignored; the client leaves bounds to the server on purpose), and, for requests
+and query strings, the defaults.  It also checks coverage both ways: every schema the server
+publishes has a client model, every client model a server schema, every theory endpoint a query
+model.  ``test_the_check_catches_drift`` proves the check fails on drifted models.
+
+One documented equivalence: the server's response floats that may be "inf"/"-inf"/null
+(``SafeFloat``, a plain serializer) appear in its schema as ``{}`` ("any"); the client reads them
+with ``roughgas.models.Float``, whose schema says number | "inf" | "-inf" | null.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import httpx
+import pydantic
+import pytest
+
+from roughgas import models as cm
+
+#: server schemas that are FastAPI's own error models, mirrored by cm.Problem (checked apart)
+FASTAPI_ERRORS = {"HTTPValidationError", "ValidationError"}
+ANY = ("any",)
+#: the normalized schema of roughgas.models.Float
+FLOAT_WIRE = ("union", frozenset({("number",), ("enum", frozenset({"inf", "-inf"})),
+                                  ("null",)}))
+
+
+# ------------------------------------------------------------------------- normalization
+def norm(s: Any) -> tuple:
+    """A schema as a hashable type description, ignoring bounds, titles and defaults."""
+    if s is True or s == {}:
+        return ANY
+    if not isinstance(s, dict):
+        raise TypeError(f"unexpected schema {s!r}")
+    if "$ref" in s:
+        return ("ref", s["$ref"].rsplit("/", 1)[-1])
+    for key in ("anyOf", "oneOf"):
+        if key in s:
+            parts: set[tuple] = set()
+            for p in s[key]:
+                n = norm(p)
+                parts |= set(n[1]) if n[0] == "union" else {n}
+            if ANY in parts:
+                return ANY
+            return next(iter(parts)) if len(parts) == 1 else ("union", frozenset(parts))
+    if "allOf" in s and len(s["allOf"]) == 1:
+        return norm(s["allOf"][0])
+    if "const" in s:
+        return ("enum", frozenset([s["const"]]))
+    if "enum" in s:
+        return ("enum", frozenset(s["enum"]))
+    t = s.get("type")
+    if t is None:
+        return ANY
+    if isinstance(t, list):
+        return norm({"anyOf": [dict(s, type=x) for x in t]})
+    if t == "array":
+        return ("list", norm(s.get("items", {})))
+    if t == "object":
+        extra = s.get("additionalProperties")
+        if isinstance(extra, dict):
+            return ("dict", norm(extra))
+        if "properties" in s:
+            return ("object", s.get("title"))
+        return ("dict", ANY)
+    return (t,)
+
+
+def compatible(server: tuple, client: tuple) -> bool:
+    """Equal types, up to the one equivalence of the module docstring."""
+    if server == client:
+        return True
+    if server == ANY and client == FLOAT_WIRE:
+        return True
+    if server[0] == client[0] and server[0] in ("list", "dict"):
+        return compatible(server[1], client[1])
+    if server[0] == client[0] == "union":
+        return (all(any(compatible(a, b) for b in client[1]) for a in server[1])
+                and all(any(compatible(a, b) for a in server[1]) for b in client[1]))
+    return False
+
+
+def describe(t: tuple) -> str:
+    if t[0] in ("list", "dict"):
+        return f"{t[0]}[{describe(t[1])}]"
+    if t[0] == "union":
+        return " | ".join(sorted(describe(x) for x in t[1]))
+    if t[0] == "enum":
+        return "enum(" + ", ".join(sorted(map(str, t[1]))) + ")"
+    if t[0] == "ref":
+        return t[1]
+    return t[0]
+
+
+def compare_fields(name: str, server: dict[str, dict], server_required: set[str],
+                   client: dict[str, dict], client_required: set[str],
+                   defaults: bool) -> list[str]:
+    """Differences between two {field: schema} maps (empty when they agree)."""
+    diffs = []
+    for f in sorted(set(server) - set(client)):
+        diffs.append(f"{name}.{f}: in the server's schema, missing from the client's model")
+    for f in sorted(set(client) - set(server)):
+        diffs.append(f"{name}.{f}: in the client's model, not in the server's schema")
+    for f in sorted(set(server) & set(client)):
+        st, ct = norm(server[f]), norm(client[f])
+        if not compatible(st, ct):
+            diffs.append(f"{name}.{f}: type {describe(ct)} in the client, {describe(st)} on "
+                         "the server")
+        if (f in server_required) != (f in client_required):
+            side = "server" if f in server_required else "client"
+            diffs.append(f"{name}.{f}: required on the {side} only")
+        if defaults and server[f].get("default") != client[f].get("default"):
+            diffs.append(f"{name}.{f}: default {client[f].get('default')!r} in the client, "
+                         f"{server[f].get('default')!r} on the server")
+    return diffs
+
+
+def model_fields(model: type[pydantic.BaseModel]) -> tuple[dict[str, dict], set[str]]:
+    schema = model.model_json_schema(mode="validation")
+    return schema.get("properties", {}), set(schema.get("required", []))
+
+
+def drift(openapi: dict[str, Any], request_models=cm.REQUEST_MODELS,
+          response_models=cm.RESPONSE_MODELS, query_models=cm.QUERY_MODELS) -> list[str]:
+    """Every difference between the client's models and ``openapi``."""
+    comps = openapi["components"]["schemas"]
+    diffs: list[str] = []
+    mine = {m.__name__: m for m in (*request_models, *response_models)}
+    for name in sorted(set(comps) - set(mine) - FASTAPI_ERRORS):
+        diffs.append(f"{name}: a server schema without a client model")
+    for name, model in sorted(mine.items()):
+        key = name if name in comps else f"{name}-Output"
+        if key not in comps:
+            diffs.append(f"{name}: a client model without a server schema")
+            continue
+        props, required = model_fields(model)
+        diffs += compare_fields(name, comps[key].get("properties", {}),
+                                set(comps[key].get("required", [])), props, required,
+                                defaults=model in request_models)
+    # query strings of the theory endpoints
+    by_path = {m.endpoint: m for m in query_models}
+    theory_paths = {p for p in openapi["paths"] if p.startswith("/theory/")}
+    for path in sorted(theory_paths - set(by_path)):
+        diffs.append(f"{path}: a theory endpoint without a client query model")
+    for path, model in sorted(by_path.items()):
+        op = openapi["paths"].get(path, {}).get("get")
+        if op is None:
+            diffs.append(f"{model.__name__}: no GET {path} on the server")
+            continue
+        params = [p for p in op.get("parameters", []) if p.get("in") == "query"]
+        server = {p["name"]: dict(p["schema"]) for p in params}
+        required = {p["name"] for p in params if p.get("required")}
+        props, creq = model_fields(model)
+        diffs += compare_fields(model.__name__, server, required, props, creq, defaults=True)
+    # the 422 problem: the client's Problem has every field FastAPI's ValidationError requires
+    if "ValidationError" in comps:
+        props, _ = model_fields(cm.Problem)
+        for f in comps["ValidationError"].get("required", []):
+            if f not in props:
+                diffs.append(f"Problem.{f}: required by the server's ValidationError")
+    return diffs
+
+
+# ------------------------------------------------------------------------- the checks
+@pytest.fixture(scope="module")
+def live_openapi(server) -> dict[str, Any]:
+    r = httpx.get(server.url + "/openapi.json", timeout=30.0)
+    r.raise_for_status()
+    return r.json()
+
+
+def test_client_models_match_the_live_server(live_openapi):
+    assert drift(live_openapi) == []
+
+
+def test_client_models_match_the_service_app(tmp_path):
+    api = pytest.importorskip("roughgas_service.api")
+    settings_mod = pytest.importorskip("roughgas_service.settings")
+    app = api.create_app(settings_mod.Settings(db=str(tmp_path / "schema.db")))
+    assert drift(app.openapi()) == []
+
+
+def test_every_endpoint_response_has_a_client_model(live_openapi):
+    names = {m.__name__ for m in cm.RESPONSE_MODELS}
+    for path, ops in live_openapi["paths"].items():
+        for method, op in ops.items():
+            for status, resp in op["responses"].items():
+                if not status.startswith("2"):
+                    continue
+                schema = resp.get("content", {}).get("application/json", {}).get("schema", {})
+                if "$ref" in schema:
+                    assert schema["$ref"].rsplit("/", 1)[-1] in names, (method, path)
+
+
+def test_the_check_catches_drift(live_openapi):
+    def variant(base, **fields):
+        return pydantic.create_model(base.__name__, __base__=base, **fields)
+
+    def swap(model, new):
+        return tuple(new if m is model else m for m in cm.RESPONSE_MODELS)
+
+    # a field renamed on one side (the client gains one, lacks one)
+    class SweepOut(pydantic.BaseModel):
+        model_config = pydantic.ConfigDict(extra="allow")
+        id: int
+        label: str | None = None
+        state: cm.State
+        n_jobs: int
+        counts: cm.StateCounts
+        progress: cm.Float
+        seed: int
+        priority: int
+        is_cancelled: bool
+        created_at: float
+        spec: dict[str, Any]
+
+    d = drift(live_openapi, response_models=swap(cm.SweepOut, SweepOut))
+    assert "SweepOut.cancelled: in the server's schema, missing from the client's model" in d
+    assert "SweepOut.is_cancelled: in the client's model, not in the server's schema" in d
+    # a type changed
+    d = drift(live_openapi, response_models=swap(cm.JobOut, variant(cm.JobOut, seed=(str, ...))))
+    assert d == ["JobOut.seed: type string in the client, integer on the server"]
+    d = drift(live_openapi, response_models=swap(cm.CriticalOut,
+                                                variant(cm.CriticalOut, mu1=(int, ...))))
+    assert d == ["CriticalOut.mu1: type integer in the client, any on the server"]
+    # required-ness changed
+    d = drift(live_openapi, response_models=swap(cm.SweepOut,
+                                                variant(cm.SweepOut, label=(str | None, ...))))
+    assert d == ["SweepOut.label: required on the client only"]
+    # a request default changed, a request field added
+    d = drift(live_openapi, request_models=(variant(cm.SweepRequest, n_particles=(int, 1000)),))
+    assert d == ["SweepRequest.n_particles: default 1000 in the client, 3250 on the server"]
+    d = drift(live_openapi, request_models=(variant(cm.SweepRequest, speed=(float, 1.0)),))
+    assert d == ["SweepRequest.speed: in the client's model, not in the server's schema"]
+    # a query model that lost a parameter; a missing model; a server schema the client lacks
+    class CriticalQuery(cm._TheoryQuery):
+        endpoint = "/theory/critical"
+        eps: float = 0.97
+
+    d = drift(live_openapi, query_models=(cm.CurveQuery, CriticalQuery, cm.AsymptoteQuery,
+                                          cm.PhaseDiagramQuery))
+    assert d == ["CriticalQuery.beta0: in the server's schema, missing from the client's model"]
+    d = drift(live_openapi, query_models=(cm.CurveQuery, cm.AsymptoteQuery))
+    assert "/theory/critical: a theory endpoint without a client query model" in d
+    d = drift(live_openapi, response_models=tuple(m for m in cm.RESPONSE_MODELS
+                                                  if m is not cm.WorkerOut))
+    assert d == ["WorkerOut: a server schema without a client model"]
+
+
+def test_normalization():
+    assert norm({"type": "array", "items": {}}) == ("list", ANY)
+    assert norm({"anyOf": [{"type": "string", "maxLength": 3}, {"type": "null"}]}) == \
+        ("union", frozenset({("string",), ("null",)}))
+    assert norm({"anyOf": [{}, {"type": "null"}]}) == ANY
+    assert norm(cm.HealthOut.model_json_schema()["properties"]["jobs"]) == ("ref", "StateCounts")
+    assert norm(cm.SweepOut.model_json_schema()["properties"]["progress"]) == FLOAT_WIRE
+    assert compatible(ANY, FLOAT_WIRE) and not compatible(("number",), FLOAT_WIRE)
+    assert compatible(("list", ANY), ("list", FLOAT_WIRE))
+    assert not compatible(("list", ("integer",)), ("list", ("number",)))
+
+
+def test_models_parse_what_the_server_writes():
+    """inf/-inf/null floats, "inf" for mu, numpy and scalar inputs."""
+    import math
+
+    import numpy as np
+    p = cm.Progress.model_validate({"tau": "inf", "collisions": 3, "fraction": None})
+    assert p.tau == math.inf and math.isnan(p.fraction)
+    a = cm.AsymptoteOut.model_validate({"theory": "paper", "phase": "smooth", "zeros": [],
+                                        "ratio": None, "reached": "surviving_rotation",
+                                        "mu1": "-inf", "mu2": 0.2, "later": 1})
+    assert a.ratio is None and a.mu1 == -math.inf and a.later == 1  # extra fields are kept
+    body = cm.SweepRequest(eps=np.array([0.9, 0.7]), mu=[math.inf, "inf", 0.1],
+                           beta0=np.float32(0.5)).model_dump(mode="json", exclude_unset=True)
+    assert body == {"eps": [0.9, 0.7], "mu": ["inf", "inf", 0.1], "beta0": [0.5]}
+    with pytest.raises(pydantic.ValidationError):
+        cm.SweepRequest(speed=1.0)  # unknown fields are an error, not silently dropped

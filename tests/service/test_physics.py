@@ -1,0 +1,105 @@
+"""Physics validation: the kernel (through the binding) against the paper's figures and the HCS
+theory.  Each check has a fast variant, run by `make test`, and a slow one (N = 3250 as in the
+paper, more seeds, later times), marked `slow` and run by `make validate`.  Deterministic seeds.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from roughgas_service import theory
+from roughgas_service.binding import Simulation
+
+
+@dataclass(frozen=True)
+class Size:
+    n_particles: int
+    seeds: int
+    tau_max: float
+
+
+def mean_curves(size: Size, taus: np.ndarray, **params) -> tuple[np.ndarray, np.ndarray]:
+    """T(tau) and R(tau) averaged over size.seeds replicas (volume fraction 0.101, R(0) = 0)."""
+    T = np.zeros(len(taus))
+    R = np.zeros(len(taus))
+    for seed in range(1, size.seeds + 1):
+        with Simulation(n_particles=size.n_particles, volume_fraction=0.101, seed=seed,
+                        **params) as sim:
+            for k, tau in enumerate(taus):
+                sim.run_until(float(tau))
+                obs = sim.observe()
+                T[k] += obs.T / size.seeds
+                R[k] += obs.R / size.seeds
+    return T, R
+
+
+def last_decade_slope(taus: np.ndarray, y: np.ndarray) -> float:
+    """Least-squares d ln y / d ln tau over the last decade of tau."""
+    sel = taus >= taus[-1] / 10.0
+    return float(np.polyfit(np.log(taus[sel]), np.log(y[sel]), 1)[0])
+
+
+SODA = dict(eps=0.97, mu=0.092, beta0=0.44)
+FAST_SODA = Size(n_particles=1000, seeds=2, tau_max=1e3)
+FULL_SODA = Size(n_particles=3250, seeds=4, tau_max=1e4)
+
+
+@pytest.mark.parametrize("size, tol", [
+    pytest.param(FAST_SODA, 0.06, id="fast"),
+    pytest.param(FULL_SODA, 0.05, id="full", marks=pytest.mark.slow),
+])
+def test_soda_lime_glass_follows_the_consistent_theory(size: Size, tol: float) -> None:
+    """Figure DataSodaLimeGlass (eps 0.97, mu 0.092, beta0 0.44): T(tau) and R(tau) of the
+    simulation against eqs. (dgl1).  The simulation follows the corrected (`consistent`) theory
+    of NOTES.md item 1 within tol at tau = 1 ... tau_max, while the printed (`paper`) equation
+    overestimates T by more than 8 % from tau = 100 on: the misprint is visible in the data."""
+    taus = np.logspace(0, math.log10(size.tau_max), int(math.log10(size.tau_max)) + 1)
+    T, R = mean_curves(size, taus, **SODA)
+    consistent = theory.curve(**SODA, tau=taus, theory="consistent")
+    paper = theory.curve(**SODA, tau=taus, theory="paper")
+    np.testing.assert_allclose(T, consistent.T, rtol=tol)
+    np.testing.assert_allclose(R, consistent.R, rtol=tol)
+    late = taus >= 100
+    assert np.all(paper.T[late] / T[late] - 1 > 0.08)
+
+
+SMOOTH = dict(eps=0.3, mu=0.2, beta0=0.5)
+
+
+@pytest.mark.parametrize("size", [
+    pytest.param(Size(n_particles=500, seeds=2, tau_max=1e5), id="fast"),
+    pytest.param(Size(n_particles=3250, seeds=4, tau_max=1e6), id="full",
+                 marks=pytest.mark.slow),
+])
+def test_rotation_survives_in_the_smooth_phase(size: Size) -> None:
+    """Figure dataEP0:30MU0:20B0:50 (eps 0.3, mu 0.2, beta0 0.5): the theory predicts the smooth
+    phase (no zero of f(x), eq. asymratio8d), and the simulation shows it: over the last decade
+    T decays as tau^-2 (Haff) while R stays constant."""
+    for variant in theory.THEORIES:
+        assert theory.asymptote(**SMOOTH, theory=variant).phase == "smooth"
+    taus = np.logspace(0, math.log10(size.tau_max), 6 * int(math.log10(size.tau_max)) + 1)
+    T, R = mean_curves(size, taus, **SMOOTH)
+    assert last_decade_slope(taus, T) == pytest.approx(-2.0, abs=0.15)
+    assert abs(last_decade_slope(taus, R)) < 0.1
+    assert R[-1] > 0.05 * R.max()
+
+
+@pytest.mark.parametrize("size", [
+    pytest.param(Size(n_particles=500, seeds=1, tau_max=1e5), id="fast"),
+    pytest.param(Size(n_particles=3250, seeds=2, tau_max=1e7), id="full",
+                 marks=pytest.mark.slow),
+])
+def test_roughness_floor_ends_the_plateau(size: Size) -> None:
+    """Figure DifferentBetamins (eps 0.3, mu 0.2, beta0 0.5): with a floor beta >= beta_min > -1
+    the rotational energy decays again after its plateau, and the closer beta_min is to -1 the
+    longer the plateau: at the last time R is larger for beta_min = -0.9 than for -0.5, and
+    R decays for beta_min = -0.5 at least as tau^-1.5 over the last decade."""
+    taus = np.logspace(0, math.log10(size.tau_max), 6 * int(math.log10(size.tau_max)) + 1)
+    _, R_long = mean_curves(size, taus, **SMOOTH, beta_min=-0.9)
+    _, R_short = mean_curves(size, taus, **SMOOTH, beta_min=-0.5)
+    assert R_long[-1] > 10 * R_short[-1]
+    assert last_decade_slope(taus, R_short) < -1.5
+    assert R_short[-1] < 1e-3 * R_short.max()
