@@ -309,12 +309,12 @@ static void collide(rg_sim *s, uint32_t i, uint32_t j, double t)
     double n[3] = {r[0] / dist, r[1] / dist, r[2] / dist};
 
     const rg_rule *rule = s->active;
-    int tc = s->t_c > 0.0 && (t - s->t_last[i] < s->t_c || t - s->t_last[j] < s->t_c);
+    rg_prediction *qi = &s->pred[i], *qj = &s->pred[j];
+    int tc = s->t_c > 0.0 && (t - qi->t_last < s->t_c || t - qj->t_last < s->t_c);
     if (tc)
         rule = &s->rule_tc;
     double beta, cos_gamma;
-    int branch = rg_rule_apply(rule, n, pi->v, pj->v, &s->w[3 * (size_t)i], &s->w[3 * (size_t)j],
-                               &beta, &cos_gamma);
+    int branch = rg_rule_apply(rule, n, pi->v, pj->v, qi->w, qj->w, &beta, &cos_gamma);
     if (tc)
         s->tc_elastic++;
     else if (branch == RG_BRANCH_SLIDING)
@@ -326,10 +326,10 @@ static void collide(rg_sim *s, uint32_t i, uint32_t j, double t)
     s->collisions++;
     pi->ncoll++;
     pj->ncoll++;
-    s->t_last[i] = t;
-    s->t_last[j] = t;
-    s->pred[i].last_partner = j;
-    s->pred[j].last_partner = i;
+    qi->t_last = t;
+    qj->t_last = t;
+    qi->last_partner = j;
+    qj->last_partner = i;
 
     predict_crossing(s, i);
     predict_collision(s, i, t);

@@ -47,8 +47,8 @@ int rg_init_state(rg_sim *s, gsl_rng *rng)
             p->v[d] = gsl_ran_gaussian(rng, 1.0);
             mean[d] += p->v[d];
         }
-        memset(&s->w[3 * (size_t)i], 0, 3 * sizeof(double));
-        s->t_last[i] = -INFINITY;
+        memset(s->pred[i].w, 0, sizeof s->pred[i].w);
+        s->pred[i].t_last = -INFINITY;
     }
     double sum2 = 0.0;
     for (int d = 0; d < 3; d++)

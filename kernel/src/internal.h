@@ -31,9 +31,11 @@ typedef struct rg_particle {
 } rg_particle;
 
 /*
- * A particle's predictions.  Only the earliest event of each particle is queued (its key is
- * min(t_coll, t_cross)); the collision prediction is kept across cell crossings so that a crossing
- * only has to look into the newly adjacent cells.
+ * A particle's predictions, and the state that only its own events touch (angular velocity,
+ * time of its previous collision): one 64-byte line beside the hot record, so that an event
+ * touches two lines of its particle and never a third.  Only the earliest event of each particle
+ * is queued (its key is min(t_coll, t_cross)); the collision prediction is kept across cell
+ * crossings so that a crossing only has to look into the newly adjacent cells.
  */
 typedef struct rg_prediction {
     double t_coll;          /* predicted collision time, INFINITY if none            */
@@ -42,7 +44,12 @@ typedef struct rg_prediction {
     uint32_t partner_ncoll; /* the partner's counter when predicted (stale if changed) */
     int32_t cross;          /* crossing: dimension * 2 + (1 if upward)               */
     uint32_t last_partner;  /* partner of the particle's previous collision          */
+    double w[3];            /* angular velocity                                      */
+    double t_last;          /* time of the previous collision (t_c rule)             */
 } rg_prediction;
+
+_Static_assert(sizeof(rg_particle) == 64, "the hot record is one cache line");
+_Static_assert(sizeof(rg_prediction) == 64, "the side record is one cache line");
 
 /* The periodic cell grid: cells of edge >= a, doubly linked lists of their particles. */
 typedef struct rg_cells {
@@ -85,9 +92,7 @@ struct rg_sim {
     uint32_t n;
 
     rg_particle *p;             /* N hot records                                         */
-    double *w;                  /* 3 N angular velocities                                */
-    double *t_last;             /* N times of each particle's previous collision         */
-    rg_prediction *pred;        /* N predictions                                         */
+    rg_prediction *pred;        /* N predictions and angular velocities                  */
     rg_cells cells;
     rg_queue queue;
 

@@ -45,8 +45,6 @@ void rg_free(rg_sim *sim)
     if (sim == NULL)
         return;
     free(sim->p);
-    free(sim->w);
-    free(sim->t_last);
     free(sim->pred);
     rg_cells_free(&sim->cells);
     rg_queue_free(&sim->queue);
@@ -67,8 +65,10 @@ static double translational(const rg_sim *s)
 static double rotational(const rg_sim *s)
 {
     double sum = 0.0;
-    for (size_t i = 0; i < 3 * (size_t)s->n; i++)
-        sum += s->w[i] * s->w[i];
+    for (uint32_t i = 0; i < s->n; i++) {
+        const double *w = s->pred[i].w;
+        sum += w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+    }
     return 0.25 * s->params.q * sum / (3.0 * (double)s->n);
 }
 
@@ -80,8 +80,8 @@ static double bytes_needed(uint32_t n, double phi)
 {
     double m = (double)rg_cells_per_edge(n, rg_box_length(n, phi));
     double k = (double)rg_lattice_side(n);
-    double per_particle = (double)(sizeof(rg_particle) + 3 * sizeof(double) + sizeof(double) +
-                                   sizeof(rg_prediction) + 2 * sizeof(uint32_t) +
+    double per_particle = (double)(sizeof(rg_particle) + sizeof(rg_prediction) +
+                                   2 * sizeof(uint32_t) +
                                    sizeof(rg_queue_slot) + sizeof(uint32_t) + sizeof(uint32_t));
     return (double)n * per_particle + (m * m * m + k * k * k) * (double)sizeof(uint32_t);
 }
@@ -109,14 +109,10 @@ static int check_memory(rg_sim *s, const rg_params *p)
 static int allocate(rg_sim *s)
 {
     const size_t n = s->n;
-    /* the hot records are one cache line each, so align them to one */
-    size_t bytes = n * sizeof(rg_particle);
-    bytes = (bytes + 63) / 64 * 64;
-    s->p = aligned_alloc(64, bytes);
-    s->w = malloc(3 * n * sizeof *s->w);
-    s->t_last = malloc(n * sizeof *s->t_last);
-    s->pred = malloc(n * sizeof *s->pred);
-    if (s->p == NULL || s->w == NULL || s->t_last == NULL || s->pred == NULL)
+    /* both per-particle records are one cache line each, so align them to one */
+    s->p = aligned_alloc(64, (n * sizeof *s->p + 63) / 64 * 64);
+    s->pred = aligned_alloc(64, (n * sizeof *s->pred + 63) / 64 * 64);
+    if (s->p == NULL || s->pred == NULL)
         return RG_ERR_NOMEM;
     if (rg_cells_init(&s->cells, s->n, rg_box_length(s->n, s->params.volume_fraction)) != RG_OK)
         return RG_ERR_NOMEM;
@@ -263,8 +259,7 @@ int rg_get_info(const rg_sim *s, rg_info *out)
     out->nu = s->nu;
     out->contact_g = s->contact_g;
     out->cells_per_edge = s->cells.m;
-    out->bytes = sizeof *s + n * (sizeof(rg_particle) + 3 * sizeof(double) + sizeof(double) +
-                                  sizeof(rg_prediction)) +
+    out->bytes = sizeof *s + n * (sizeof(rg_particle) + sizeof(rg_prediction)) +
                  rg_cells_bytes(&s->cells, s->n) + rg_queue_bytes(&s->queue);
     return RG_OK;
 }
@@ -292,7 +287,7 @@ int rg_get_state(const rg_sim *s, double *positions, double *velocities, double 
             if (velocities != NULL)
                 velocities[k] = p->v[d];
             if (angular != NULL)
-                angular[k] = s->w[k];
+                angular[k] = s->pred[i].w[d];
         }
     }
     return RG_OK;
