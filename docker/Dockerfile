@@ -28,7 +28,7 @@ COPY client/ client/
 
 # The Makefile builds with -march=native for the machine it runs on; an image runs elsewhere,
 # so the optimisation flags are portable here (override with --build-arg KERNEL_OPT=...).
-ARG KERNEL_OPT="-O3 -fno-math-errno"
+ARG KERNEL_OPT="-O2 -fno-math-errno"
 RUN make kernel OPT="${KERNEL_OPT}"
 
 RUN python -m venv /opt/venv
