@@ -26,7 +26,7 @@ CTESTS     := $(patsubst tests/kernel/%.c,$(BUILD)/tests/%,$(CTEST_SRC))
 SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: docker help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean
+.PHONY: reproduce reproduce-quick docker help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean
 .DELETE_ON_ERROR:
 
 help:
@@ -36,6 +36,8 @@ help:
 	@echo "make check     the kernel's C tests under AddressSanitizer and UBSan"
 	@echo "make bench     benchmarks (kernel, theory), one JSON line per workload"
 	@echo "make validate  slow physics validations (minutes)"
+	@echo "make reproduce the paper's figures end to end: docs/REPRODUCTION.md (about 5 min)"
+	@echo "make reproduce-quick  the same, small and short, into docs/reproduction-quick/"
 	@echo "make docker    build the container image (needs a Docker engine)"
 	@echo "make clean     remove build products"
 
@@ -136,6 +138,16 @@ bench: $(BUILD)/rg-bench venv
 validate: $(CTESTS) venv
 	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)
 	$(VPY) -m pytest tests -q -m slow
+
+# the paper end to end through the service (a server on data/reproduction.db, every figure's
+# sweeps, docs/REPRODUCTION.md and docs/reproduction/*.png); a rerun reuses the stored jobs
+reproduce: venv
+	$(VPY) -m reproduce.run
+
+# the same with small N and short runs, into docs/reproduction-quick/ (make test runs it too,
+# through tests/reproduce)
+reproduce-quick: venv
+	$(VPY) -m reproduce.run --quick
 
 # the container image; there is no container engine on the development machines or in CI
 docker:

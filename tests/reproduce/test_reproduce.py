@@ -1,0 +1,158 @@
+"""The quick reproduction end to end: ``python -m reproduce.run --quick`` into a temporary folder
+(a real roughgas-server with 2 real worker processes on a temporary database, the sweeps
+submitted with the client, the figures and the report regenerated from the database), then
+checks that every figure and every table row is there and every number in the tables is finite,
+and that a second run reuses every stored job and only redraws.
+
+No ``__init__.py`` here on purpose: a package ``tests/reproduce`` would be imported as
+``reproduce`` and shadow the top-level ``reproduce`` package under test.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import time
+from itertools import combinations
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from reproduce import figures  # noqa: E402
+
+MODE = figures.QUICK
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def run_quick(tmp: Path) -> tuple[subprocess.CompletedProcess, float]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")}
+    env["MPLBACKEND"] = "Agg"
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "reproduce.run", "--quick", "--no-progress", "--out",
+         str(tmp / "out"), "--db", str(tmp / "quick.db"), "--workers", "2"],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    return proc, time.monotonic() - t0
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("reproduce")
+    proc, wall = run_quick(tmp)
+    assert proc.returncode == 0, f"reproduce.run failed:\n{proc.stdout}\n{proc.stderr}"
+    return tmp, proc, wall
+
+
+def expected_rows() -> dict[str, int]:
+    m = MODE
+    n_snap_pairs = len(list(combinations(m.snapshot_taus, 2)))
+    n_cross = len(m.crossover_mu)
+    n_beta = len(m.beta_mins)
+    small_finite = len([mu for mu in m.size_mu if mu != math.inf]) * len(m.size_eps)
+    rows = {
+        "verdicts": 10,
+        "fig1.gamma0": 8,
+        "fig2.late": 1, "fig2.deviation": 2,
+        "fig3.late": 1, "fig3.deviation": 2,
+        "fig4.phases": len(m.grid_eps), "fig4.agreement": 2,
+        "fig5.critical": 3, "fig5.zeros": 6,
+        "fig6.agreement": 2, "fig6.ratios": len(m.grid_eps) * len(m.ratio_mu),
+        "fig7.late": n_cross, "fig7.end": n_cross, "fig7.deviation": 2 * n_cross,
+        "fig8.late": 1, "fig8.deviation": 2, "fig8.sizes": len(m.sizes) + 1,
+        "fig9.distribution": 5, "fig9.persistence": len(figures.FAST_SETS) * n_snap_pairs,
+        "fig10.plateau": n_beta, "fig10.late": n_beta, "fig10.deviation": 2 * n_beta,
+        "theories.evidence": 3 + len([mu for mu in m.crossover_mu if mu > 0])
+        + (small_finite if m.sizes else 0),
+        "theories.grid": len(m.grid_eps),
+    }
+    if m.sizes:
+        rows["sizes"] = len(m.size_eps) * len(m.size_mu) * (len(m.sizes) + 1)
+    return rows
+
+
+def numbers(cell):
+    if isinstance(cell, bool):
+        return
+    if isinstance(cell, (int, float)):
+        yield float(cell)
+    elif isinstance(cell, list):
+        for c in cell:
+            yield from numbers(c)
+
+
+def test_quick_reproduction_within_budget(quick):
+    _, _, wall = quick
+    assert wall < 180.0, f"the quick reproduction took {wall:.0f}s (budget 3 minutes)"
+
+
+def test_every_figure_is_drawn(quick):
+    tmp, _, _ = quick
+    for _, fname in figures.FIGURES:
+        path = tmp / "out" / fname
+        assert path.exists(), f"missing figure {fname}"
+        data = path.read_bytes()
+        assert data.startswith(PNG_MAGIC) and len(data) > 10_000, f"{fname} is not a real PNG"
+
+
+def test_every_table_row_is_there_and_finite(quick):
+    tmp, _, _ = quick
+    out = json.loads((tmp / "out" / "tables.json").read_text())
+    tables = out["tables"]
+    for name, n in expected_rows().items():
+        assert name in tables, f"table {name} missing from the report"
+        assert len(tables[name]["rows"]) == n, (name, len(tables[name]["rows"]), n)
+    for name, t in tables.items():
+        for row in t["rows"]:
+            assert len(row) == len(t["columns"]), (name, row)
+            for cell in row:
+                assert cell is not None, (name, row)
+                for x in numbers(cell):
+                    assert math.isfinite(x), f"non-finite number in {name}: {row}"
+    assert [v["figure"] for v in out["verdicts"]] == [str(i) for i in range(1, 11)]
+    for v in out["verdicts"]:
+        assert re.match(r"(reproduced|differs|not testable)", v["verdict"]), v
+
+
+def test_report_is_complete(quick):
+    tmp, _, _ = quick
+    md = (tmp / "out" / "REPRODUCTION.md").read_text()
+    tables = json.loads((tmp / "out" / "tables.json").read_text())["tables"]
+    for _, fname in figures.FIGURES:
+        assert f"({fname})" in md or f"/{fname})" in md, f"{fname} not linked from the report"
+    for i in range(1, 11):
+        assert f"## Figure {i}:" in md
+    assert "## The two theories" in md and "## How this was produced" in md
+    # every table row is rendered: table lines = rows + a header and a separator per table
+    table_lines = [ln for ln in md.splitlines() if ln.startswith("|")]
+    assert len(table_lines) == sum(len(t["rows"]) + 2 for t in tables.values())
+    bad = re.search(r"\b([Nn]a[Nn]|-?inf|Infinity|None)\b", md)
+    assert not bad, f"unformatted value in the report: {md[bad.start() - 80:bad.end() + 20]!r}"
+
+
+def test_second_run_reuses_every_job(quick):
+    tmp, _, _ = quick
+    proc, _ = run_quick(tmp)
+    assert proc.returncode == 0, proc.stderr
+    m = re.search(r"simulations: (\d+) new jobs, (\d+) reused", proc.stderr)
+    assert m, proc.stderr
+    assert int(m.group(1)) == 0 and int(m.group(2)) > 0, m.group(0)
+
+
+def test_report_regenerates_from_the_database_alone(quick, tmp_path):
+    tmp, _, _ = quick
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "reproduce.report", "--quick", "--db", str(tmp / "quick.db"),
+         "--out", str(tmp_path / "again")], cwd=ROOT, env=env, capture_output=True, text=True,
+        timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    a = json.loads((tmp / "out" / "tables.json").read_text())
+    b = json.loads((tmp_path / "again" / "tables.json").read_text())
+    assert a["tables"] == b["tables"] and a["verdicts"] == b["verdicts"]
