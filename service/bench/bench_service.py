@@ -1,12 +1,13 @@
 """Benchmarks of the service (issue 4); one JSON line per workload on stdout.
 
-    python service/bench/bench_service.py [--quick]
+    python service/bench/bench_service.py [--quick] [--only paper|scaling|theory] [--repeats R]
 
 1. ``paper_end_to_end``: the paper's workload (N = 3250, phi = 0.101, soda-lime glass eps = 0.97,
-   mu = 0.092, beta0 = 0.44, 100 samples to tau_max = 1e5 and 1e6, the paper's range) submitted to a real roughgas-server with one
-   worker, waited for and fetched (job, curve with both theories, histograms), against the bare
-   kernel through the binding doing the same run (create, the same 101 stops, observe at each).
-   Target: ratio <= 1.15.
+   mu = 0.092, beta0 = 0.44, 100 samples to tau_max = 1e5 and 1e6, the paper's range) submitted
+   to a real roughgas-server with one worker, waited for and fetched (job, curve with both
+   theories, histograms), against the bare kernel through the binding doing the same run
+   (create, the same 101 stops, observe at each), alternately, R times (default 5): medians of
+   each and the median of the R ratios.  Target: ratio <= 1.15.
 2. ``sweep_scaling``: a 16-job sweep on 2 workers against 1 worker (separate databases), jobs per
    second from submission to the last job done.  Target: speedup >= 1.8 (needs >= 2 free cores).
 3. ``theory_latency``: p50/p90 of GET /theory/critical and /theory/curve (100 points) over 200
@@ -78,14 +79,26 @@ class Server:
 
 
 def wait_done(c: httpx.Client, sweep_id: int, poll: float, fine: float = 0.002) -> None:
-    """Poll the sweep every ``poll`` s, and every ``fine`` s once its progress is 1 (every job
-    has reached its last stop: only the summary and the final write are left), so that the
+    """Poll the sweep until it is finished, every ``poll`` s at most, closing in on the end: the
+    progress (log tau reached, about linear in wall time after equilibration) gives a rate, and
+    the next poll comes after half the predicted remaining time (at least ``fine`` s), and every
+    ``fine`` s once the progress is 1 (only the summary and the final write are left).  So the
     benchmark's own polling neither loads the server during the run nor adds ~poll/2 at the end."""
+    start: tuple[float, float] | None = None  # (time, progress) of the first poll with progress
     while True:
         sweep = c.get(f"/sweeps/{sweep_id}").json()
+        now, progress = time.perf_counter(), sweep["progress"]
         if sweep["state"] in ("done", "failed", "cancelled"):
             return
-        time.sleep(fine if sweep["progress"] >= 1.0 - 1e-9 else poll)
+        wait = poll
+        if progress >= 1.0 - 1e-9:
+            wait = fine
+        elif start is None and progress > 0.0:
+            start = (now, progress)
+        elif start is not None and progress > start[1]:
+            rate = (progress - start[1]) / (now - start[0])
+            wait = min(poll, max(fine, 0.5 * (1.0 - progress) / rate))
+        time.sleep(wait)
 
 
 def bare_kernel(tau_max: float, seed: int) -> float:

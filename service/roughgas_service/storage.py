@@ -15,12 +15,13 @@ with the same identity that is queued, running or done; failed and cancelled job
 and ``force`` always creates a new job.
 
 Lifecycle (DESIGN.md).  ``claim`` takes the highest-priority oldest queued job atomically and
-gives it a lease (``changed`` tells an idle worker cheaply when to try again); the worker ``renew``s it between chunks (which also tells it of a
-cancellation); ``complete`` stores all results and the summary in one transaction; ``fail``
-either requeues (retryable errors) or fails the job; ``release`` hands a job back unchanged on a
-graceful stop.  ``requeue_expired`` (also run at every claim) puts a running job whose lease has
-expired back in the queue with attempts + 1, or fails it once attempts reaches ``max_attempts``
-(3) with the last error.  Only the lease owner's renew/complete/fail counts.
+gives it a lease (``changed`` tells an idle worker cheaply when to try again); the worker
+``renew``s it between chunks (which also tells it of a cancellation); ``complete`` stores all
+results and the summary in one transaction; ``fail`` either requeues (retryable errors) or fails
+the job; ``release`` hands a job back unchanged on a graceful stop.  ``requeue_expired`` (also
+run at every claim) puts a running job whose lease has expired back in the queue with
+attempts + 1, or fails it once attempts reaches ``max_attempts`` (3) with the last error.  Only
+the lease owner's renew/complete/fail counts.
 """
 from __future__ import annotations
 

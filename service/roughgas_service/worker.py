@@ -14,9 +14,10 @@ other shells (``roughgas-worker --db PATH``).  One job at a time:
 3. run in chunks: one ``run_until`` per stop time (the output samples, the histogram and snapshot
    times) with a collision budget adapted so that a chunk lasts at most about ROUGHGAS_CHUNK_S
    (0.5 s).  After a chunk the lease is renewed with the progress (tau, collisions), skipped when
-   the last renewal is under RENEW_MIN_S (50 ms) old, except at the last stop; the answer tells
-   of a cancellation ("cancelled") or a lost lease ("lost"), and either stops the kernel there.  SIGTERM/SIGINT also stop at the next chunk: the job is released unchanged to
-   the queue and the worker exits.  Stopping at a chunk never changes the trajectory (the kernel
+   the last renewal is under RENEW_MIN_S (20 ms) old, except at the last stop; the answer tells
+   of a cancellation ("cancelled") or a lost lease ("lost"), and either stops the kernel there.
+   SIGTERM/SIGINT also stop at the next chunk: the job is released unchanged to the queue and
+   the worker exits.  Stopping at a chunk never changes the trajectory (the kernel
    guarantees that run_until sequences are bit-identical), so a rerun gives the same curve;
 4. record, at the sample times tau = 0 and ``samples`` log-spaced times from tau_min to tau_max:
    tau, T, R, collisions per particle and the cumulative collision, sliding, sticking, floored and
@@ -60,7 +61,7 @@ CURVE_FIELDS = ("tau", "T", "R", "collisions_per_particle", "collisions", "slidi
 #: an idle worker asks storage.changed() this often (and claims when it says so, or every poll_s)
 WAKE_S = 0.005
 #: progress renewals closer together than this are skipped (not the first, not the last stop)
-RENEW_MIN_S = 0.05
+RENEW_MIN_S = 0.02
 #: theory curves kept per worker, by parameter point and tau grid
 THEORY_CACHE = 32
 #: the parameters analysis.theory_curves depends on (besides the tau grid)
@@ -195,6 +196,7 @@ class Worker:
         done = 0
         idle_since = time.monotonic()
         self.beat(force=True)
+        self.storage.changed()  # the baseline: the first claim below sees everything before it
         try:
             while not self.stop_requested and (max_jobs is None or done < max_jobs):
                 job = self.storage.claim(self.id, self.settings.lease_s, self.kernel_version)
@@ -359,7 +361,7 @@ class Worker:
             for name, entry in theory.items():
                 for k in ("T", "R"):
                     if k in entry:
-                        curves[f"theory.{name}.{k}"] = np.ascontiguousarray(entry[k])
+                        curves[f"theory.{name}.{k}"] = np.array(entry[k], dtype=np.float64)
         except Exception as exc:  # keep the simulation's results even if the analysis breaks
             log.exception("job %d: summary failed", job.id)
             summary = {"error": f"summary failed: {type(exc).__name__}: {exc}"}

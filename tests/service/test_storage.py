@@ -141,6 +141,20 @@ def test_lease_renew_complete_only_by_owner(db):
     assert db.get_curve(job.id) is None and db.get_job(job.id).state == "cancelled"
 
 
+def test_changed_hints_at_commits_by_others(db, tmp_path):
+    other = SQLiteStorage(tmp_path / "sub" / "rg.db")
+    assert db.changed() is True  # the first time: nothing known yet
+    assert db.changed() is False
+    db.heartbeat("me")  # this thread's own writes do not count
+    assert db.changed() is False
+    other.create_sweep({}, 1, 0, [spec(0)])
+    assert db.changed() is True and db.changed() is False
+    db.claim("w1", 30.0)
+    other.get_job(1)  # reads do not count either
+    assert db.changed() is False
+    other.close()
+
+
 def test_expired_lease_requeues_then_fails_after_three_attempts(db):
     jid = db.create_sweep({}, 1, 0, [spec(0)]).job_ids[0]
     for attempt in range(3):

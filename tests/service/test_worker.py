@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from roughgas_service.jobs import JobSpec
+from roughgas_service.jobs import JobSpec, decode_params
 from roughgas_service.models import SweepRequest
 from roughgas_service.settings import Settings
 from roughgas_service.storage import SQLiteStorage
@@ -162,6 +162,47 @@ def test_worker_loop_runs_the_queue(store):
     w = Worker(store, Settings(lease_s=10.0, poll_s=0.01))
     assert w.run_forever(idle_exit_s=0.2) == 3
     assert store.queue_depth()["done"] == 3 and store.workers_alive(60) == []
+
+
+def test_idle_worker_wakes_on_a_new_sweep_well_before_its_poll_interval(store, tmp_path):
+    w = Worker(store, Settings(lease_s=10.0, poll_s=30.0))
+    claims = []
+    claim = store.claim
+    store.claim = lambda *a, **k: claims.append(time.monotonic()) or claim(*a, **k)
+    t = threading.Thread(target=w.run_forever, kwargs={"max_jobs": 1}, daemon=True)
+    other = SQLiteStorage(tmp_path / "w.db")
+    t.start()
+    try:
+        wait_for(lambda: len(claims) >= 1, 10, what="the first claim")
+        time.sleep(0.2)
+        assert len(claims) == 1  # idle: no claim (no write lock, no query) without a commit
+        submit(other, **SMALL)
+        posted = time.monotonic()
+        t.join(60)
+        assert not t.is_alive() and claims[1] - posted < 1.0  # not poll_s = 30 s later
+        assert store.queue_depth()["done"] == 1
+    finally:
+        w.stop_requested = True
+        t.join(10)
+        other.close()
+
+
+def test_theory_is_computed_once_per_parameter_point(store, monkeypatch):
+    from roughgas_service import analysis
+    calls = []
+    real = analysis.theory_curves
+    monkeypatch.setattr(analysis, "theory_curves", lambda p, tau: calls.append(1) or real(p, tau))
+    submit(store, **dict(SMALL, replicas=2))
+    submit(store, **dict(SMALL, eps=[0.8]))
+    w = Worker(store, Settings(lease_s=10.0, poll_s=0.01))
+    assert w.run_forever(idle_exit_s=0.2) == 3
+    assert len(calls) == 2  # the two replicas share one theory
+    ids = [j.id for j in store.list_sweep_jobs(1)[0]] + [j.id for j in store.list_sweep_jobs(2)[0]]
+    curves = [store.get_curve(i) for i in ids]
+    np.testing.assert_array_equal(curves[0]["theory.paper.T"], curves[1]["theory.paper.T"])
+    assert not np.array_equal(curves[0]["theory.paper.T"], curves[2]["theory.paper.T"])
+    ref = real(decode_params(store.get_job(ids[2]).params), curves[2]["tau"])
+    np.testing.assert_array_equal(curves[2]["theory.consistent.R"], ref["consistent"]["R"])
 
 
 # ----------------------------------------------------------------------------- fault tolerance
