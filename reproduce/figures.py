@@ -272,25 +272,24 @@ def _energy_figure(point: Point, path: str, title: str, n: int) -> None:
     finish(fig, path, title)
 
 
+def _one_point_figure(store: Store, mode: Mode, path: str, key: str, title: str) -> None:
+    p = _need(store.sweep(label(mode, key)), key).points[0]
+    _energy_figure(p, path, f"{title}, N = {p.params['n_particles']}", p.n)
+
+
 def plot_fig2(store: Store, mode: Mode, path: str) -> None:
-    sd = _need(store.sweep(label(mode, "fig2")), "fig2")
-    p = sd.points[0]
-    _energy_figure(p, path, rf"Fig. 2: soda-lime glass ($\epsilon$ = 0.97, $\mu$ = 0.092, "
-                   rf"$\beta_0$ = 0.44), N = {p.params['n_particles']}", p.n)
+    _one_point_figure(store, mode, path, "fig2", r"Fig. 2: soda-lime glass ($\epsilon$ = 0.97, "
+                      r"$\mu$ = 0.092, $\beta_0$ = 0.44)")
 
 
 def plot_fig3(store: Store, mode: Mode, path: str) -> None:
-    sd = _need(store.sweep(label(mode, "fig3")), "fig3")
-    p = sd.points[0]
-    _energy_figure(p, path, rf"Fig. 3: rotation survives ($\epsilon$ = 0.3, $\mu$ = 0.2, "
-                   rf"$\beta_0$ = 0.5), N = {p.params['n_particles']}", p.n)
+    _one_point_figure(store, mode, path, "fig3", r"Fig. 3: rotation survives ($\epsilon$ = 0.3, "
+                      r"$\mu$ = 0.2, $\beta_0$ = 0.5)")
 
 
 def plot_fig8(store: Store, mode: Mode, path: str) -> None:
-    sd = _need(store.sweep(label(mode, "fig8")), "fig8")
-    p = sd.points[0]
-    _energy_figure(p, path, rf"Fig. 8: cellulose acetate ($\epsilon$ = 0.87, $\mu$ = 0.25, "
-                   rf"$\beta_0$ = 0.43), N = {p.params['n_particles']}", p.n)
+    _one_point_figure(store, mode, path, "fig8", r"Fig. 8: cellulose acetate ($\epsilon$ = 0.87, "
+                      r"$\mu$ = 0.25, $\beta_0$ = 0.43)")
 
 
 def grid_points(store: Store, mode: Mode) -> list[Point]:

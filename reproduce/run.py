@@ -26,8 +26,6 @@ import roughgas
 
 from . import figures, report
 
-ROOT = Path(__file__).resolve().parent.parent
-
 
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
@@ -129,12 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     mode = figures.QUICK if args.quick else figures.FULL
-    out = Path(args.out) if args.out else ROOT / ("docs/reproduction-quick" if args.quick
-                                                   else "docs/reproduction")
-    md = Path(args.report) if args.report else (out / "REPRODUCTION.md" if args.quick
-                                                else ROOT / "docs/REPRODUCTION.md")
-    db = Path(args.db) if args.db else ROOT / ("data/reproduction-quick.db" if args.quick
-                                               else "data/reproduction.db")
+    out, md, db = report.locations(args.quick, args.out, args.report, args.db)
     t0 = time.time()
     url = os.environ.get("ROUGHGAS_URL")
     server = None

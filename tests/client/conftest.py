@@ -13,19 +13,12 @@ service's (test_models.py) make this folder a package, and fixtures need no impo
 """
 from __future__ import annotations
 
-import os
-import signal
-import socket
-import subprocess
-import sys
-import time
-from pathlib import Path
 from typing import Any, Callable, Iterator
 
-import httpx
 import pytest
 
 import roughgas
+from support.server import BIN, Server, free_port, wait_for
 
 TOKEN = "client-test-token-0123456789"
 SMALL: dict[str, Any] = {"n_particles": 300, "tau_max": 50.0, "samples": 24,
@@ -33,96 +26,7 @@ SMALL: dict[str, Any] = {"n_particles": 300, "tau_max": 50.0, "samples": 24,
 #: minutes of work for one worker (cancelled by the tests after a few seconds)
 LONG: dict[str, Any] = {"n_particles": 500, "eps": 1.0, "mu": 0.0, "beta0": 0.5,
                         "tau_max": 1e6, "samples": 20, "equilibration": 5.0}
-BIN = Path(sys.executable).parent
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(predicate: Callable[[], Any], timeout: float, interval: float = 0.05,
-             what: str = "condition") -> Any:
-    end = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > end:
-            raise AssertionError(f"timed out after {timeout}s waiting for {what}")
-        time.sleep(interval)
-
-
-class Server:
-    """A ``roughgas-server`` subprocess (its own process group, so it can be killed whole)."""
-
-    def __init__(self, db: Path, workers: int = 2, token: str | None = None,
-                 port: int | None = None, lease_s: float = 10.0):
-        self.db, self.workers, self.token, self.lease_s = db, workers, token, lease_s
-        self.port = port or free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.proc: subprocess.Popen | None = None
-        self.log_path = db.with_suffix(f".{self.port}.log")
-
-    def start(self, wait: bool = True, timeout: float = 30.0) -> "Server":
-        env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")}
-        env["ROUGHGAS_LOG_LEVEL"] = "warning"
-        if self.token:
-            env["ROUGHGAS_API_TOKEN"] = self.token
-        self._log = open(self.log_path, "ab")
-        self.proc = subprocess.Popen(
-            [str(BIN / "roughgas-server"), "--db", str(self.db), "--port", str(self.port),
-             "--workers", str(self.workers), "--lease-s", str(self.lease_s)],
-            env=env, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
-        if wait:
-            self.wait_up(timeout)
-        return self
-
-    def wait_up(self, timeout: float = 30.0) -> None:
-        def up() -> bool:
-            assert self.proc is not None
-            if self.proc.poll() is not None:
-                raise AssertionError(f"server exited with {self.proc.returncode}:\n{self.log()}")
-            try:
-                return httpx.get(self.url + "/health", timeout=2.0).json()["workers_alive"] \
-                    >= self.workers
-            except (httpx.HTTPError, ValueError, KeyError):
-                return False
-        wait_for(up, timeout, 0.1, "the server and its workers")
-
-    def pause(self) -> None:
-        """SIGSTOP the API process: connections are accepted by the kernel, never answered."""
-        assert self.proc is not None
-        os.kill(self.proc.pid, signal.SIGSTOP)
-
-    def resume(self) -> None:
-        assert self.proc is not None
-        os.kill(self.proc.pid, signal.SIGCONT)
-
-    def stop(self, timeout: float = 20.0) -> None:
-        if self.proc is None:
-            return
-        if self.proc.poll() is None:
-            self.resume()
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                pass
-        try:  # whatever is left of the group (workers that did not stop)
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        if self.proc.poll() is None:
-            self.proc.wait()
-        self._log.close()
-
-    def log(self) -> str:
-        try:
-            return self.log_path.read_text(errors="replace")
-        except OSError:
-            return ""
+__all__ = ["BIN", "LONG", "SMALL", "TOKEN"]
 
 
 @pytest.fixture(autouse=True)
@@ -136,9 +40,10 @@ def _no_user_environment(monkeypatch):
 def server(tmp_path_factory) -> Iterator[Server]:
     """The session's server: 2 workers, an API token (POSTs need it, GETs do not)."""
     db = tmp_path_factory.mktemp("client-srv") / "roughgas.db"
-    s = Server(db, workers=2, token=TOKEN).start()
+    s = Server(db, workers=2, token=TOKEN, lease_s=10.0, log_level="warning").start()
     yield s
-    s.stop()
+    s.stop(timeout=20.0)
+    s.kill_group()
 
 
 @pytest.fixture
@@ -171,13 +76,16 @@ def make_server(tmp_path) -> Iterator[Callable[..., Server]]:
     made: list[Server] = []
 
     def make(**kw: Any) -> Server:
+        kw.setdefault("lease_s", 10.0)
+        kw.setdefault("log_level", "warning")
         s = Server(tmp_path / f"extra{len(made)}.db", **kw)
         made.append(s)
         return s
 
     yield make
     for s in made:
-        s.stop()
+        s.stop(timeout=20.0)
+        s.kill_group()
 
 
 @pytest.fixture

@@ -15,22 +15,8 @@ import time
 import httpx
 import pytest
 
-import importlib.util as _ilu
-import pathlib as _pl
-
-# the helpers of this folder's conftest.py, loaded by path: a plain `import conftest` could find
-# another folder's conftest.py first
-_spec = _ilu.spec_from_file_location("service_test_helpers",
-                                     _pl.Path(__file__).with_name("conftest.py"))
-_helpers = _ilu.module_from_spec(_spec)
-_spec.loader.exec_module(_helpers)
-LONG = _helpers.LONG
-SMALL = _helpers.SMALL
-TOKEN = _helpers.TOKEN
-post_sweep = _helpers.post_sweep
-wait_for = _helpers.wait_for
-wait_job = _helpers.wait_job
-wait_sweep = _helpers.wait_sweep
+from support.server import wait_for
+from support.sweeps import LONG, SMALL, TOKEN, post_sweep, wait_job, wait_sweep
 
 #: duration of the concurrent-clients test (the issue's 30 s by default)
 CONCURRENCY_S = float(os.environ.get("ROUGHGAS_TEST_CONCURRENCY_S", "30"))

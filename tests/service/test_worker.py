@@ -18,21 +18,8 @@ from roughgas_service.settings import Settings
 from roughgas_service.storage import SQLiteStorage
 from roughgas_service.worker import Worker, sample_times
 
-import importlib.util as _ilu
-import pathlib as _pl
-
-# the helpers of this folder's conftest.py, loaded by path: a plain `import conftest` could find
-# another folder's conftest.py first
-_spec = _ilu.spec_from_file_location("service_test_helpers",
-                                     _pl.Path(__file__).with_name("conftest.py"))
-_helpers = _ilu.module_from_spec(_spec)
-_spec.loader.exec_module(_helpers)
-LONG = _helpers.LONG
-SMALL = _helpers.SMALL
-post_sweep = _helpers.post_sweep
-wait_for = _helpers.wait_for
-wait_job = _helpers.wait_job
-wait_sweep = _helpers.wait_sweep
+from support.server import wait_for
+from support.sweeps import LONG, SMALL, post_sweep, wait_job, wait_sweep
 
 
 @pytest.fixture
