@@ -34,7 +34,7 @@ help:
 	@echo "make run-kernel  the kernel alone: the soda-lime glass case, T and R against tau"
 	@echo "make test      build everything and run the kernel's and the Python tests"
 	@echo "make check     the kernel's C tests under AddressSanitizer and UBSan"
-	@echo "make bench     benchmarks (kernel, theory), one JSON line per workload"
+	@echo "make bench     benchmarks (kernel, theory, service), one JSON line per workload"
 	@echo "make validate  slow physics validations (minutes)"
 	@echo "make reproduce the paper's figures end to end: docs/REPRODUCTION.md (about 5 min)"
 	@echo "make reproduce-quick  the same, small and short, into docs/reproduction-quick/"
@@ -54,7 +54,17 @@ $(GSL_HDR):
 # whenever the kernel changes.
 venv: $(VENV)/.service $(VENV)/.client
 
+# Debian's own python3 needs python3-venv (ensurepip) and python3-dev (Python.h, for the cffi
+# extension); they are installed when missing and we are root
+PY_HEADERS_OK := $(PYTHON) -c "import sysconfig, os, ensurepip; raise SystemExit(not os.path.exists(os.path.join(sysconfig.get_paths()['include'], 'Python.h')))"
+
 $(VENV)/.deps: requirements.txt
+	@if ! $(PY_HEADERS_OK) 2>/dev/null; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing python3-venv python3-dev"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv python3-dev) >/dev/null; \
+	  else echo "Python headers or venv missing: install python3-dev and python3-venv" >&2; exit 1; fi; \
+	fi
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install -q --upgrade pip
 	$(VPY) -m pip install -q -r requirements.txt
