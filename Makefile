@@ -35,7 +35,7 @@ help:
 	@echo "make test      build everything and run the kernel's and the Python tests"
 	@echo "make check     the kernel's C tests under AddressSanitizer and UBSan"
 	@echo "make bench     benchmarks (kernel, theory, service), one JSON line per workload"
-	@echo "make validate  slow physics validations (minutes)"
+	@echo "make validate  slow physics validations (more seeds, the paper's N, later times)"
 	@echo "make reproduce the paper's figures end to end: docs/REPRODUCTION.md (about 5 min)"
 	@echo "make reproduce-quick  the same, small and short, into docs/reproduction-quick/"
 	@echo "make docker    build the container image (needs a Docker engine)"
