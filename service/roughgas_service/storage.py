@@ -327,7 +327,9 @@ def _job(row: sqlite3.Row) -> JobRecord:
         finished_at=row["finished_at"], updated_at=row["updated_at"])
 
 
-_SWEEP_SELECT = """
+#: sweeps with their job counts and state; {jobs_of} narrows the counted jobs (to one sweep's,
+#: so that reading one sweep does not aggregate the jobs of every sweep in the database)
+_SWEEP_SELECT_TEMPLATE = """
 WITH c AS (
     SELECT sj.sweep_id AS sweep_id,
            COUNT(*) AS total,
@@ -337,6 +339,7 @@ WITH c AS (
            SUM(j.state = 'failed') AS failed,
            SUM(j.state = 'cancelled') AS cancelled_jobs
     FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id
+    {jobs_of}
     GROUP BY sj.sweep_id
 ), s AS (
     SELECT sweeps.*, c.total, c.queued, c.running, c.done, c.failed, c.cancelled_jobs,
@@ -352,6 +355,8 @@ WITH c AS (
 )
 SELECT * FROM s
 """
+_SWEEP_SELECT = _SWEEP_SELECT_TEMPLATE.format(jobs_of="")
+_ONE_SWEEP_SELECT = _SWEEP_SELECT_TEMPLATE.format(jobs_of="WHERE sj.sweep_id = :sweep_id")
 
 
 class SQLiteStorage:
@@ -463,12 +468,20 @@ class SQLiteStorage:
                 c.execute("INSERT INTO sweep_jobs (sweep_id, position, job_id, reused) "
                           "VALUES (?, ?, ?, ?)", (sweep_id, pos, job_id, int(row is not None)))
                 job_ids.append(job_id)
-            sweep = self._sweeps(c, "WHERE id = ?", (sweep_id,))[0]
+            sweep = self._one_sweep(c, sweep_id)
         return SweepCreated(sweep=sweep, new=new, reused=reused, job_ids=job_ids)
+
+    def _one_sweep(self, c: sqlite3.Connection, sweep_id: int) -> SweepRecord | None:
+        rows = self._sweep_records(c, c.execute(_ONE_SWEEP_SELECT + "WHERE id = :sweep_id",
+                                                {"sweep_id": int(sweep_id)}).fetchall())
+        return rows[0] if rows else None
 
     def _sweeps(self, c: sqlite3.Connection, where: str, args: tuple,
                 tail: str = "") -> list[SweepRecord]:
-        rows = c.execute(_SWEEP_SELECT + where + " " + tail, args).fetchall()
+        return self._sweep_records(c, c.execute(_SWEEP_SELECT + where + " " + tail,
+                                                args).fetchall())
+
+    def _sweep_records(self, c: sqlite3.Connection, rows: list) -> list[SweepRecord]:
         if not rows:
             return []
         # progress of running jobs: ln(1 + tau reached) / ln(1 + tau_max)
@@ -496,8 +509,7 @@ class SQLiteStorage:
 
     def get_sweep(self, sweep_id: int) -> SweepRecord | None:
         with self._read() as c:
-            rows = self._sweeps(c, "WHERE id = ?", (int(sweep_id),))
-        return rows[0] if rows else None
+            return self._one_sweep(c, sweep_id)
 
     def list_sweeps(self, state: str | None = None, limit: int = 50,
                     offset: int = 0) -> tuple[list[SweepRecord], int]:
@@ -524,7 +536,7 @@ class SQLiteStorage:
                 "AND NOT EXISTS (SELECT 1 FROM sweep_jobs o JOIN sweeps s ON s.id = o.sweep_id "
                 "WHERE o.job_id = jobs.id AND o.sweep_id != ? AND s.cancelled = 0)",
                 (now, now, int(sweep_id), int(sweep_id), int(sweep_id)))
-            return self._sweeps(c, "WHERE id = ?", (int(sweep_id),))[0]
+            return self._one_sweep(c, sweep_id)
 
     def list_sweep_jobs(self, sweep_id: int, state: str | None = None, limit: int = 50,
                         offset: int = 0) -> tuple[list[JobRecord], int]:
