@@ -1,10 +1,11 @@
 """``roughgas-server``: the API under uvicorn plus K supervised worker processes.
 
     roughgas-server [--db PATH] [--host 127.0.0.1] [--port 8000] [--workers K] [--lease-s S]
+                    [--max-jobs-per-sweep N] [--max-n-particles N] ... (one flag per setting)
 
-Each flag mirrors a variable (ROUGHGAS_DB, ROUGHGAS_HOST, ROUGHGAS_PORT, ROUGHGAS_WORKERS,
-ROUGHGAS_LEASE_S); a flag wins and is written into the environment, so the worker processes see
-the same configuration.  The default is 127.0.0.1:8000 with one worker per core.
+Each flag mirrors a setting of settings.Settings and its variable (ROUGHGAS_DB, ROUGHGAS_HOST,
+ROUGHGAS_PORT, ROUGHGAS_WORKERS, ROUGHGAS_LEASE_S, ROUGHGAS_API_TOKEN, the caps ...); a flag wins
+and is written into the environment, so the worker processes see the same configuration.  The default is 127.0.0.1:8000 with one worker per core.
 
 The workers are separate processes (``python -m roughgas_service.worker``).  A supervisor thread
 of this process polls them and restarts any that died (with a back-off when one dies right after
@@ -114,22 +115,33 @@ class Supervisor:
             self._thread.join(timeout=self.poll_s * 4)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="roughgas-server",
-                                     description="roughgas API (uvicorn) and worker processes")
-    parser.add_argument("--db", help="SQLite database (ROUGHGAS_DB, default ./data/roughgas.db)")
-    parser.add_argument("--host", help="address to bind (ROUGHGAS_HOST, default 127.0.0.1)")
-    parser.add_argument("--port", type=int, help="port (ROUGHGAS_PORT, default 8000)")
-    parser.add_argument("--workers", type=int,
-                        help="worker processes (ROUGHGAS_WORKERS, default: number of cores)")
-    parser.add_argument("--lease-s", type=float, help="job lease in seconds (ROUGHGAS_LEASE_S)")
+def apply_flags(argv: list[str] | None = None) -> argparse.Namespace:
+    """Parse the flags and write each one given into its ROUGHGAS_ variable (the database path
+    made absolute), so that this process, uvicorn's app and the workers see one configuration."""
+    from .settings import Settings
+
+    parser = argparse.ArgumentParser(
+        prog="roughgas-server", description="roughgas API (uvicorn) and worker processes; every "
+        "flag mirrors a ROUGHGAS_ variable of the same name (a flag wins)")
+    for name, field in Settings.model_fields.items():
+        kind = next((t for t in (int, float) if field.annotation is t), str)
+        default = "" if field.default_factory else f", default {field.default}"
+        note = " (visible to other users in ps: prefer the variable)" if name == "api_token" else ""
+        parser.add_argument("--" + name.replace("_", "-"), type=kind, dest=name,
+                            help=f"{field.description or name} (ROUGHGAS_{name.upper()}"
+                                 f"{default}){note}")
     parser.add_argument("--log-level", default=os.environ.get("ROUGHGAS_LOG_LEVEL", "info"))
     args = parser.parse_args(argv)
-    for flag, var in (("db", "ROUGHGAS_DB"), ("host", "ROUGHGAS_HOST"), ("port", "ROUGHGAS_PORT"),
-                      ("workers", "ROUGHGAS_WORKERS"), ("lease_s", "ROUGHGAS_LEASE_S")):
-        value = getattr(args, flag)
+    for name in Settings.model_fields:
+        value = getattr(args, name)
         if value is not None:
-            os.environ[var] = os.path.abspath(value) if flag == "db" else str(value)
+            os.environ["ROUGHGAS_" + name.upper()] = (os.path.abspath(value) if name == "db"
+                                                      else str(value))
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = apply_flags(argv)
     if "ROUGHGAS_DB" in os.environ:
         os.environ["ROUGHGAS_DB"] = os.path.abspath(os.environ["ROUGHGAS_DB"])
     os.environ.setdefault("ROUGHGAS_LOG_LEVEL", args.log_level)

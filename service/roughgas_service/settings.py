@@ -18,21 +18,23 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="ROUGHGAS_", extra="ignore",
                                       validate_default=True)
 
-    db: str = Field("./data/roughgas.db", description="SQLite database file (ROUGHGAS_DB)")
-    host: str = Field("127.0.0.1", description="address the API binds (ROUGHGAS_HOST)")
-    port: int = Field(8000, ge=0, le=65535, description="port of the API (ROUGHGAS_PORT)")
+    db: str = Field("./data/roughgas.db", description="SQLite database file")
+    host: str = Field("127.0.0.1", description="address the API binds")
+    port: int = Field(8000, ge=0, le=65535, description="port of the API")
     workers: int = Field(default_factory=lambda: os.cpu_count() or 1, ge=0, le=1024,
                          description="worker processes roughgas-server supervises")
     lease_s: float = Field(30.0, gt=0.0, le=86400.0,
                            description="job lease in seconds; renewed between chunks")
     api_token: str | None = Field(None, description="bearer token required by every "
-                                  "mutating endpoint when set (ROUGHGAS_API_TOKEN)")
+                                  "mutating endpoint when set")
     # caps
-    max_jobs_per_sweep: int = Field(10_000, ge=1, le=10_000_000)
-    max_n_particles: int = Field(2_000_000, ge=2, le=268_435_456)
-    max_tau_max: float = Field(1e12, gt=0.0)
-    max_request_bytes: int = Field(1_048_576, ge=1024)
-    max_samples: int = Field(10_000, ge=2)
+    max_jobs_per_sweep: int = Field(10_000, ge=1, le=10_000_000,
+                                    description="cap on the jobs one sweep expands into")
+    max_n_particles: int = Field(2_000_000, ge=2, le=268_435_456,
+                                 description="cap on n_particles of a sweep")
+    max_tau_max: float = Field(1e12, gt=0.0, description="cap on tau_max of a sweep")
+    max_request_bytes: int = Field(1_048_576, ge=1024, description="cap on a request body")
+    max_samples: int = Field(10_000, ge=2, description="cap on samples of a sweep")
     max_snapshot_values: int = Field(4_000_000, ge=1,
                                      description="cap on n_particles x len(snapshot_taus)")
     # worker behaviour

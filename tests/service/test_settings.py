@@ -54,3 +54,19 @@ def test_worker_flags_override(monkeypatch, tmp_path):
     # --max-jobs 0 exits at once; the database named by --db is created and migrated
     assert worker.main(["--db", str(tmp_path / "b.db"), "--max-jobs", "0"]) == 0
     assert (tmp_path / "b.db").exists() and not (tmp_path / "a.db").exists()
+
+
+def test_every_setting_is_a_server_flag(monkeypatch, tmp_path, capsys):
+    """roughgas-server has one flag per setting; a flag wins over its variable."""
+    from roughgas_service import server
+    monkeypatch.setenv("ROUGHGAS_MAX_JOBS_PER_SWEEP", "7")
+    server.apply_flags(["--db", str(tmp_path / "x.db"), "--max-jobs-per-sweep", "5",
+                        "--max-tau-max", "1e6", "--workers", "3"])
+    s = get_settings()
+    assert (s.db, s.max_jobs_per_sweep, s.max_tau_max, s.workers) == \
+        (str(tmp_path / "x.db"), 5, 1e6, 3)
+    with pytest.raises(SystemExit):
+        server.apply_flags(["--help"])
+    usage = capsys.readouterr().out
+    for name in Settings.model_fields:
+        assert "--" + name.replace("_", "-") in usage and "ROUGHGAS_" + name.upper() in usage
