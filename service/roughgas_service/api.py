@@ -185,6 +185,13 @@ def job_out(job: JobRecord) -> dict[str, Any]:
             "sweep_ids": job.sweep_ids}
 
 
+def page(found: tuple[list[Any], int], convert, limit: int, offset: int) -> dict[str, Any]:
+    """A page of a listing: (records, total) from storage, each record converted."""
+    items, total = found
+    return {"items": [convert(r) for r in items], "total": total, "limit": limit,
+            "offset": offset}
+
+
 def sweep_out(s: SweepRecord) -> dict[str, Any]:
     return {"id": s.id, "label": s.spec.get("label"), "state": s.state, "n_jobs": s.n_jobs,
             "counts": s.counts, "progress": s.progress, "seed": s.seed, "priority": s.priority,
@@ -286,9 +293,8 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
 
     @app.get("/sweeps", response_model=SweepPage, tags=["sweeps"])
     def list_sweeps(state: State | None = None, limit: Limit = 50, offset: Offset = 0):
-        items, total = store.list_sweeps(state=state, limit=limit, offset=offset)
-        return {"items": [sweep_out(s) for s in items], "total": total, "limit": limit,
-                "offset": offset}
+        return page(store.list_sweeps(state=state, limit=limit, offset=offset), sweep_out,
+                    limit, offset)
 
     @app.get("/sweeps/{sweep_id}", response_model=SweepOut, tags=["sweeps"])
     def get_sweep(sweep_id: SweepId):
@@ -306,9 +312,8 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     def sweep_jobs(sweep_id: SweepId, state: State | None = None, limit: Limit = 50,
                    offset: Offset = 0):
         _sweep(sweep_id)
-        items, total = store.list_sweep_jobs(sweep_id, state=state, limit=limit, offset=offset)
-        return {"items": [job_out(j) for j in items], "total": total, "limit": limit,
-                "offset": offset}
+        return page(store.list_sweep_jobs(sweep_id, state=state, limit=limit, offset=offset),
+                    job_out, limit, offset)
 
     # -- jobs ----------------------------------------------------------------------------
     @app.get("/jobs/{job_id}", response_model=JobOut, tags=["jobs"])
