@@ -90,9 +90,8 @@ def _mu_out(v: float) -> float | str:
 MuValue = Annotated[float, BeforeValidator(_mu_in),
                     PlainSerializer(_mu_out, return_type=Any, when_used="always"),
                     WithJsonSchema({"anyOf": [{"type": "number"}, {"const": "inf"}]})]
-#: mu in a query string (same conversion; the server documents it as a number)
-MuQuery = Annotated[float, BeforeValidator(_mu_in),
-                    PlainSerializer(_mu_out, return_type=Any, when_used="always")]
+#: mu in a query string: the same conversion and schema as in a request body
+MuQuery = MuValue
 FloatList = Annotated[list[float], BeforeValidator(_listify)]
 MuList = Annotated[list[MuValue], BeforeValidator(_listify)]
 State = Literal["queued", "running", "done", "failed", "cancelled"]

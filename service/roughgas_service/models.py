@@ -19,7 +19,7 @@ import math
 from typing import Annotated, Any, Literal
 
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PlainSerializer,
-                      field_validator, model_validator)
+                      WithJsonSchema, field_validator, model_validator)
 
 from . import binding
 from .jobs import JobSpec, replica_seed
@@ -85,7 +85,11 @@ def _float_out(v: float) -> float | str | None:
     return v
 
 
-SafeFloat = Annotated[float, PlainSerializer(_float_out, return_type=Any, when_used="json")]
+#: a response float that may be non-finite: documented as number | "inf" | "-inf" | null
+SafeFloat = Annotated[float, PlainSerializer(_float_out, return_type=Any, when_used="json"),
+                      WithJsonSchema({"anyOf": [{"type": "number"},
+                                                {"enum": ["inf", "-inf"]},
+                                                {"type": "null"}]}, mode="serialization")]
 
 Eps = _num("eps", 0.0, 1.0, each=True)
 Beta0 = _num("beta0", -1.0, 1.0, lo_open=True, each=True)
@@ -372,7 +376,9 @@ def _mu_query(v: Any) -> Any:
 
 
 MuQuery = Annotated[float, BeforeValidator(_mu_query),
-                    PlainSerializer(_mu_out, return_type=Any, when_used="always")]
+                    PlainSerializer(_mu_out, return_type=Any, when_used="always"),
+                    WithJsonSchema({"anyOf": [{"type": "number", "minimum": 0},
+                                              {"const": "inf"}], "default": 0.092})]
 Finite = dict(allow_inf_nan=False)
 for _n, _t in (("theory", "\"paper\" or \"consistent\""), ("R0", "[0, inf)"),
                ("n", "integer in [2, 10000]"), ("eps_points", "integer in [2, 1000]")):

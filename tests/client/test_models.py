@@ -9,9 +9,8 @@ and query strings, the defaults.  It also checks coverage both ways: every schem
 publishes has a client model, every client model a server schema, every theory endpoint a query
 model.  ``test_the_check_catches_drift`` proves the check fails on drifted models.
 
-One documented equivalence: the server's response floats that may be "inf"/"-inf"/null
-(``SafeFloat``, a plain serializer) appear in its schema as ``{}`` ("any"); the client reads them
-with ``roughgas.models.Float``, whose schema says number | "inf" | "-inf" | null.
+The server's response floats that may be non-finite (``SafeFloat``) are documented as
+number | "inf" | "-inf" | null, as the client's ``roughgas.models.Float`` reads them.
 """
 from __future__ import annotations
 
@@ -73,10 +72,8 @@ def norm(s: Any) -> tuple:
 
 
 def compatible(server: tuple, client: tuple) -> bool:
-    """Equal types, up to the one equivalence of the module docstring."""
+    """Equal types (unions compared member by member)."""
     if server == client:
-        return True
-    if server == ANY and client == FLOAT_WIRE:
         return True
     if server[0] == client[0] and server[0] in ("list", "dict"):
         return compatible(server[1], client[1])
@@ -228,7 +225,8 @@ def test_the_check_catches_drift(live_openapi):
     assert d == ["JobOut.seed: type string in the client, integer on the server"]
     d = drift(live_openapi, response_models=swap(cm.CriticalOut,
                                                 variant(cm.CriticalOut, mu1=(int, ...))))
-    assert d == ["CriticalOut.mu1: type integer in the client, any on the server"]
+    assert d == ["CriticalOut.mu1: type integer in the client, enum(-inf, inf) | null | number "
+                 "on the server"]
     # required-ness changed
     d = drift(live_openapi, response_models=swap(cm.SweepOut,
                                                 variant(cm.SweepOut, label=(str | None, ...))))
@@ -260,8 +258,8 @@ def test_normalization():
     assert norm({"anyOf": [{}, {"type": "null"}]}) == ANY
     assert norm(cm.HealthOut.model_json_schema()["properties"]["jobs"]) == ("ref", "StateCounts")
     assert norm(cm.SweepOut.model_json_schema()["properties"]["progress"]) == FLOAT_WIRE
-    assert compatible(ANY, FLOAT_WIRE) and not compatible(("number",), FLOAT_WIRE)
-    assert compatible(("list", ANY), ("list", FLOAT_WIRE))
+    assert not compatible(ANY, FLOAT_WIRE) and not compatible(("number",), FLOAT_WIRE)
+    assert compatible(("list", FLOAT_WIRE), ("list", FLOAT_WIRE))
     assert not compatible(("list", ("integer",)), ("list", ("number",)))
 
 
