@@ -57,10 +57,10 @@ void rg_cells_free(rg_cells *c)
     c->head = c->next = c->prev = NULL;
 }
 
-size_t rg_cells_bytes(const rg_cells *c, uint32_t n)
+size_t rg_cells_bytes(uint32_t m, uint32_t n)
 {
-    size_t ncell = (size_t)c->m * c->m * c->m;
-    return ncell * sizeof *c->head + 2 * ((size_t)n + 1) * sizeof *c->next;
+    size_t ncell = (size_t)m * m * m;
+    return ncell * sizeof(uint32_t) + 2 * ((size_t)n + 1) * sizeof(uint32_t);
 }
 
 uint32_t rg_cells_locate(const rg_cells *c, const double x[3])

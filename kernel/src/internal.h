@@ -135,7 +135,7 @@ void rg_cells_free(rg_cells *c);
 uint32_t rg_cells_locate(const rg_cells *c, const double x[3]);
 void rg_cells_insert(rg_cells *c, uint32_t i, uint32_t cell);
 void rg_cells_remove(rg_cells *c, uint32_t i, uint32_t cell);
-size_t rg_cells_bytes(const rg_cells *c, uint32_t n);
+size_t rg_cells_bytes(uint32_t m, uint32_t n); /* heads of m^3 cells, links of n */
 
 /* init.c */
 int rg_init_state(rg_sim *sim, gsl_rng *rng);

@@ -43,7 +43,7 @@ void rg_queue_free(rg_queue *q)
     q->pos = NULL;
 }
 
-size_t rg_queue_bytes(const rg_queue *q)
+size_t rg_queue_bytes(uint32_t n)
 {
-    return slot_bytes(q->n) + (size_t)q->n * sizeof *q->pos;
+    return slot_bytes(n) + (size_t)n * sizeof(uint32_t);
 }

@@ -40,7 +40,7 @@ typedef struct rg_queue {
 
 int rg_queue_init(rg_queue *q, uint32_t n);
 void rg_queue_free(rg_queue *q);
-size_t rg_queue_bytes(const rg_queue *q);
+size_t rg_queue_bytes(uint32_t n); /* a queue of n entries */
 
 static inline uint32_t rg_queue_top(const rg_queue *q) { return q->heap[0].id; }
 static inline double rg_queue_top_key(const rg_queue *q) { return q->heap[0].key; }

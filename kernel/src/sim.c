@@ -72,18 +72,19 @@ static double rotational(const rg_sim *s)
     return 0.25 * s->params.q * sum / (3.0 * (double)s->n);
 }
 
-/*
- * Heap memory that creating a handle of n particles at volume fraction phi takes: what the handle
- * holds (rg_get_info's bytes) plus the lattice index arrays of the preparation.
- */
+/* Heap memory a handle of n particles on an m^3 cell grid holds (rg_get_info's bytes). */
+static size_t handle_bytes(uint32_t n, uint32_t m)
+{
+    return sizeof(rg_sim) + (size_t)n * (sizeof(rg_particle) + sizeof(rg_prediction)) +
+           rg_cells_bytes(m, n) + rg_queue_bytes(n);
+}
+
+/* Heap memory creating that handle takes: the handle plus the preparation's lattice indices. */
 static double bytes_needed(uint32_t n, double phi)
 {
-    double m = (double)rg_cells_per_edge(n, rg_box_length(n, phi));
+    uint32_t m = rg_cells_per_edge(n, rg_box_length(n, phi));
     double k = (double)rg_lattice_side(n);
-    double per_particle = (double)(sizeof(rg_particle) + sizeof(rg_prediction) +
-                                   2 * sizeof(uint32_t) +
-                                   sizeof(rg_queue_slot) + sizeof(uint32_t) + sizeof(uint32_t));
-    return (double)n * per_particle + (m * m * m + k * k * k) * (double)sizeof(uint32_t);
+    return (double)handle_bytes(n, m) + (k * k * k + (double)n) * (double)sizeof(uint32_t);
 }
 
 /*
@@ -253,14 +254,12 @@ int rg_get_info(const rg_sim *s, rg_info *out)
         return RG_ERR_ARG;
     if (s->status != RG_OK)
         return RG_ERR_STATE;
-    size_t n = s->n;
     out->n_particles = s->n;
     out->box_length = s->cells.box;
     out->nu = s->nu;
     out->contact_g = s->contact_g;
     out->cells_per_edge = s->cells.m;
-    out->bytes = sizeof *s + n * (sizeof(rg_particle) + sizeof(rg_prediction)) +
-                 rg_cells_bytes(&s->cells, s->n) + rg_queue_bytes(&s->queue);
+    out->bytes = handle_bytes(s->n, s->cells.m);
     return RG_OK;
 }
 

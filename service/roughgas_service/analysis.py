@@ -27,6 +27,8 @@ the count is in the summary).
 """
 from __future__ import annotations
 
+import functools
+
 import math
 from typing import Any, Mapping
 
@@ -145,6 +147,24 @@ def theory_curves(params: Mapping[str, Any], tau: np.ndarray) -> dict[str, dict[
         except (ValueError, RuntimeError) as exc:
             out[name] = {"error": str(exc)}
     return out
+
+
+#: the parameters the theory curves depend on
+THEORY_PARAMS = ("eps", "mu", "beta0", "q", "beta_min", "cohesion")
+
+
+@functools.lru_cache(maxsize=256)
+def _theory_curves_of(point: tuple, tau_bytes: bytes) -> dict[str, dict[str, Any]]:
+    return theory_curves(dict(point), np.frombuffer(tau_bytes, dtype=float))
+
+
+def cached_theory_curves(params: Mapping[str, Any],
+                         tau: np.ndarray) -> dict[str, dict[str, Any]]:
+    """theory_curves, remembered for the last 256 (parameter point, tau grid) pairs: the curves
+    are pure functions of both, and replicas of a sweep share them.  The arrays returned are
+    shared with the cache: read them, do not modify them."""
+    point = tuple((k, params[k]) for k in THEORY_PARAMS if k in params)
+    return _theory_curves_of(point, np.ascontiguousarray(tau, dtype=float).tobytes())
 
 
 def _finite(x: float | None) -> float | None:

@@ -18,8 +18,6 @@ import hmac
 import io
 import json
 import math
-import threading
-from collections import OrderedDict
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -198,31 +196,11 @@ def sweep_out(s: SweepRecord) -> dict[str, Any]:
             "cancelled": s.cancelled, "created_at": s.created_at, "spec": s.spec}
 
 
-class _TheoryCache:
-    """Theory curves of finished jobs, keyed by their parameter hash (pure, so cacheable)."""
-
-    def __init__(self, size: int = 256):
-        self.size, self._d, self._lock = size, OrderedDict(), threading.Lock()
-
-    def get(self, key: str, make):
-        with self._lock:
-            if key in self._d:
-                self._d.move_to_end(key)
-                return self._d[key]
-        value = make()
-        with self._lock:
-            self._d[key] = value
-            while len(self._d) > self.size:
-                self._d.popitem(last=False)
-        return value
-
-
 # ------------------------------------------------------------------------- the app
 def create_app(settings: Settings | None = None, storage: Storage | None = None) -> FastAPI:
     settings = settings or get_settings()
     store: Storage = storage or SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
     kversion = kernel_version()
-    theory_cache = _TheoryCache()
 
     app = FastAPI(title="roughgas", version=__version__,
                   description="Sweeps of the rough-sphere cooling kernel, with the HCS theory "
@@ -256,17 +234,17 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
 
     Auth = Depends(require_token)
 
+    def _found(record, kind: str, record_id: int):
+        """The record storage returned, or 404 when it returned None."""
+        if record is None:
+            raise HTTPException(404, detail=f"{kind} {record_id} not found")
+        return record
+
     def _job(job_id: int) -> JobRecord:
-        job = store.get_job(job_id)
-        if job is None:
-            raise HTTPException(404, detail=f"job {job_id} not found")
-        return job
+        return _found(store.get_job(job_id), "job", job_id)
 
     def _sweep(sweep_id: int) -> SweepRecord:
-        sweep = store.get_sweep(sweep_id)
-        if sweep is None:
-            raise HTTPException(404, detail=f"sweep {sweep_id} not found")
-        return sweep
+        return _found(store.get_sweep(sweep_id), "sweep", sweep_id)
 
     # -- health --------------------------------------------------------------------------
     @app.get("/health", response_model=HealthOut, tags=["service"])
@@ -303,10 +281,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     @app.post("/sweeps/{sweep_id}/cancel", response_model=SweepOut, tags=["sweeps"],
               dependencies=[Auth])
     def cancel_sweep(sweep_id: SweepId):
-        sweep = store.cancel_sweep(sweep_id)
-        if sweep is None:
-            raise HTTPException(404, detail=f"sweep {sweep_id} not found")
-        return sweep_out(sweep)
+        return sweep_out(_found(store.cancel_sweep(sweep_id), "sweep", sweep_id))
 
     @app.get("/sweeps/{sweep_id}/jobs", response_model=JobPage, tags=["sweeps"])
     def sweep_jobs(sweep_id: SweepId, state: State | None = None, limit: Limit = 50,
@@ -323,10 +298,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     @app.post("/jobs/{job_id}/cancel", response_model=JobOut, tags=["jobs"],
               dependencies=[Auth])
     def cancel_job(job_id: JobId):
-        job = store.cancel_job(job_id)
-        if job is None:
-            raise HTTPException(404, detail=f"job {job_id} not found")
-        return job_out(job)
+        return job_out(_found(store.cancel_job(job_id), "job", job_id))
 
     def _curve(job: JobRecord) -> dict[str, np.ndarray]:
         curve = store.get_curve(job.id) if job.state == "done" else None
@@ -346,8 +318,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
                 stored[name] = {"error": summary_th[name]["error"]}
         if len(stored) == len(analysis.THEORIES):
             return stored
-        return theory_cache.get(job.param_hash,
-                                lambda: analysis.theory_curves(job.params, curve["tau"]))
+        return analysis.cached_theory_curves(job.params, curve["tau"])
 
     @app.get("/jobs/{job_id}/curve", response_model=CurveOut, tags=["jobs"],
              responses={200: {"content": {"text/csv": {}}}})

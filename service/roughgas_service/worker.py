@@ -10,7 +10,7 @@ other shells (``roughgas-worker --db PATH``).  One job at a time:
 2. create the Simulation (equilibration cannot be chunked, so a helper thread renews the lease
    while ``rg_create`` runs); meanwhile a second helper thread computes both theories' curves on
    the job's sample grid (they depend on nothing the run produces), or takes them from the
-   worker's cache of recent parameter points (replicas of a sweep share them);
+   cache of analysis.cached_theory_curves (replicas of a sweep share them);
 3. run in chunks: one ``run_until`` per stop time (the output samples, the histogram and snapshot
    times) with a collision budget adapted so that a chunk lasts at most about ROUGHGAS_CHUNK_S
    (0.5 s).  After a chunk the lease is renewed with the progress (tau, collisions), skipped when
@@ -42,7 +42,7 @@ import threading
 import time
 import traceback
 import uuid
-from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -62,10 +62,6 @@ CURVE_FIELDS = ("tau", "T", "R", "collisions_per_particle", "collisions", "slidi
 WAKE_S = 0.005
 #: progress renewals closer together than this are skipped (not the first, not the last stop)
 RENEW_MIN_S = 0.02
-#: theory curves kept per worker, by parameter point and tau grid
-THEORY_CACHE = 32
-#: the parameters analysis.theory_curves depends on (besides the tau grid)
-THEORY_PARAMS = ("eps", "mu", "beta0", "q", "beta_min", "cohesion")
 
 
 def sample_times(tau_min: float, tau_max: float, samples: int) -> np.ndarray:
@@ -135,37 +131,6 @@ class _LeaseKeeper:
         self._thread.join()
 
 
-class _Background:
-    """Runs ``fn()`` in a daemon thread; ``result()`` waits for it and returns or raises."""
-
-    def __init__(self, fn):
-        self._fn, self._value, self._error = fn, None, None
-        self._thread = threading.Thread(target=self._run, daemon=True, name="theory")
-        self._thread.start()
-
-    def _run(self) -> None:
-        try:
-            self._value = self._fn()
-        except BaseException as exc:  # handed to the caller of result()
-            self._error = exc
-
-    def result(self):
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
-        return self._value
-
-
-class _Done:
-    """A result already at hand, with _Background's ``result()``."""
-
-    def __init__(self, value):
-        self._value = value
-
-    def result(self):
-        return self._value
-
-
 class Worker:
     """Claims and runs jobs from ``storage`` until told to stop."""
 
@@ -181,7 +146,9 @@ class Worker:
         self._last_beat = 0.0
         self._last_renew = 0.0
         self.current_job: int | None = None
-        self._theory_cache: OrderedDict[tuple, dict[str, dict[str, Any]]] = OrderedDict()
+        #: the theory curves are computed beside the kernel's equilibration (rg_create releases
+        #: the GIL); analysis.cached_theory_curves remembers them for replicas
+        self._theory_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="theory")
 
     # -- loop -----------------------------------------------------------------------------
     def beat(self, force: bool = False) -> None:
@@ -284,30 +251,13 @@ class Worker:
             raise Stopped("shutdown")
 
     # -- theory ---------------------------------------------------------------------------
-    def _theory_soon(self, params: dict[str, Any], tau: np.ndarray):
-        """analysis.theory_curves(params, tau), from the cache or started in a helper thread:
-        it needs only the parameters and the grid, so it runs while the kernel equilibrates
-        (rg_create releases the GIL).  ``.result()`` gives it; ``_theory_done`` caches it."""
-        key = (tuple(repr(params.get(k)) for k in THEORY_PARAMS), tau.tobytes())
-        hit = self._theory_cache.get(key)
-        if hit is not None:
-            self._theory_cache.move_to_end(key)
-            return key, _Done(hit)
-        return key, _Background(lambda: analysis.theory_curves(params, tau))
-
-    def _theory_done(self, key: tuple, value: dict[str, dict[str, Any]]) -> None:
-        self._theory_cache[key] = value
-        self._theory_cache.move_to_end(key)
-        while len(self._theory_cache) > THEORY_CACHE:
-            self._theory_cache.popitem(last=False)
-
     def _execute(self, job: JobRecord) -> JobResult:
         t_start = time.perf_counter()
         params = decode_params(job.params)
         plan = Plan.of(params)
         bins = int(params.get("histogram_bins", 50))
         grid = np.array([t for t in plan.stops if "sample" in plan.roles[t]], dtype=np.float64)
-        theory_key, theory_soon = self._theory_soon(params, grid)
+        theory_soon = self._theory_pool.submit(analysis.cached_theory_curves, params, grid)
         with _LeaseKeeper(self, job.id) as keeper:
             sim = Simulation(**kernel_kwargs(params, job.seed))
         with sim:
@@ -355,7 +305,6 @@ class Worker:
         curves = {name: np.ascontiguousarray(data[:, i]) for i, name in enumerate(CURVE_FIELDS)}
         try:
             theory = theory_soon.result()  # on the grid of curves["tau"] (the sample stops)
-            self._theory_done(theory_key, theory)
             summary = analysis.summarize(curves, params, theory)
             # both theories on the job's tau grid, stored beside it ("theory.paper.T", ...)
             for name, entry in theory.items():

@@ -74,3 +74,22 @@ def test_surviving_rotation_and_inapplicable_theory():
     s = analysis.summarize(_curves(T, R), dict(params, cohesion=0.0, beta_min=-0.5))
     assert "roughness floor" in s["theory"]["paper"]["error"]
     assert "deviation" in s["theory"]["consistent"]
+
+
+def test_cached_theory_curves_equal_the_computed_ones_and_are_reused():
+    """The cache returns theory_curves' own curves, keyed by the parameter point and the grid:
+    a replica (other seed, same point and grid) is a hit, another grid is not."""
+    params = {"eps": 0.9, "mu": "inf", "beta0": 0.5, "q": 0.4, "beta_min": -1.0,
+              "cohesion": 0.0, "seed": 1}
+    tau = np.array([0.0, 1.0, 10.0, 100.0])
+    fresh = analysis.theory_curves(params, tau)
+    before = analysis._theory_curves_of.cache_info()
+    cached = analysis.cached_theory_curves(params, tau)
+    for name in analysis.THEORIES:
+        np.testing.assert_array_equal(cached[name]["T"], fresh[name]["T"])
+        np.testing.assert_array_equal(cached[name]["R"], fresh[name]["R"])
+    again = analysis.cached_theory_curves(dict(params, seed=2), tau)
+    assert again is cached
+    assert analysis._theory_curves_of.cache_info().hits == before.hits + 1
+    other = analysis.cached_theory_curves(params, tau[:3])
+    assert other is not cached and len(other["paper"]["T"]) == 3

@@ -176,6 +176,7 @@ def test_idle_worker_wakes_on_a_new_sweep_well_before_its_poll_interval(store, t
 
 def test_theory_is_computed_once_per_parameter_point(store, monkeypatch):
     from roughgas_service import analysis
+    analysis._theory_curves_of.cache_clear()  # other tests may have computed these points
     calls = []
     real = analysis.theory_curves
     monkeypatch.setattr(analysis, "theory_curves", lambda p, tau: calls.append(1) or real(p, tau))
