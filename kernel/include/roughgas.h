@@ -30,9 +30,9 @@ extern "C" {
 #endif
 
 #define RG_VERSION_MAJOR 0
-#define RG_VERSION_MINOR 1
+#define RG_VERSION_MINOR 2
 #define RG_VERSION_PATCH 0
-#define RG_VERSION_STRING "0.1.0"
+#define RG_VERSION_STRING "0.2.0"
 
 /* Return codes.  RG_PARTIAL is not an error: rg_run_until() stopped at its collision budget. */
 enum {

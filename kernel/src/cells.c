@@ -34,9 +34,9 @@ int rg_cells_init(rg_cells *c, uint32_t n, double box)
     c->width = box / m;
     size_t ncell = (size_t)c->m * c->m * c->m;
     c->none = n;
-    c->head = malloc(ncell * sizeof *c->head);
-    c->next = malloc(((size_t)n + 1) * sizeof *c->next);
-    c->prev = malloc(((size_t)n + 1) * sizeof *c->prev);
+    c->head = rg_alloc_array(ncell * sizeof *c->head);
+    c->next = rg_alloc_array(((size_t)n + 1) * sizeof *c->next);
+    c->prev = rg_alloc_array(((size_t)n + 1) * sizeof *c->prev);
     if (c->head == NULL || c->next == NULL || c->prev == NULL) {
         rg_cells_free(c);
         return RG_ERR_NOMEM;

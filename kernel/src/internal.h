@@ -121,6 +121,9 @@ int rg_fail(rg_sim *sim, int code, const char *fmt, ...)
 #endif
     ;
 
+/* memory.c: a 64-byte aligned array, 2 MiB aligned on huge pages when it is that large; free() it */
+void *rg_alloc_array(size_t bytes);
+
 /* params.c */
 double rg_contact_g(double phi);
 double rg_box_length(uint32_t n, double phi);

@@ -10,12 +10,15 @@
  * Popping is pushing the top particle's next event.  Stale *predictions* (a partner that has
  * collided since) are detected by the engine with collision counters, not here.
  *
- * The implementation is an implicit 4-ary min-heap with keys stored beside the ids (16-byte
- * slots) and a position index per particle.  The four children of a node fill one 64-byte cache
- * line (the array is aligned and shifted by three slots), so a sift touches one line per level
- * and half as many levels as a binary heap: at N = 10^6 that is what the heap costs.  It has no
- * time scale to tune: its cost does not change as the gas cools by many orders of magnitude.
- * Swapping it for a calendar queue means reimplementing these five functions.
+ * The implementation is a calendar queue after Paul (J. Comput. Phys. 221, 615, 2007): a window
+ * of 2n buckets of equal width in time, each a doubly linked list, plus a "far" list for keys
+ * beyond the window and a "never" list for +inf.  A push unlinks and links in O(1); the top is the
+ * earliest key of the first non-empty bucket, found by a scan of that bucket (it holds about
+ * RG_QUEUE_PER_BUCKET entries) and cached.  When the window is used up, the far list is spread
+ * over a new window that starts at its earliest key, with a bucket width measured from the event
+ * rate of the window just finished: the calendar follows the cooling gas (events become rarer by
+ * many orders of magnitude) with O(n) work once per ~n events, never O(n) per event.  A bucket
+ * crowded by a wrong width (a sudden change of rate) starts a new, narrower window at once.
  */
 #ifndef RG_QUEUE_H
 #define RG_QUEUE_H
@@ -23,63 +26,101 @@
 #include <stddef.h>
 #include <stdint.h>
 
-typedef struct rg_queue_slot {
+typedef struct rg_queue_node {
     double key;
-    uint32_t id;
-    uint32_t pad;
-} rg_queue_slot;
+    uint32_t next; /* next node of the list, RG_QUEUE_NIL at its end                  */
+    uint32_t prev; /* previous node, or RG_QUEUE_HEAD | list for the first node       */
+} rg_queue_node;
 
 typedef struct rg_queue {
-    rg_queue_slot *base; /* the allocation, 64-byte aligned                                 */
-    rg_queue_slot *heap; /* base + 3: heap[0] is the earliest; heap[n..n+2] are +inf pads    */
-    uint32_t *pos;       /* pos[id] = index of id in heap                                   */
-    uint32_t n;
+    rg_queue_node *node;  /* n nodes, one per particle                                    */
+    uint32_t *head;       /* nbucket window buckets, then the far and the never list       */
+    uint32_t n, nbucket;
+    uint32_t cur;         /* the first bucket that may hold entries; all before are empty  */
+    uint32_t top_id;      /* the cached earliest entry, valid when top_valid               */
+    int top_valid;
+    double top_key;
+    double t0;            /* start of the window                                           */
+    double width, inv_width;
+    uint64_t pops;        /* entries popped (the top rescheduled) in the current window    */
 } rg_queue;
 
-#define RG_QUEUE_ARITY 4u
+#define RG_QUEUE_NIL UINT32_MAX
+#define RG_QUEUE_HEAD 0x80000000u /* prev of a list's first node: this bit | the list */
+#define RG_QUEUE_PER_BUCKET 2.0   /* the mean number of events per bucket aimed at      */
 
 int rg_queue_init(rg_queue *q, uint32_t n);
 void rg_queue_free(rg_queue *q);
 size_t rg_queue_bytes(uint32_t n); /* a queue of n entries */
 
-static inline uint32_t rg_queue_top(const rg_queue *q) { return q->heap[0].id; }
-static inline double rg_queue_top_key(const rg_queue *q) { return q->heap[0].key; }
+/* Find the earliest entry (and, when the window is used up, lay out the next window). */
+void rg_queue_find_top(rg_queue *q);
+
+static inline uint32_t rg_queue_top(rg_queue *q)
+{
+    if (!q->top_valid)
+        rg_queue_find_top(q);
+    return q->top_id;
+}
+
+static inline double rg_queue_top_key(rg_queue *q)
+{
+    if (!q->top_valid)
+        rg_queue_find_top(q);
+    return q->top_key;
+}
+
+static inline void rg_queue_unlink(rg_queue *q, uint32_t id)
+{
+    rg_queue_node *nd = q->node;
+    uint32_t nx = nd[id].next, pv = nd[id].prev;
+    if (pv & RG_QUEUE_HEAD)
+        q->head[pv & ~RG_QUEUE_HEAD] = nx;
+    else
+        nd[pv].next = nx;
+    if (nx != RG_QUEUE_NIL)
+        nd[nx].prev = pv;
+}
+
+static inline void rg_queue_link(rg_queue *q, uint32_t id, uint32_t list)
+{
+    rg_queue_node *nd = q->node;
+    uint32_t h = q->head[list];
+    nd[id].next = h;
+    nd[id].prev = RG_QUEUE_HEAD | list;
+    if (h != RG_QUEUE_NIL)
+        nd[h].prev = id;
+    q->head[list] = id;
+}
+
+/* The list a key belongs in: its window bucket (never one before cur), far, or never. */
+static inline uint32_t rg_queue_list(const rg_queue *q, double key)
+{
+    double off = (key - q->t0) * q->inv_width;
+    if (!(off < (double)q->nbucket))
+        return key == (double)INFINITY ? q->nbucket + 1 : q->nbucket;
+    uint32_t b = off > 0.0 ? (uint32_t)off : 0;
+    return b < q->cur ? q->cur : b;
+}
 
 static inline void rg_queue_push(rg_queue *q, uint32_t id, double key)
 {
-    rg_queue_slot *h = q->heap;
-    uint32_t *pos = q->pos;
-    uint32_t i = pos[id];
-    if (key < h[i].key) {
-        while (i > 0) {
-            uint32_t parent = (i - 1) / RG_QUEUE_ARITY;
-            if (!(key < h[parent].key))
-                break;
-            h[i] = h[parent];
-            pos[h[i].id] = i;
-            i = parent;
-        }
-    } else {
-        /* the pads at +inf let the last node's missing children be compared without a check;
-           the smallest of the four is chosen without branches */
-        const uint32_t n = q->n;
-        for (;;) {
-            uint32_t c = RG_QUEUE_ARITY * i + 1;
-            if (c >= n)
-                break;
-            uint32_t a = c + (uint32_t)(h[c + 1].key < h[c].key);
-            uint32_t b = c + 2 + (uint32_t)(h[c + 3].key < h[c + 2].key);
-            uint32_t child = h[b].key < h[a].key ? b : a;
-            if (!(h[child].key < key))
-                break;
-            h[i] = h[child];
-            pos[h[i].id] = i;
-            i = child;
+    rg_queue_unlink(q, id);
+    q->node[id].key = key;
+    uint32_t list = rg_queue_list(q, key);
+    rg_queue_link(q, id, list);
+    if (q->top_valid) {
+        if (id == q->top_id) {
+            q->pops++;
+            if (list == q->cur && key <= q->top_key)
+                q->top_key = key;
+            else
+                q->top_valid = 0;
+        } else if (list == q->cur && key < q->top_key) {
+            q->top_id = id;
+            q->top_key = key;
         }
     }
-    h[i].key = key;
-    h[i].id = id;
-    pos[id] = i;
 }
 
 #endif /* RG_QUEUE_H */

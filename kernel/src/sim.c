@@ -111,8 +111,8 @@ static int allocate(rg_sim *s)
 {
     const size_t n = s->n;
     /* both per-particle records are one cache line each, so align them to one */
-    s->p = aligned_alloc(64, (n * sizeof *s->p + 63) / 64 * 64);
-    s->pred = aligned_alloc(64, (n * sizeof *s->pred + 63) / 64 * 64);
+    s->p = rg_alloc_array(n * sizeof *s->p);
+    s->pred = rg_alloc_array(n * sizeof *s->pred);
     if (s->p == NULL || s->pred == NULL)
         return RG_ERR_NOMEM;
     if (rg_cells_init(&s->cells, s->n, rg_box_length(s->n, s->params.volume_fraction)) != RG_OK)

@@ -15,6 +15,8 @@ import time
 import httpx
 import pytest
 
+from roughgas_service.binding import kernel_version
+
 from support.server import wait_for
 from support.sweeps import LONG, SMALL, TOKEN, post_sweep, wait_job, wait_sweep
 
@@ -33,7 +35,7 @@ def db_counts(server) -> dict[str, int]:
 
 def test_health(server, client):
     h = client.get("/health").json()
-    assert h["status"] == "ok" and h["kernel_version"] == "0.1.0" and h["schema_version"] == 2
+    assert h["status"] == "ok" and h["kernel_version"] == kernel_version() and h["schema_version"] == 2
     assert h["workers_alive"] == 2 and len(h["workers"]) == 2
     assert set(h["jobs"]) == {"queued", "running", "done", "failed", "cancelled"}
     assert client.get("/openapi.json").status_code == 200

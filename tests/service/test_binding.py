@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +16,8 @@ SMALL = dict(n_particles=300, equilibration=20.0, seed=7)
 
 
 def test_kernel_version_and_defaults():
-    assert kernel_version() == "0.1.0"
+    header = (Path(__file__).parents[2] / "kernel/include/roughgas.h").read_text()
+    assert f'#define RG_VERSION_STRING "{kernel_version()}"' in header
     d = default_params()
     assert d["n_particles"] == 3250 and d["volume_fraction"] == 0.101 and d["tc_mode"] == "smooth"
     assert d["mu"] == 0.092 and d["beta0"] == 0.44 and d["beta_min"] == -1.0

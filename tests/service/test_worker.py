@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 
+from roughgas_service.binding import kernel_version
 from roughgas_service.jobs import JobSpec, decode_params
 from roughgas_service.models import SweepRequest
 from roughgas_service.settings import Settings
@@ -32,7 +33,7 @@ def store(tmp_path):
 def submit(store, **body):
     req = SweepRequest(**body)
     return store.create_sweep(req.model_dump(mode="json"), req.seed, req.priority,
-                              req.expand(Settings(), "0.1.0"), force=req.force)
+                              req.expand(Settings(), kernel_version()), force=req.force)
 
 
 def run_one(store, settings=None, wid="w", **kw):
@@ -137,7 +138,7 @@ def test_graceful_stop_releases_the_job(store):
 def test_kernel_error_fails_the_job_with_the_kernel_message(store):
     p = SweepRequest(**SMALL).points()[0]
     p["volume_fraction"] = 0.5  # beyond phi_max(300): only the kernel knows
-    store.create_sweep({}, 1, 0, [JobSpec(p, 1, "0.1.0")])
+    store.create_sweep({}, 1, 0, [JobSpec(p, 1, kernel_version())])
     state, jid = run_one(store)
     j = store.get_job(jid)
     assert state == "failed" and j.state == "failed" and j.attempts == 1
