@@ -8,9 +8,10 @@
  * over the 27 cells around them; a crossing keeps the particle's collision prediction and looks
  * only into the 9 newly adjacent cells.  Nothing here is O(N).
  *
- * Times are absolute simulation times (a = m = 1, T_tr(0) = 1 at preparation).  The heap has no
- * time scale, so it follows the cooling gas without retuning and without rescaling velocities
- * (which would be exact for the scale-free rule but not for cohesion and t_c).
+ * Times are absolute simulation times (a = m = 1, T_tr(0) = 1 at preparation).  The calendar
+ * queue measures its bucket width from the event rate at every new window (queue.h), so it
+ * follows the cooling gas without rescaling velocities (which would be exact for the scale-free
+ * rule but not for cohesion and t_c).
  */
 #include <math.h>
 #include <string.h>
@@ -55,6 +56,16 @@ typedef struct rg_scan {
     uint8_t code[RG_BATCH]; /* (ox + 1) | (oy + 1) << 2 | (oz + 1) << 4 */
 } rg_scan;
 
+/* nc[d][o + 1] = the cell coordinate at offset o (-1, 0, 1) from c[d], periodic in m cells */
+static inline void neighbour_coords(uint32_t m, const uint32_t c[3], uint32_t nc[3][3])
+{
+    for (int d = 0; d < 3; d++) {
+        nc[d][0] = c[d] == 0 ? m - 1 : c[d] - 1;
+        nc[d][1] = c[d];
+        nc[d][2] = c[d] + 1 == m ? 0 : c[d] + 1;
+    }
+}
+
 static inline void scan_begin(rg_scan *sc, const rg_sim *s, uint32_t i, double now, double best,
                               uint32_t partner)
 {
@@ -70,13 +81,11 @@ static inline void scan_begin(rg_scan *sc, const rg_sim *s, uint32_t i, double n
     sc->k = 0;
     double dt = now - pi->t;
     rg_unpack_cell(pi->cell, sc->c);
+    neighbour_coords(m, sc->c, sc->nc);
     for (int d = 0; d < 3; d++) {
         sc->vi[d] = pi->v[d];
         sc->xi[d] = pi->x[d] + pi->v[d] * dt;
         uint32_t c = sc->c[d];
-        sc->nc[d][0] = c == 0 ? m - 1 : c - 1;
-        sc->nc[d][1] = c;
-        sc->nc[d][2] = c + 1 == m ? 0 : c + 1;
         sc->base[d][0] = (c == 0 ? -box : 0.0) - sc->xi[d];
         sc->base[d][1] = -sc->xi[d];
         sc->base[d][2] = (c + 1 == m ? box : 0.0) - sc->xi[d];
@@ -186,26 +195,32 @@ static inline void scan_layer(rg_scan *sc, int d, int o)
     scan_test(sc);
 }
 
-/* Time at which particle i leaves its cell, and through which face (branch-free per dimension). */
+/*
+ * Time at which particle i leaves its cell, and through which face.  The face is the dimension of
+ * least gap_d / |v_d| (gap_d >= 0: distance to the wall ahead), found by comparing the fractions
+ * crosswise, so that only the winner is divided; a dimension with v_d = 0 never wins.
+ */
 static void predict_crossing(rg_sim *s, uint32_t i)
 {
     const rg_particle *pi = &s->p[i];
     const double w = s->cells.width;
     uint32_t c[3];
     rg_unpack_cell(pi->cell, c);
-    double tmin = INFINITY;
+    double gap = 1.0, speed = 0.0; /* the earliest so far: gap / speed (speed 0: none) */
     int face = 0;
     for (int d = 0; d < 3; d++) {
         double v = pi->v[d];
         int up = v > 0.0;
-        double wall = (double)(c[d] + (uint32_t)up) * w;
-        double t = (wall - pi->x[d]) / v;
-        t = v != 0.0 ? t : INFINITY;
-        face = t < tmin ? 2 * d + up : face;
-        tmin = t < tmin ? t : tmin;
+        double g = ((double)(c[d] + (uint32_t)up) * w - pi->x[d]) * (up ? 1.0 : -1.0);
+        g = g > 0.0 ? g : 0.0; /* past the wall by round-off: crossing at once */
+        double a = fabs(v);
+        int better = g * speed < gap * a;
+        face = better ? 2 * d + up : face;
+        gap = better ? g : gap;
+        speed = better ? a : speed;
     }
     rg_prediction *pr = &s->pred[i];
-    pr->t_cross = pi->t + (tmin > 0.0 ? tmin : 0.0);
+    pr->t_cross = speed > 0.0 ? pi->t + gap / speed : INFINITY;
     pr->cross = face;
 }
 
@@ -339,8 +354,12 @@ static void collide(rg_sim *s, uint32_t i, uint32_t j, double t)
     schedule(s, j);
 }
 
+/* Beyond this N the hot data outgrow the core's caches and prefetching pays. */
+#define RG_PREFETCH_N 20000u
+
 void rg_engine_start(rg_sim *s)
 {
+    s->prefetch = s->n >= RG_PREFETCH_N;
     for (uint32_t i = 0; i < s->n; i++) {
         s->pred[i].last_partner = RG_NONE;
         predict_crossing(s, i);
@@ -363,6 +382,62 @@ void rg_engine_file(rg_sim *s, uint32_t i)
     rg_cells_insert(&s->cells, i, idx);
 }
 
+/* The 27 cells around a packed cell: rows[3 z + y] + xs[x] for z, y, x in 0..2. */
+static inline void neighbourhood(const rg_cells *cl, uint32_t packed, uint32_t rows[9],
+                                 uint32_t xs[3])
+{
+    const uint32_t m = cl->m;
+    uint32_t c[3], nc[3][3];
+    rg_unpack_cell(packed, c);
+    neighbour_coords(m, c, nc);
+    for (int z = 0; z < 3; z++)
+        for (int y = 0; y < 3; y++)
+            rows[3 * z + y] = (nc[2][z] * m + nc[1][y]) * m;
+    for (int x = 0; x < 3; x++)
+        xs[x] = nc[0][x];
+}
+
+/*
+ * At large N every event's particles, partners and cells are cache misses, and the event loop is
+ * one chain of dependent steps.  The queue knows which particles are due soon, so their data are
+ * fetched a few events ahead, in three stages, each using what the one before has brought in:
+ * the particle's records three buckets ahead; its neighbourhood's cell heads and its partner two
+ * buckets ahead; the first particle of each of those cells one bucket ahead.
+ */
+static inline void prefetch_soon(const rg_sim *s)
+{
+    const rg_cells *cl = &s->cells;
+    uint32_t rows[9], xs[3];
+    uint32_t a = rg_queue_soon(&s->queue, 3);
+    if (a != RG_QUEUE_NIL) {
+        __builtin_prefetch(&s->p[a]);
+        __builtin_prefetch(&s->pred[a]);
+    }
+    uint32_t b = rg_queue_soon(&s->queue, 2);
+    if (b != RG_QUEUE_NIL) {
+        neighbourhood(cl, s->p[b].cell, rows, xs);
+        for (int r = 0; r < 9; r++)
+            __builtin_prefetch(&cl->head[rows[r] + xs[0]]);
+        uint32_t partner = s->pred[b].partner;
+        if (partner != RG_NONE) {
+            __builtin_prefetch(&s->p[partner]);
+            __builtin_prefetch(&s->pred[partner]);
+        }
+        __builtin_prefetch(&cl->next[b]);
+        __builtin_prefetch(&s->queue.node[b]);
+    }
+    uint32_t c = rg_queue_soon(&s->queue, 1);
+    if (c != RG_QUEUE_NIL) {
+        neighbourhood(cl, s->p[c].cell, rows, xs);
+        for (int r = 0; r < 9; r++)
+            for (int x = 0; x < 3; x++) { /* j = n, the sentinel, is a valid address too */
+                uint32_t j = cl->head[rows[r] + xs[x]];
+                __builtin_prefetch(&s->p[j]);
+                __builtin_prefetch(&cl->next[j]);
+            }
+    }
+}
+
 /*
  * Process every event at or before t_stop, or until max_collisions collisions (0 = no budget),
  * whichever comes first.  *partial is set when the budget stopped the run; the clock is then at
@@ -382,6 +457,8 @@ int rg_engine_run(rg_sim *s, double t_stop, uint64_t max_collisions, int *partia
         }
         uint32_t i = rg_queue_top(&s->queue);
         rg_prediction *pr = &s->pred[i];
+        if (s->prefetch)
+            prefetch_soon(s);
         s->now = te;
         s->events++;
         if (pr->t_cross <= pr->t_coll) {

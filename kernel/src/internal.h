@@ -110,6 +110,7 @@ struct rg_sim {
     double nu;
     double contact_g;
     double max_overlap;
+    int prefetch;               /* fetch the data of events due soon (large N)           */
 
     uint64_t collisions, events, sliding, sticking, floored, tc_elastic;
 };

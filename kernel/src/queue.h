@@ -70,6 +70,14 @@ static inline double rg_queue_top_key(rg_queue *q)
     return q->top_key;
 }
 
+/* An entry due soon after the top (the first of the bucket `ahead` buckets after the current
+   one), or RG_QUEUE_NIL: for prefetching only, it says nothing about the order. */
+static inline uint32_t rg_queue_soon(const rg_queue *q, uint32_t ahead)
+{
+    uint32_t b = q->cur + ahead;
+    return b < q->nbucket ? q->head[b] : RG_QUEUE_NIL;
+}
+
 static inline void rg_queue_unlink(rg_queue *q, uint32_t id)
 {
     rg_queue_node *nd = q->node;
@@ -93,14 +101,17 @@ static inline void rg_queue_link(rg_queue *q, uint32_t id, uint32_t list)
     q->head[list] = id;
 }
 
-/* The list a key belongs in: its window bucket (never one before cur), far, or never. */
+/* The list a key belongs in: its window bucket (never one before cur), far, or never.  Without
+   branches: a quarter of the keys land beyond the window, unpredictably. */
 static inline uint32_t rg_queue_list(const rg_queue *q, double key)
 {
+    const double nb = (double)q->nbucket;
     double off = (key - q->t0) * q->inv_width;
-    if (!(off < (double)q->nbucket))
-        return key == (double)INFINITY ? q->nbucket + 1 : q->nbucket;
-    uint32_t b = off > 0.0 ? (uint32_t)off : 0;
-    return b < q->cur ? q->cur : b;
+    off = off < nb ? off : nb;   /* minsd: +inf and the far future give nbucket */
+    off = off > 0.0 ? off : 0.0; /* maxsd */
+    uint32_t b = (uint32_t)off;
+    b = b < q->cur ? q->cur : b;
+    return b + (uint32_t)(key == (double)INFINITY); /* never = nbucket + 1 */
 }
 
 static inline void rg_queue_push(rg_queue *q, uint32_t id, double key)

@@ -29,9 +29,12 @@ static double brute_min(const double *keys, uint32_t n)
 /*
  * Pop and reschedule `steps` times; the popped particle's next key is now + an exponential
  * variate of mean `scale(step)`, plus a random other particle rescheduled (a collision partner).
- * Returns the number of mismatches between the queue's top and the brute-force minimum.
+ * Returns the number of mismatches between the queue's top and the brute-force minimum; when
+ * width_ratio is given, it receives the final bucket width over the one aimed at (about
+ * RG_QUEUE_PER_BUCKET pops per bucket, at n / scale pops per unit time).
  */
-static int drive(uint32_t n, uint32_t steps, double (*scale)(uint32_t), double inf_fraction)
+static int drive_width(uint32_t n, uint32_t steps, double (*scale)(uint32_t), double inf_fraction,
+                       double *width_ratio)
 {
     rg_queue q;
     CHECK(rg_queue_init(&q, n) == RG_OK);
@@ -56,9 +59,16 @@ static int drive(uint32_t n, uint32_t steps, double (*scale)(uint32_t), double i
         keys[other] = uniform(&rng) < inf_fraction ? INFINITY : now - scale(s) * log(uniform(&rng));
         rg_queue_push(&q, other, keys[other]);
     }
+    if (width_ratio != NULL)
+        *width_ratio = q.width / (RG_QUEUE_PER_BUCKET * scale(steps) / (double)n);
     free(keys);
     rg_queue_free(&q);
     return mismatches;
+}
+
+static int drive(uint32_t n, uint32_t steps, double (*scale)(uint32_t), double inf_fraction)
+{
+    return drive_width(n, steps, scale, inf_fraction, NULL);
 }
 
 static double steady(uint32_t s) { (void)s; return 1.0; }
@@ -77,8 +87,15 @@ static void test_order_steady(void)
 
 static void test_order_cooling_and_heating(void)
 {
-    CHECK(drive(3000, 200000, cooling, 0.0) == 0);
-    CHECK(drive(3000, 200000, heating, 0.0) == 0);
+    /* The order stays exact, and the bucket width follows the rate over 6 decades both ways.
+       A window is set from the rate of the one before, and here the rate changes 2.3-fold per
+       window (6000 buckets of 2 pops): the width lags by that much cooling (measured 0.62),
+       a little more heating (measured 9.6; the crowding guard only acts at 32 per bucket). */
+    double ratio = 0.0;
+    CHECK(drive_width(3000, 200000, cooling, 0.0, &ratio) == 0);
+    CHECK(ratio > 0.25 && ratio < 4.0);
+    CHECK(drive_width(3000, 200000, heating, 0.0, &ratio) == 0);
+    CHECK(ratio > 0.25 && ratio < 16.0);
     CHECK(drive(3000, 100000, jump, 0.0) == 0);
 }
 
