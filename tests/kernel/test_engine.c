@@ -1,13 +1,14 @@
 /*
  * test_engine.c -- the event engine: conservation laws, no overlaps, Enskog's collision frequency,
- * Haff's law, the constant-beta asymptotic ratio, determinism, chunking and thread safety.
+ * Haff's law, deep cooling, the constant-beta asymptotic ratio, determinism, chunking and thread
+ * safety.
  * RG_TEST_QUICK=1 (make check) shortens the long runs; RG_VALIDATE=1 (make validate) lengthens
  * them and adds seeds.
  */
 #include <pthread.h>
 
 #include "harness.h"
-#include "roughgas.h"
+#include "internal.h" /* the calendar's bucket width, for the deep-cooling test */
 
 #define PI 3.14159265358979323846
 
@@ -244,6 +245,44 @@ static void test_haff(void)
 }
 
 /*
+ * The issue's deep cooling: soda-lime glass (eps = 0.97, mu = 0.092, beta0 = 0.44) cools to about
+ * T = 1e-9 by tau = 1e6 (measured 1.02e-9 here) and below it by tau = 1.1e6, while the event rate
+ * falls by four decades.  T falls at every decade of tau, no pair ever overlaps, and the calendar
+ * queue has followed the rate: over the last stretch (tau 1e6 to 1.1e6, where the rate changes by
+ * 10 %) its bucket width holds RG_QUEUE_PER_BUCKET events within a factor of 2, where a width
+ * tuned once at the start would hold 10^-4 of that.
+ */
+static void test_deep_cooling(void)
+{
+    rg_params p = base(500, 0.101, 7);
+    p.equilibration = harness_quick() ? 20.0 : 200.0;
+    rg_sim *s = make(&p);
+    CHECK(s != NULL);
+    if (s == NULL)
+        return;
+    double previous = 1.0, per_bucket = 0.0;
+    double taus[] = {10.0, 100.0, 1e3, 1e4, 1e5, 1e6, 1.1e6};
+    for (int k = 0; k < 7; k++) {
+        uint64_t events = s->events;
+        double now = s->now;
+        CHECK(rg_run_until(s, taus[k], 0) == RG_OK);
+        rg_observables o;
+        rg_observe(s, &o);
+        CHECK(o.T < previous);
+        previous = o.T;
+        double rate = (double)(s->events - events) / (s->now - now);
+        per_bucket = s->queue.width * rate;
+        printf("  deep cooling: tau %8.0f  T %.3g  R %.3g  events per unit time %.3g\n", taus[k],
+               o.T, o.R, rate);
+    }
+    printf("  deep cooling: events per bucket at the end %.2f, aimed at %.1f\n", per_bucket,
+           RG_QUEUE_PER_BUCKET);
+    CHECK(previous < 1e-9);
+    CHECK(per_bucket > RG_QUEUE_PER_BUCKET / 2.0 && per_bucket < RG_QUEUE_PER_BUCKET * 2.0);
+    rg_free(s);
+}
+
+/*
  * Constant tangential restitution (mu = inf, eps = 0.9, beta0 = 0.5) settles at the ratio
  * R/T = X + sqrt(X^2 + 1) of eq. (asymratioMARTINx),
  *   X = q/(2 eta^2) ((1 - eps^2)/4 + eta^2 (1 - q^2)/q^2 - eta (1 - q)/q),  eta = q(1+beta0)/(2(1+q)),
@@ -440,6 +479,7 @@ int main(void)
     RUN(test_no_overlaps);
     RUN(test_enskog_frequency);
     RUN(test_haff);
+    RUN(test_deep_cooling);
     RUN(test_constant_beta_ratio);
     RUN(test_determinism_and_chunking);
     RUN(test_threads);
