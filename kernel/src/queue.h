@@ -101,8 +101,8 @@ static inline void rg_queue_link(rg_queue *q, uint32_t id, uint32_t list)
     q->head[list] = id;
 }
 
-/* The list a key belongs in: its window bucket (never one before cur), far, or never.  Without
-   branches: a quarter of the keys land beyond the window, unpredictably. */
+/* The list a key belongs in: its window bucket (never one before cur), far, or never; without
+   branches, since whether a key lands beyond the window is unpredictable. */
 static inline uint32_t rg_queue_list(const rg_queue *q, double key)
 {
     const double nb = (double)q->nbucket;
