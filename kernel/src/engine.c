@@ -66,6 +66,14 @@ static inline void neighbour_coords(uint32_t m, const uint32_t c[3], uint32_t nc
     }
 }
 
+/* row[z][y] = the index of cell (0, nc[1][y], nc[2][z]) on the m^3 grid */
+static inline void neighbour_rows(uint32_t m, const uint32_t nc[3][3], uint32_t row[3][3])
+{
+    for (int z = 0; z < 3; z++)
+        for (int y = 0; y < 3; y++)
+            row[z][y] = (nc[2][z] * m + nc[1][y]) * m;
+}
+
 static inline void scan_begin(rg_scan *sc, const rg_sim *s, uint32_t i, double now, double best,
                               uint32_t partner)
 {
@@ -90,9 +98,7 @@ static inline void scan_begin(rg_scan *sc, const rg_sim *s, uint32_t i, double n
         sc->base[d][1] = -sc->xi[d];
         sc->base[d][2] = (c + 1 == m ? box : 0.0) - sc->xi[d];
     }
-    for (int z = 0; z < 3; z++)
-        for (int y = 0; y < 3; y++)
-            sc->row[z][y] = (sc->nc[2][z] * m + sc->nc[1][y]) * m;
+    neighbour_rows(m, sc->nc, sc->row);
 }
 
 /*
@@ -382,59 +388,57 @@ void rg_engine_file(rg_sim *s, uint32_t i)
     rg_cells_insert(&s->cells, i, idx);
 }
 
-/* The 27 cells around a packed cell: rows[3 z + y] + xs[x] for z, y, x in 0..2. */
-static inline void neighbourhood(const rg_cells *cl, uint32_t packed, uint32_t rows[9],
-                                 uint32_t xs[3])
-{
-    const uint32_t m = cl->m;
-    uint32_t c[3], nc[3][3];
-    rg_unpack_cell(packed, c);
-    neighbour_coords(m, c, nc);
-    for (int z = 0; z < 3; z++)
-        for (int y = 0; y < 3; y++)
-            rows[3 * z + y] = (nc[2][z] * m + nc[1][y]) * m;
-    for (int x = 0; x < 3; x++)
-        xs[x] = nc[0][x];
-}
+#if defined(__GNUC__)
+#define RG_PREFETCH(addr) __builtin_prefetch(addr)
+#else
+#define RG_PREFETCH(addr) ((void)(addr))
+#endif
 
 /*
  * At large N every event's particles, partners and cells are cache misses, and the event loop is
  * one chain of dependent steps.  The queue knows which particles are due soon, so their data are
  * fetched a few events ahead, in three stages, each using what the one before has brought in:
- * the particle's records three buckets ahead; its neighbourhood's cell heads and its partner two
- * buckets ahead; the first particle of each of those cells one bucket ahead.
+ * three buckets ahead, the particle's two records; two buckets ahead, its neighbourhood's cell
+ * heads, its partner's records, its cell link and its queue node; one bucket ahead, the first
+ * particle of each neighbour cell and that particle's cell link.
  */
 static inline void prefetch_soon(const rg_sim *s)
 {
     const rg_cells *cl = &s->cells;
-    uint32_t rows[9], xs[3];
+    uint32_t c[3], nc[3][3], row[3][3];
     uint32_t a = rg_queue_soon(&s->queue, 3);
     if (a != RG_QUEUE_NIL) {
-        __builtin_prefetch(&s->p[a]);
-        __builtin_prefetch(&s->pred[a]);
+        RG_PREFETCH(&s->p[a]);
+        RG_PREFETCH(&s->pred[a]);
     }
     uint32_t b = rg_queue_soon(&s->queue, 2);
     if (b != RG_QUEUE_NIL) {
-        neighbourhood(cl, s->p[b].cell, rows, xs);
-        for (int r = 0; r < 9; r++)
-            __builtin_prefetch(&cl->head[rows[r] + xs[0]]);
+        rg_unpack_cell(s->p[b].cell, c);
+        neighbour_coords(cl->m, c, nc);
+        neighbour_rows(cl->m, nc, row);
+        for (int z = 0; z < 3; z++)
+            for (int y = 0; y < 3; y++)
+                RG_PREFETCH(&cl->head[row[z][y] + nc[0][0]]);
         uint32_t partner = s->pred[b].partner;
         if (partner != RG_NONE) {
-            __builtin_prefetch(&s->p[partner]);
-            __builtin_prefetch(&s->pred[partner]);
+            RG_PREFETCH(&s->p[partner]);
+            RG_PREFETCH(&s->pred[partner]);
         }
-        __builtin_prefetch(&cl->next[b]);
-        __builtin_prefetch(&s->queue.node[b]);
+        RG_PREFETCH(&cl->next[b]);
+        RG_PREFETCH(&s->queue.node[b]);
     }
-    uint32_t c = rg_queue_soon(&s->queue, 1);
-    if (c != RG_QUEUE_NIL) {
-        neighbourhood(cl, s->p[c].cell, rows, xs);
-        for (int r = 0; r < 9; r++)
-            for (int x = 0; x < 3; x++) { /* j = n, the sentinel, is a valid address too */
-                uint32_t j = cl->head[rows[r] + xs[x]];
-                __builtin_prefetch(&s->p[j]);
-                __builtin_prefetch(&cl->next[j]);
-            }
+    uint32_t d = rg_queue_soon(&s->queue, 1);
+    if (d != RG_QUEUE_NIL) {
+        rg_unpack_cell(s->p[d].cell, c);
+        neighbour_coords(cl->m, c, nc);
+        neighbour_rows(cl->m, nc, row);
+        for (int z = 0; z < 3; z++)
+            for (int y = 0; y < 3; y++)
+                for (int x = 0; x < 3; x++) { /* j = n, the sentinel, is a valid address too */
+                    uint32_t j = cl->head[row[z][y] + nc[0][x]];
+                    RG_PREFETCH(&s->p[j]);
+                    RG_PREFETCH(&cl->next[j]);
+                }
     }
 }
 
