@@ -402,10 +402,19 @@ void rg_engine_file(rg_sim *s, uint32_t i)
  * heads, its partner's records, its cell link and its queue node; one bucket ahead, the first
  * particle of each neighbour cell and that particle's cell link.
  */
+/* The neighbour coordinates and rows of particle i's cell. */
+static inline void neighbourhood(const rg_sim *s, uint32_t i, uint32_t nc[3][3], uint32_t row[3][3])
+{
+    uint32_t c[3];
+    rg_unpack_cell(s->p[i].cell, c);
+    neighbour_coords(s->cells.m, c, nc);
+    neighbour_rows(s->cells.m, nc, row);
+}
+
 static inline void prefetch_soon(const rg_sim *s)
 {
     const rg_cells *cl = &s->cells;
-    uint32_t c[3], nc[3][3], row[3][3];
+    uint32_t nc[3][3], row[3][3];
     uint32_t a = rg_queue_soon(&s->queue, 3);
     if (a != RG_QUEUE_NIL) {
         RG_PREFETCH(&s->p[a]);
@@ -413,9 +422,7 @@ static inline void prefetch_soon(const rg_sim *s)
     }
     uint32_t b = rg_queue_soon(&s->queue, 2);
     if (b != RG_QUEUE_NIL) {
-        rg_unpack_cell(s->p[b].cell, c);
-        neighbour_coords(cl->m, c, nc);
-        neighbour_rows(cl->m, nc, row);
+        neighbourhood(s, b, nc, row);
         for (int z = 0; z < 3; z++)
             for (int y = 0; y < 3; y++)
                 RG_PREFETCH(&cl->head[row[z][y] + nc[0][0]]);
@@ -429,9 +436,7 @@ static inline void prefetch_soon(const rg_sim *s)
     }
     uint32_t d = rg_queue_soon(&s->queue, 1);
     if (d != RG_QUEUE_NIL) {
-        rg_unpack_cell(s->p[d].cell, c);
-        neighbour_coords(cl->m, c, nc);
-        neighbour_rows(cl->m, nc, row);
+        neighbourhood(s, d, nc, row);
         for (int z = 0; z < 3; z++)
             for (int y = 0; y < 3; y++)
                 for (int x = 0; x < 3; x++) { /* j = n, the sentinel, is a valid address too */
