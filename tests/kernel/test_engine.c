@@ -283,6 +283,38 @@ static void test_deep_cooling(void)
 }
 
 /*
+ * At N >= 20000 the engine prefetches the data of the events due next.  Prefetching must change
+ * nothing: the same run with it switched off ends in the bit-identical state.  (Under make check
+ * this also runs the prefetching code under ASan and UBSan.)
+ */
+static void test_prefetch_changes_nothing(void)
+{
+    rg_params p = base(20000, 0.101, 3);
+    p.equilibration = 2.0;
+    rg_sim *on = make(&p), *off = make(&p);
+    CHECK(on != NULL && off != NULL);
+    if (on == NULL || off == NULL) {
+        rg_free(on);
+        rg_free(off);
+        return;
+    }
+    CHECK(on->prefetch && off->prefetch);
+    off->prefetch = 0;
+    uint64_t budget = harness_quick() ? 20000 : 100000;
+    CHECK(rg_run_until(on, 1e300, budget) == RG_PARTIAL);
+    CHECK(rg_run_until(off, 1e300, budget) == RG_PARTIAL);
+    state a = grab(on, p.n_particles), b = grab(off, p.n_particles);
+    CHECK(a.len > 0 && a.len == b.len);
+    CHECK(memcmp(a.x, b.x, a.len * sizeof(double)) == 0);
+    CHECK(memcmp(a.v, b.v, a.len * sizeof(double)) == 0);
+    CHECK(memcmp(a.w, b.w, a.len * sizeof(double)) == 0);
+    drop(&a);
+    drop(&b);
+    rg_free(on);
+    rg_free(off);
+}
+
+/*
  * Constant tangential restitution (mu = inf, eps = 0.9, beta0 = 0.5) settles at the ratio
  * R/T = X + sqrt(X^2 + 1) of eq. (asymratioMARTINx),
  *   X = q/(2 eta^2) ((1 - eps^2)/4 + eta^2 (1 - q^2)/q^2 - eta (1 - q)/q),  eta = q(1+beta0)/(2(1+q)),
@@ -480,6 +512,7 @@ int main(void)
     RUN(test_enskog_frequency);
     RUN(test_haff);
     RUN(test_deep_cooling);
+    RUN(test_prefetch_changes_nothing);
     RUN(test_constant_beta_ratio);
     RUN(test_determinism_and_chunking);
     RUN(test_threads);
