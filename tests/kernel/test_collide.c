@@ -205,6 +205,17 @@ static int collide(const rg_params *p, const pair *in, pair *out, rg_collision *
     return rg_collide(p, out->n, out->v1, out->v2, out->w1, out->w2, info, NULL, 0);
 }
 
+/* Draw a random rule (floor and cohesion when asked) and pair a, collide it into b. */
+static rg_params random_collision(int with_floor, int with_coh, pair *a, pair *b,
+                                  rg_collision *info)
+{
+    rg_params p = random_rule(with_floor, with_coh);
+    random_pair(a);
+    int rc = collide(&p, a, b, info);
+    EXPECT(rc == RG_OK, "rc=%d", rc);
+    return p;
+}
+
 /*
  * Conservation laws (section 2, eq. freddy): v1' + v2' = v1 + v2 (m = 1), v1' - v1 = -(v2' - v2),
  * w1' - w1 = w2' - w2; angular momentum L = sum (r - O) x v + I w (I = q/4) about an arbitrary
@@ -215,12 +226,9 @@ static void test_conservation(void)
 {
     shown = 0;
     for (long i = 0; i < n_pairs(); i++) {
-        rg_params p = random_rule(1, 1);
         pair a, b;
-        random_pair(&a);
         rg_collision info;
-        int rc = collide(&p, &a, &b, &info);
-        EXPECT(rc == RG_OK, "rc=%d", rc);
+        rg_params p = random_collision(1, 1, &a, &b, &info);
         double s = speed_scale(&a), tol = 1e-12 * s;
         double ra[3], rb[3]; /* r1 - O (O arbitrary) and r2 - O = r1 - O - a n */
         for (int d = 0; d < 3; d++) {
@@ -260,12 +268,9 @@ static void test_restitution(void)
 {
     shown = 0;
     for (long i = 0; i < n_pairs(); i++) {
-        rg_params p = random_rule(1, 1);
         pair a, b;
-        random_pair(&a);
         rg_collision info;
-        int rc = collide(&p, &a, &b, &info);
-        EXPECT(rc == RG_OK, "rc=%d", rc);
+        rg_params p = random_collision(1, 1, &a, &b, &info);
         double g[3], g1[3], nxg[3], nxg1[3];
         contact_velocity(&a, g);
         contact_velocity(&b, g1);
@@ -327,11 +332,9 @@ static void test_gamma0(void)
 {
     shown = 0;
     for (long i = 0; i < n_pairs(); i++) {
-        rg_params p = random_rule(1, 0);
         pair a, b;
-        random_pair(&a);
         rg_collision info;
-        collide(&p, &a, &b, &info);
+        rg_params p = random_collision(1, 0, &a, &b, &info);
         double g[3], nxg[3];
         contact_velocity(&a, g);
         cross(a.n, g, nxg);
@@ -361,11 +364,9 @@ static void test_coulomb(void)
     shown = 0;
     long sliding = 0;
     for (long i = 0; i < n_pairs(); i++) {
-        rg_params p = random_rule(0, 0);
         pair a, b;
-        random_pair(&a);
         rg_collision info;
-        collide(&p, &a, &b, &info);
+        rg_params p = random_collision(0, 0, &a, &b, &info);
         double dv[3] = {b.v1[0] - a.v1[0], b.v1[1] - a.v1[1], b.v1[2] - a.v1[2]};
         double dvn = dot(a.n, dv), dvt[3];
         for (int d = 0; d < 3; d++)

@@ -67,6 +67,19 @@ static void test_defaults(void)
     CHECK(rg_params_check(NULL, msg, sizeof msg) == RG_ERR_ARG);
 }
 
+/* Every call on handle s (a failed one, or NULL) answers `code`. */
+static void every_call_refused(rg_sim *s, int code)
+{
+    rg_observables o;
+    rg_info info;
+    double buf[6];
+    CHECK(rg_run_until(s, 1.0, 0) == code);
+    CHECK(rg_observe(s, &o) == code);
+    CHECK(rg_get_info(s, &info) == code);
+    CHECK(rg_get_state(s, buf, NULL, NULL, 6) == code);
+    CHECK(rg_get_state(s, buf, buf, buf, 6) == code);
+}
+
 /* A failed handle: the check's text from rg_errmsg, RG_ERR_STATE from everything, freeable. */
 static void check_failed_create(const rg_params *p, int code, const char *msg, const char *what)
 {
@@ -83,13 +96,7 @@ static void check_failed_create(const rg_params *p, int code, const char *msg, c
         fprintf(stderr, "  %s: rg_errmsg \"%s\" != check's \"%s\"\n", what, rg_errmsg(s), msg);
         harness_failures_in_test++;
     }
-    rg_observables o;
-    rg_info info;
-    double buf[6];
-    CHECK(rg_run_until(s, 1.0, 0) == RG_ERR_STATE);
-    CHECK(rg_observe(s, &o) == RG_ERR_STATE);
-    CHECK(rg_get_info(s, &info) == RG_ERR_STATE);
-    CHECK(rg_get_state(s, buf, NULL, NULL, 6) == RG_ERR_STATE);
+    every_call_refused(s, RG_ERR_STATE);
     rg_free(s);
 }
 
@@ -215,13 +222,7 @@ static void test_null_arguments(void)
     rg_free(s);
     rg_free(NULL);
     CHECK(rg_errmsg(NULL) != NULL);
-    rg_observables o;
-    rg_info info;
-    double buf[6];
-    CHECK(rg_run_until(NULL, 1.0, 0) == RG_ERR_ARG);
-    CHECK(rg_observe(NULL, &o) == RG_ERR_ARG);
-    CHECK(rg_get_info(NULL, &info) == RG_ERR_ARG);
-    CHECK(rg_get_state(NULL, buf, buf, buf, 6) == RG_ERR_ARG);
+    every_call_refused(NULL, RG_ERR_ARG);
 }
 
 /* rg_strerror: non-empty, distinct names for every code; rg_version = RG_VERSION_STRING. */
