@@ -1,14 +1,22 @@
-"""Job identity: canonical parameters, the identity hash, replica seeds and ``JobSpec``.
+"""Job identity (canonical parameters, the identity hash, replica seeds, ``JobSpec``) and the
+lifecycle rules that are not queries (a job's progress, a sweep's state and progress).
 
 Pure functions of values, no SQL and no I/O: the sweep expansion (models.py) makes ``JobSpec``s
-with them and storage.py stores and deduplicates jobs by them.
+with them, storage stores and deduplicates jobs by them, and storage and the API both report
+progress and state through them.
 
 ``job_identity(params, seed, kernel_version)`` is the SHA-256 of the canonical JSON of the three
 (``canonical_params``: floats as Python floats with -0.0 -> 0.0, infinity as the string "inf",
 lists of times sorted and deduplicated, keys sorted).  Jobs of equal identity are one job
-(DESIGN.md: the same identity is never run twice unless forced; storage.py applies the rule).
+(DESIGN.md: the same identity is never run twice unless forced; storage applies the rule).
 ``param_hash`` is the SHA-256 of the canonical parameters alone: the replicas of one grid point
 share it.
+
+Progress and state (DESIGN.md, job lifecycle).  A job's progress is ln(1 + tau) / ln(1 + tau_max)
+while it runs (tau reached, tau_max its end), 1 when done and 0 otherwise.  A sweep's progress
+is the mean over its jobs, a finished job (done, failed or cancelled) counting 1.  A sweep's
+state follows from its job counts and its cancelled flag (``sweep_state``; storage keeps the SQL
+form it filters by in step with it, and a test checks both on every combination).
 """
 from __future__ import annotations
 
@@ -16,9 +24,15 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterable, Mapping
 
 import numpy as np
+
+
+#: the states of a job, in lifecycle order (queued -> running -> done | failed | cancelled)
+JOB_STATES = ("queued", "running", "done", "failed", "cancelled")
+#: the states in which a job no longer changes
+FINISHED = ("done", "failed", "cancelled")
 
 
 def canonical_value(v: Any, nan_ok: bool = False) -> Any:
@@ -106,5 +120,49 @@ class JobSpec:
         return job_identity(self.params, self.seed, self.kernel_version)
 
 
+# ------------------------------------------------------------------------- progress and state
+def job_progress(state: str, progress_tau: float, tau_max: float | None) -> float:
+    """Fraction of a job done, in [0, 1]: 1 when done; ln(1 + tau) / ln(1 + tau_max) (at most 1)
+    while running, tau the time reached; 0 in any other state.  ``tau_max`` None (parameters
+    without it) counts as 1."""
+    if state == "done":
+        return 1.0
+    if state != "running":
+        return 0.0
+    horizon = 1.0 if tau_max is None else float(tau_max)
+    return min(1.0, math.log1p(max(float(progress_tau), 0.0)) / math.log1p(horizon))
+
+
+def sweep_progress(counts: Mapping[str, int], running: Iterable[float]) -> float:
+    """Fraction of a sweep done, in [0, 1]: (finished jobs + the ``job_progress`` of each running
+    job) / all jobs; ``counts`` maps each state of JOB_STATES to its number of jobs (0 if
+    absent), ``running`` the fractions of its running jobs."""
+    total = sum(counts.get(s, 0) for s in JOB_STATES)
+    finished = sum(counts.get(s, 0) for s in FINISHED)
+    return (finished + sum(running)) / max(1, total)
+
+
+def sweep_state(counts: Mapping[str, int], cancelled: bool) -> str:
+    """A sweep's state from the counts of its jobs by state (0 if absent) and its cancelled flag,
+    the first rule that holds: "done" when every job is done (even if the sweep was
+    cancelled); "cancelled" when cancelled; "running" when a job runs or some but not all
+    are queued; "queued" when all are; "failed" when a job failed (and none is queued or
+    running); "cancelled" otherwise (only done and cancelled jobs)."""
+    total = sum(counts.get(s, 0) for s in JOB_STATES)
+    queued, running = counts.get("queued", 0), counts.get("running", 0)
+    if counts.get("done", 0) == total:
+        return "done"
+    if cancelled:
+        return "cancelled"
+    if running > 0 or 0 < queued < total:
+        return "running"
+    if queued == total:
+        return "queued"
+    if counts.get("failed", 0) > 0:
+        return "failed"
+    return "cancelled"
+
+
 __all__ = ["JobSpec", "canonical_value", "canonical_params", "canonical_json", "param_hash",
-           "job_identity", "replica_seed", "decode_params", "TIME_SETS", "FLOAT_PARAMS"]
+           "job_identity", "replica_seed", "decode_params", "job_progress", "sweep_progress",
+           "sweep_state", "JOB_STATES", "FINISHED", "TIME_SETS", "FLOAT_PARAMS"]
