@@ -1,7 +1,7 @@
 """Stored results of the reproduction, read from the database alone.
 
-Everything here reads through ``roughgas_service.storage`` (the only module that speaks SQL):
-the newest sweep with a given label, its done jobs, their curves, histograms and snapshots.
+Everything here reads through the ``Catalog`` interface of ``roughgas_service.storage`` (the
+only package that speaks SQL; ``Store.open`` opens a database file read-only): the newest sweep with a given label, its done jobs, their curves, histograms and snapshots.
 The statistics over replicas (late exponents, late ratios, deviations from theory at fixed tau)
 are pure functions of those arrays; the theory is computed with ``roughgas_service.analysis`` /
 ``roughgas_service.theory`` on the stored tau grids.
@@ -16,7 +16,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from roughgas_service import analysis
-from roughgas_service.storage import SQLiteStorage
+from roughgas_service.storage import Catalog, SQLiteStorage
 
 POINT_KEYS = ("eps", "mu", "beta0", "beta_min", "cohesion")
 
@@ -52,10 +52,10 @@ class Run:
         return self.curves["R"]
 
     def histograms(self):
-        return self.store.storage.get_histograms(self.job_id)
+        return self.store.catalog.get_histograms(self.job_id)
 
     def snapshots(self):
-        return self.store.storage.get_snapshots(self.job_id)
+        return self.store.catalog.get_snapshots(self.job_id)
 
 
 @dataclass
@@ -192,18 +192,23 @@ def _same(a: float, b: float) -> bool:
 
 
 class Store:
-    """Read-only view of the reproduction database."""
+    """The reproduction's view of a catalogue: sweeps by label, their done jobs by point."""
 
-    def __init__(self, db: str):
-        self.storage = SQLiteStorage(db, migrate_schema=False)
+    def __init__(self, catalog: Catalog):
+        self.catalog = catalog
         self._sweeps = None
 
+    @classmethod
+    def open(cls, db: str) -> "Store":
+        """The Store of a database file, opened read-only."""
+        return cls(SQLiteStorage(db, read_only=True))
+
     def close(self) -> None:
-        self.storage.close()
+        self.catalog.close()
 
     def sweeps(self):
         if self._sweeps is None:
-            items, total = self.storage.list_sweeps(limit=100_000)
+            items, total = self.catalog.list_sweeps(limit=100_000)
             self._sweeps = items
         return self._sweeps
 
@@ -213,11 +218,11 @@ class Store:
         if not cands:
             return None
         s = max(cands, key=lambda x: x.id)
-        jobs, _ = self.storage.list_sweep_jobs(s.id, state="done", limit=1_000_000)
+        jobs, _ = self.catalog.list_sweep_jobs(s.id, state="done", limit=1_000_000)
         groups: dict[tuple, list[Run]] = {}
         params_of: dict[tuple, dict[str, Any]] = {}
         for j in jobs:
-            curves = self.storage.get_curve(j.id)
+            curves = self.catalog.get_curve(j.id)
             if curves is None:
                 continue
             key = tuple(str(j.params.get(k)) for k in POINT_KEYS)

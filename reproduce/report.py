@@ -508,7 +508,7 @@ def generate(db: str, mode: Mode, fig_dir: Path | str, md_path: Path | str) -> d
         raise FileNotFoundError(f"no database {db}: run `python -m reproduce.run` first")
     fig_dir.mkdir(parents=True, exist_ok=True)
     md_path.parent.mkdir(parents=True, exist_ok=True)
-    store = Store(db)
+    store = Store.open(db)
     try:
         for key, fname in figures.FIGURES:
             with np.errstate(all="ignore"):

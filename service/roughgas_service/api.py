@@ -31,8 +31,9 @@ from .models import (ALLOWED, AsymptoteOut, AsymptoteQuery, CriticalOut, Critica
                      CurveOut, CurveQuery, FieldProblem, HealthOut, HistogramsOut, JobOut,
                      JobPage, PhaseDiagramOut, PhaseDiagramQuery, SnapshotsOut, SweepCreatedOut,
                      SweepOut, SweepPage, SweepRequest, TheoryCurveOut)
+from .jobs import JOB_STATES, job_progress
 from .settings import Settings, get_settings
-from .storage import JOB_STATES, JobRecord, SQLiteStorage, Storage, SweepRecord
+from .storage import Catalog, JobRecord, SQLiteStorage, SweepRecord
 
 State = Literal["queued", "running", "done", "failed", "cancelled"]
 JobId = Annotated[int, Path(ge=1, le=2**63 - 1, description="job id")]
@@ -163,21 +164,13 @@ class _TooLarge(Exception):
 
 
 # ------------------------------------------------------------------------- conversion
-def _progress_fraction(job: JobRecord) -> float:
-    if job.state == "done":
-        return 1.0
-    if job.state != "running":
-        return 0.0
-    tau_max = float(job.params.get("tau_max", 1.0))
-    return min(1.0, math.log1p(max(job.progress_tau, 0.0)) / math.log1p(tau_max))
-
-
 def job_out(job: JobRecord) -> dict[str, Any]:
     return {"id": job.id, "identity": job.identity, "state": job.state, "params": job.params,
             "seed": job.seed, "kernel_version": job.kernel_version, "attempts": job.attempts,
             "priority": job.priority,
             "progress": {"tau": job.progress_tau, "collisions": job.progress_collisions,
-                         "fraction": _progress_fraction(job)},
+                         "fraction": job_progress(job.state, job.progress_tau,
+                                                  job.params.get("tau_max"))},
             "error": job.error, "summary": job.summary, "created_at": job.created_at,
             "started_at": job.started_at, "finished_at": job.finished_at,
             "sweep_ids": job.sweep_ids}
@@ -197,9 +190,9 @@ def sweep_out(s: SweepRecord) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------- the app
-def create_app(settings: Settings | None = None, storage: Storage | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None, storage: Catalog | None = None) -> FastAPI:
     settings = settings or get_settings()
-    store: Storage = storage or SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
+    store: Catalog = storage or SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
     kversion = kernel_version()
 
     app = FastAPI(title="roughgas", version=__version__,

@@ -52,7 +52,7 @@ from . import analysis
 from .binding import PARAM_FIELDS, KernelError, Simulation, kernel_build, kernel_version
 from .jobs import decode_params
 from .settings import Settings, get_settings
-from .storage import Histogram, JobRecord, JobResult, SQLiteStorage, Snapshot, Storage
+from .storage import Histogram, JobQueue, JobRecord, JobResult, SQLiteStorage, Snapshot
 
 log = logging.getLogger("roughgas.worker")
 
@@ -134,7 +134,7 @@ class _LeaseKeeper:
 class Worker:
     """Claims and runs jobs from ``storage`` until told to stop."""
 
-    def __init__(self, storage: Storage, settings: Settings | None = None,
+    def __init__(self, storage: JobQueue, settings: Settings | None = None,
                  worker_id: str | None = None, initial_budget: int = 20_000,
                  min_budget: int = 1_000):
         self.storage = storage

@@ -1,19 +1,35 @@
-"""SQLiteStorage: schema and migrations, dedup by identity, the queue (claim atomicity across
-processes, leases, attempts), cancellation, results."""
+"""SQLiteStorage: schema and migrations (a database written before the split into JobQueue and
+Catalog keeps its jobs), dedup by identity, the queue (claim atomicity across processes, leases,
+attempts), cancellation, results, the sweep state in SQL against its pure rule, expiring worker
+rows, and StorageUnavailable on a full disk, a read-only database and a held lock."""
 from __future__ import annotations
 
+import errno
+import itertools
 import json
 import math
 import multiprocessing as mp
+import shutil
 import sqlite3
+import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from roughgas_service import storage as st
-from roughgas_service.jobs import JobSpec
-from roughgas_service.storage import Histogram, JobResult, Snapshot, SQLiteStorage, Storage
+from roughgas_service.binding import kernel_version
+from roughgas_service.jobs import JOB_STATES, JobSpec, job_identity, sweep_state
+from roughgas_service.models import SweepRequest
+from roughgas_service.settings import Settings
+from roughgas_service.storage import (Catalog, Histogram, JobQueue, JobResult, Snapshot,
+                                      SQLiteStorage, StorageUnavailable)
+from roughgas_service.storage import schema
+from roughgas_service.storage.sqlite import SWEEP_STATE_SQL
+from roughgas_service.worker import Worker
+
+from support.interfaces import Only
 
 P = {"n_particles": 300, "volume_fraction": 0.101, "q": 0.4, "eps": 0.9, "mu": 0.1,
      "beta0": 0.5, "beta_min": -1.0, "cohesion": 0.0, "t_c": 1e-5, "tc_mode": "smooth",
@@ -33,7 +49,7 @@ def db(tmp_path):
 
 
 def test_protocol_wal_and_busy_timeout(db, tmp_path):
-    assert isinstance(db, Storage)
+    assert isinstance(db, JobQueue) and isinstance(db, Catalog)
     conn = db._conn()
     assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     assert conn.execute("PRAGMA busy_timeout").fetchone()[0] == 10_000
@@ -44,7 +60,7 @@ def test_protocol_wal_and_busy_timeout(db, tmp_path):
 def test_migrates_a_version_1_database(tmp_path):
     path = tmp_path / "old.db"
     conn = sqlite3.connect(path, isolation_level=None)
-    assert st.migrate(conn, target=1) == 1
+    assert schema.migrate(conn, target=1) == 1
     now = time.time()
     conn.execute("INSERT INTO sweeps (created_at, spec, seed, priority, cancelled, n_jobs) "
                  "VALUES (?, '{}', 1, 7, 0, 1)", (now,))
@@ -62,15 +78,14 @@ def test_migrates_a_version_1_database(tmp_path):
     assert job.priority == 7 and job.state == "queued" and job.sweep_ids == [1]  # backfilled
     assert s.get_snapshots(1) == [] and s.workers_alive(10) == []
     assert s.claim("w", 5.0).id == 1
-    versions = [r[0] for r in s._conn().execute("SELECT version FROM schema_version ORDER BY 1")]
-    assert versions == [1, 2]
+    assert s._conn().execute("PRAGMA user_version").fetchone()[0] == 2  # both steps recorded
     s.close()
     assert SQLiteStorage(path).schema_version == 2  # idempotent
 
 
 def test_newer_schema_is_refused(tmp_path):
     s = SQLiteStorage(tmp_path / "x.db")
-    s._conn().execute("INSERT INTO schema_version VALUES (99, 0)")
+    s._conn().execute("PRAGMA user_version = 99")
     s.close()
     with pytest.raises(RuntimeError, match="newer"):
         SQLiteStorage(tmp_path / "x.db")
@@ -90,7 +105,7 @@ def test_dedup_force_and_reuse_rules(db):
     # the newest non-failed, non-cancelled job with the identity is reused
     d = db.create_sweep({}, 1, 0, [spec(0)])
     assert d.reused == 1 and d.job_ids == [a.job_ids[0]]
-    assert db.counts()["jobs"] == 4
+    assert sum(db.queue_depth().values()) == 4
 
 
 def test_sweep_state_counts_and_pagination(db):
@@ -258,3 +273,272 @@ def test_workers_heartbeat(db):
     assert db.workers_alive(-1.0) == []
     db.remove_worker("w1")
     assert db.workers_alive(10.0) == []
+
+
+# ------------------------------------------------------------------------- a database from before
+PRE_SPLIT = Path(__file__).parent / "data" / "roughgas-pre-split.db"  # tests/service/data/README.md
+
+
+def raw_rows(path, sql: str) -> list[tuple]:
+    """Rows read with sqlite3 itself, not through the code under test."""
+    conn = sqlite3.connect(path)
+    try:
+        return conn.execute(sql).fetchall()
+    finally:
+        conn.close()
+
+
+def table_sizes(path) -> dict[str, int]:
+    return {t: raw_rows(path, f"SELECT COUNT(*) FROM {t}")[0][0]
+            for t in ("sweeps", "jobs", "sweep_jobs", "curves", "histograms", "snapshots",
+                      "workers")}
+
+
+def test_a_database_written_before_the_split_keeps_its_jobs(tmp_path):
+    path = tmp_path / "old.db"
+    shutil.copy(PRE_SPLIT, path)
+    assert raw_rows(path, "SELECT MAX(version) FROM schema_version") == [(2,)]
+    old_jobs = {r[0]: r[1:] for r in raw_rows(
+        path, "SELECT id, identity, state, params, seed, kernel_version FROM jobs")}
+    old_curves = {(r[0], r[1]): r[2] for r in raw_rows(path, "SELECT job_id, name, data FROM curves")}
+    old_sweep_jobs = {sid: [j for _, j in sorted((p, j) for s, p, j in raw_rows(
+        path, "SELECT sweep_id, position, job_id FROM sweep_jobs") if s == sid)] for sid in (1, 2)}
+
+    s = SQLiteStorage(path)  # migrates: the version moves to PRAGMA user_version
+    assert s.schema_version == 2
+    assert raw_rows(path, "PRAGMA user_version") == [(2,)]
+    assert raw_rows(path, "SELECT name FROM sqlite_master WHERE name = 'schema_version'") == []
+    for jid, (identity, state, params, seed, kversion) in old_jobs.items():
+        job = s.get_job(jid)
+        assert (job.identity, job.state) == (identity, state)
+        assert job_identity(json.loads(params), seed, kversion) == identity  # the rule is unchanged
+
+    # the results as stored
+    for jid in (1, 2, 3):
+        curve = s.get_curve(jid)
+        assert {name for j, name in old_curves if j == jid} == set(curve)
+        for name, a in curve.items():
+            assert a.tobytes() == old_curves[jid, name]
+        assert [(h.tau, h.quantity) for h in s.get_histograms(jid)] == [(1.0, "ln_w"), (1.0, "v")]
+        assert all(h.counts.sum() + h.excluded == 32 for h in s.get_histograms(jid))
+        (snap,) = s.get_snapshots(jid)
+        assert snap.tau == 2.0 and snap.v.shape == snap.w.shape == (32, 3)
+        assert s.get_job(jid).summary["final"]["T"] == curve["T"][-1]
+    assert [s.get_sweep(i).state for i in (1, 2)] == ["failed", "running"]
+
+    # the same two sweeps posted again: every queued or done job is reused with its id; the
+    # failed job (4) and the cancelled one (7) are not, and get new jobs of the same identity
+    kversion = old_jobs[1][4]
+    again = {}
+    for sweep_id in (1, 2):
+        req = SweepRequest(**s.get_sweep(sweep_id).spec)
+        again[sweep_id] = s.create_sweep(req.model_dump(mode="json"), req.seed, req.priority,
+                                         req.expand(Settings(), kversion), force=req.force)
+        identities = [s.get_job(j).identity for j in again[sweep_id].job_ids]
+        assert identities == [old_jobs[j][0] for j in old_sweep_jobs[sweep_id]]
+    a, b = again[1], again[2]
+    assert a.job_ids[:3] == [1, 2, 3] and a.job_ids[3] > 7 and (a.new, a.reused) == (1, 3)
+    assert b.job_ids[:3] == [a.job_ids[3], 5, 6] and b.job_ids[3] > a.job_ids[3]
+    assert (b.new, b.reused) == (1, 3)
+    s.close()
+
+
+def test_a_legacy_version_table_at_version_1_is_migrated(tmp_path):
+    path = tmp_path / "v1.db"
+    conn = sqlite3.connect(path, isolation_level=None)
+    schema.migrate(conn, target=1)
+    conn.execute("PRAGMA user_version = 0")  # as the code before user_version left it
+    conn.execute("CREATE TABLE schema_version (version INTEGER NOT NULL, applied_at REAL NOT NULL)")
+    conn.execute("INSERT INTO schema_version VALUES (1, 0)")
+    conn.close()
+    s = SQLiteStorage(path)
+    assert s.schema_version == 2 and raw_rows(path, "PRAGMA user_version") == [(2,)]
+    assert "priority" in [r[1] for r in raw_rows(path, "PRAGMA table_info(jobs)")]  # step 2 ran
+    assert raw_rows(path, "SELECT name FROM sqlite_master WHERE name = 'schema_version'") == []
+    s.close()
+
+
+# ------------------------------------------------------------------------- the interfaces
+def test_the_worker_runs_a_job_through_the_job_queue_alone(db):
+    req = SweepRequest(n_particles=32, tau_min=0.1, tau_max=2.0, samples=4, equilibration=1.0,
+                       eps=[0.9], mu=[0.1])
+    (jid,) = db.create_sweep({}, 1, 0, req.expand(Settings(), kernel_version())).job_ids
+    queue = Only(db, JobQueue)
+    with pytest.raises(AttributeError, match="JobQueue"):
+        queue.get_job  # noqa: B018  (the view really hides the Catalog)
+    assert Worker(queue, Settings(lease_s=10.0), "w").run_forever(max_jobs=1) == 1
+    assert db.get_job(jid).state == "done" and db.get_curve(jid)["tau"][-1] == 2.0
+
+
+def test_sweep_state_in_sql_agrees_with_the_pure_rule(db):
+    """list_sweeps filters by SWEEP_STATE_SQL, the records show jobs.sweep_state: equal on every
+    combination of zero and non-zero counts (all the rule looks at), and with counts of 2."""
+    columns = ", ".join(f"? AS n_{state}" for state in JOB_STATES)
+    conn = db._conn()
+    cases = 0
+    for values in itertools.product(range(3), repeat=len(JOB_STATES)):
+        counts = dict(zip(JOB_STATES, values))
+        for cancelled in (0, 1):
+            (sql,) = conn.execute(
+                f"SELECT {SWEEP_STATE_SQL} FROM (SELECT {columns}, ? AS n_total, ? AS cancelled)",
+                (*values, sum(values), cancelled)).fetchone()
+            assert sql == sweep_state(counts, bool(cancelled)), (counts, cancelled)
+            cases += 1
+    assert cases == 2 * 3 ** 5
+
+
+def test_sweep_records_and_the_state_filter_agree(db):
+    sweeps = [db.create_sweep({}, 1, 0, [spec(10 * i), spec(10 * i + 1)]).sweep.id
+              for i in range(5)]
+    db.claim("w", 30.0)  # a job of sweep 0 runs
+    db.fail(db.claim("w", 30.0).id, "w", "boom")  # the other one fails: sweep 0 runs
+    job = db.claim("w", 30.0)  # sweep 1: one done, one failed
+    db.complete(job.id, "w", JobResult(curves={"tau": np.zeros(1)}))
+    db.fail(db.claim("w", 30.0).id, "w", "boom")
+    db.cancel_sweep(sweeps[2])
+    job = db.claim("w", 30.0)  # sweep 3: one done, one queued
+    db.complete(job.id, "w", JobResult(curves={"tau": np.zeros(1)}))
+    states = {s.id: s.state for s in db.list_sweeps()[0]}
+    assert states == dict(zip(sweeps, ["running", "failed", "cancelled", "running", "queued"]))
+    for state in JOB_STATES:
+        assert {s.id for s in db.list_sweeps(state=state)[0]} == \
+            {i for i, st_ in states.items() if st_ == state}
+
+
+# ------------------------------------------------------------------------- workers
+def test_rows_of_dead_workers_expire(tmp_path):
+    path = tmp_path / "w.db"
+    s = SQLiteStorage(path, worker_expiry_s=0.2)
+    s.heartbeat("dead", None)
+    time.sleep(0.3)
+    s.heartbeat("alive", None)  # every heartbeat deletes the rows unseen for worker_expiry_s
+    assert [w.id for w in s.workers_alive(3600.0)] == ["alive"]
+    assert raw_rows(path, "SELECT id FROM workers") == [("alive",)]
+    s.heartbeat("dead", 3)  # a worker deleted by mistake comes back at its next heartbeat
+    assert [(w.id, w.job_id) for w in s.workers_alive(3600.0)] == [("alive", None), ("dead", 3)]
+    assert st.sqlite.WORKER_EXPIRY_S >= 10 * Settings().lease_s  # the default: many leases
+    s.close()
+
+
+# ------------------------------------------------------------------------- an unusable store
+@pytest.fixture
+def small_disk(tmp_path):
+    """A real 1 MB file system (tmpfs), unmounted at the end."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    try:
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)],
+                           capture_output=True, text=True, timeout=30)
+    except FileNotFoundError:
+        pytest.skip("no mount command: the full-disk test mounts a 1 MB tmpfs")
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a 1 MB tmpfs (needs root with CAP_SYS_ADMIN): {r.stderr.strip()}")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], capture_output=True, timeout=30)
+
+
+def fill(folder: Path) -> Path:
+    """Write a file until the file system is full."""
+    filler = folder / "filler"
+    with open(filler, "wb", buffering=0) as f:
+        with pytest.raises(OSError) as full:
+            while True:
+                f.write(b"\0" * 4096)
+    assert full.value.errno == errno.ENOSPC
+    return filler
+
+
+def write_calls(s: SQLiteStorage, job_id: int, other_id: int, sweep_id: int) -> dict:
+    """Every write of both interfaces, on a running job (job_id, held by "w"), a queued job and
+    a sweep."""
+    result = JobResult(curves={"tau": np.linspace(0.0, 1.0, 50)}, summary={"final": {"T": 1.0}})
+    return {
+        "create_sweep": lambda: s.create_sweep({"label": "x"}, 9, 0, [spec(500)]),
+        "cancel_sweep": lambda: s.cancel_sweep(sweep_id),
+        "cancel_job": lambda: s.cancel_job(other_id),
+        "claim": lambda: s.claim("w2", 30.0),
+        "renew": lambda: s.renew(job_id, "w", 30.0, 1.0, 10),
+        "complete": lambda: s.complete(job_id, "w", result),
+        "fail": lambda: s.fail(job_id, "w", "boom", retry=True),
+        "release": lambda: s.release(job_id, "w"),
+        "requeue_expired": lambda: s.requeue_expired(now=time.time() + 3600.0),
+        "heartbeat": lambda: s.heartbeat("w", job_id),
+        "remove_worker": lambda: s.remove_worker("w"),
+    }
+
+
+def assert_unavailable(calls: dict, kind: str, path) -> None:
+    for name, call in calls.items():
+        with pytest.raises(StorageUnavailable) as info:
+            call()
+        assert info.value.kind == kind and info.value.path == str(path), name
+        assert str(path) in str(info.value) and isinstance(info.value.__cause__, sqlite3.Error)
+
+
+def test_a_full_disk_is_storage_unavailable_costs_nothing_and_resumes(small_disk):
+    path = small_disk / "rg.db"
+    s = SQLiteStorage(path)
+    created = s.create_sweep({}, 1, 0, [spec(0), spec(1)])
+    job = s.claim("w", 30.0)
+    s.heartbeat("w", job.id)
+    sizes = table_sizes(path)
+    filler = fill(small_disk)
+    calls = write_calls(s, job.id, created.job_ids[1], created.sweep.id)
+    assert_unavailable(calls, "full", path)
+    with pytest.raises(StorageUnavailable, match="the disk is full"):
+        s.heartbeat("w", job.id)
+    # nothing changed, reads go on, and the job keeps its lease and its attempts
+    assert table_sizes(path) == sizes
+    held = s.get_job(job.id)
+    assert (held.state, held.attempts, held.lease_owner) == ("running", 0, "w")
+    assert s.get_sweep(created.sweep.id).counts["queued"] == 1 and s.changed() in (True, False)
+    filler.unlink()  # space returns: the same calls on the same connection succeed
+    assert calls["heartbeat"]() is None and calls["renew"]() == "ok"
+    assert calls["complete"]() is True
+    done = s.get_job(job.id)
+    assert (done.state, done.attempts) == ("done", 0) and len(s.get_curve(job.id)["tau"]) == 50
+    assert calls["create_sweep"]().new == 1
+    s.close()
+
+
+def test_a_read_only_database_reads_and_refuses_every_write(tmp_path):
+    path = tmp_path / "rg.db"
+    s = SQLiteStorage(path)
+    created = s.create_sweep({}, 1, 0, [spec(0), spec(1)])
+    job = s.claim("w", 30.0)
+    s.close()
+    sizes = table_sizes(path)
+    ro = SQLiteStorage(path, read_only=True)
+    assert ro.schema_version == 2 and ro.get_job(job.id).lease_owner == "w"
+    assert_unavailable(write_calls(ro, job.id, created.job_ids[1], created.sweep.id),
+                       "read-only", path)
+    assert table_sizes(path) == sizes
+    ro.close()
+    with pytest.raises(StorageUnavailable, match="cannot be opened") as info:
+        SQLiteStorage(tmp_path / "missing.db", read_only=True)
+    assert info.value.kind == "cannot-open"
+
+
+def test_a_read_only_file_system_is_storage_unavailable_at_open(small_disk):
+    SQLiteStorage(small_disk / "rg.db").close()
+    subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True, timeout=30)
+    with pytest.raises(StorageUnavailable, match="cannot be opened") as info:
+        SQLiteStorage(small_disk / "rg.db")
+    assert info.value.kind == "cannot-open"
+    with pytest.raises(StorageUnavailable, match="folder cannot be created.*Read-only"):
+        SQLiteStorage(small_disk / "new" / "rg.db")
+
+
+def test_a_lock_held_beyond_the_busy_timeout_is_storage_unavailable(tmp_path):
+    path = tmp_path / "rg.db"
+    s = SQLiteStorage(path, busy_timeout_s=0.1)
+    other = sqlite3.connect(path, isolation_level=None)
+    other.execute("BEGIN IMMEDIATE")  # another process's write transaction
+    with pytest.raises(StorageUnavailable, match="busy timeout") as info:
+        s.heartbeat("w")
+    assert info.value.kind == "busy"
+    other.execute("ROLLBACK")
+    other.close()
+    s.heartbeat("w")
+    assert [w.id for w in s.workers_alive(10.0)] == ["w"]
+    s.close()

@@ -1,303 +1,67 @@
-"""Storage of sweeps, jobs and results, and the job queue: the only module that speaks SQL.
+"""``SQLiteStorage``: the JobQueue and the Catalog over one SQLite file.
 
-``Storage`` (a typing.Protocol) is the interface the worker and the routes use; ``SQLiteStorage``
-is its one implementation so far.  A server database or a distributed executor can be added as a
-second class with the same methods without touching worker.py or api.py.
-
-SQLite conventions: WAL journal (readers never block the writer), ``synchronous=NORMAL``, a busy
+Conventions: WAL journal (readers never block the writer), ``synchronous=NORMAL``, a busy
 timeout (default 10 s) on every connection, one connection per thread and process, every write in
 a short ``BEGIN IMMEDIATE`` transaction (the write lock is taken up front, so a transaction never
 has to upgrade a read lock, which is what produces "database is locked" under load), every value
 bound as a parameter.  Arrays are stored as little-endian float64 BLOBs.
 
-Job identity (the canonical parameters and their hash, jobs.py).  A sweep reuses the newest job
-with the same identity that is queued, running or done; failed and cancelled jobs are not reused
-and ``force`` always creates a new job.
+Errors of the environment (disk full, read-only or unopenable database, I/O errors, a lock held
+beyond the busy timeout) leave every call as ``StorageUnavailable`` after its transaction was
+rolled back; any other sqlite3 error is a bug and stays as it is.
 
-Lifecycle (DESIGN.md).  ``claim`` takes the highest-priority oldest queued job atomically and
-gives it a lease (``changed`` tells an idle worker cheaply when to try again); the worker
-``renew``s it between chunks (which also tells it of a cancellation); ``complete`` stores all
-results and the summary in one transaction; ``fail`` either requeues (retryable errors) or fails
-the job; ``release`` hands a job back unchanged on a graceful stop.  ``requeue_expired`` (also
-run at every claim) puts a running job whose lease has expired back in the queue with
-attempts + 1, or fails it once attempts reaches ``max_attempts`` (3) with the last error.  Only
-the lease owner's renew/complete/fail counts.
+Workers unseen for ``worker_expiry_s`` (default WORKER_EXPIRY_S) are deleted by every heartbeat,
+so the rows of dead workers do not pile up (a live worker deleted by mistake comes back at its
+next heartbeat).
 """
 from __future__ import annotations
 
 import json
-import math
 import os
 import socket
 import sqlite3
 import threading
 import time
-from contextlib import contextmanager
-from dataclasses import dataclass, field
-from typing import Any, Iterable, Iterator, Literal, Protocol, Sequence, runtime_checkable
+from contextlib import contextmanager, suppress
+from pathlib import Path
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
-from .jobs import (JobSpec, canonical_json, canonical_params, canonical_value, job_identity,
-                   param_hash)
+from ..jobs import (JOB_STATES, JobSpec, canonical_json, canonical_params, canonical_value,
+                    job_identity, job_progress, param_hash, sweep_progress, sweep_state)
+from .job_queue import MAX_ATTEMPTS
+from .records import (Histogram, JobRecord, JobResult, LeaseStatus, Snapshot, StorageUnavailable,
+                      SweepCreated, SweepRecord, WorkerRecord)
+from .schema import migrate, schema_version
 
-JOB_STATES = ("queued", "running", "done", "failed", "cancelled")
-SWEEP_STATES = JOB_STATES
-TERMINAL = ("done", "failed", "cancelled")
-MAX_ATTEMPTS = 3
-LeaseStatus = Literal["ok", "cancelled", "lost"]
+#: rows of workers unseen this long are deleted (about 20 leases and 300 heartbeats by default)
+WORKER_EXPIRY_S = 600.0
 
-
-# ------------------------------------------------------------------------- records
-@dataclass
-class JobRecord:
-    id: int
-    identity: str
-    param_hash: str
-    params: dict[str, Any]
-    seed: int
-    kernel_version: str
-    state: str
-    attempts: int
-    priority: int
-    lease_owner: str | None
-    lease_expires: float | None
-    progress_tau: float
-    progress_collisions: int
-    error: str | None
-    summary: dict[str, Any] | None
-    created_at: float
-    started_at: float | None
-    finished_at: float | None
-    updated_at: float
-    sweep_ids: list[int] = field(default_factory=list)
+#: sqlite3 primary error codes that mean the store cannot be used now: kind, words
+_UNAVAILABLE = {
+    sqlite3.SQLITE_FULL: ("full", "the disk is full"),
+    sqlite3.SQLITE_READONLY: ("read-only", "the database is read-only"),
+    sqlite3.SQLITE_CANTOPEN: ("cannot-open", "the database cannot be opened (a missing folder, "
+                              "no permission or a read-only file system)"),
+    sqlite3.SQLITE_PERM: ("permission", "access to the database is denied"),
+    sqlite3.SQLITE_IOERR: ("io", "an I/O error (the disk may be full or gone)"),
+    sqlite3.SQLITE_BUSY: ("busy", "another process held the database lock beyond the busy "
+                          "timeout"),
+}
 
 
-@dataclass
-class SweepRecord:
-    id: int
-    created_at: float
-    spec: dict[str, Any]
-    seed: int
-    priority: int
-    cancelled: bool
-    n_jobs: int
-    counts: dict[str, int]
-    state: str
-    progress: float
-
-
-@dataclass
-class SweepCreated:
-    sweep: SweepRecord
-    new: int
-    reused: int
-    job_ids: list[int]
-
-
-@dataclass
-class Histogram:
-    tau: float
-    quantity: str                 # "ln_w" (ln |w|) or "v" (|v|)
-    edges: np.ndarray             # bins + 1 edges
-    counts: np.ndarray            # bins counts (float64)
-    excluded: int = 0             # values left out (|w| = 0 has no logarithm)
-
-
-@dataclass
-class Snapshot:
-    tau: float
-    v: np.ndarray                 # (N, 3)
-    w: np.ndarray                 # (N, 3)
-
-
-@dataclass
-class JobResult:
-    curves: dict[str, np.ndarray]                   # name -> 1-d float64 (tau, T, R, ...)
-    histograms: list[Histogram] = field(default_factory=list)
-    snapshots: list[Snapshot] = field(default_factory=list)
-    summary: dict[str, Any] = field(default_factory=dict)
-
-
-@dataclass
-class WorkerRecord:
-    id: str
-    pid: int
-    host: str
-    started_at: float
-    last_seen: float
-    job_id: int | None
-
-
-# ------------------------------------------------------------------------- interface
-@runtime_checkable
-class Storage(Protocol):
-    """The queue and result store the worker and the routes depend on."""
-
-    # sweeps and jobs
-    def create_sweep(self, spec: dict[str, Any], seed: int, priority: int,
-                     jobs: Sequence[JobSpec], force: bool = False) -> SweepCreated: ...
-    def get_sweep(self, sweep_id: int) -> SweepRecord | None: ...
-    def list_sweeps(self, state: str | None = None, limit: int = 50,
-                    offset: int = 0) -> tuple[list[SweepRecord], int]: ...
-    def cancel_sweep(self, sweep_id: int) -> SweepRecord | None: ...
-    def list_sweep_jobs(self, sweep_id: int, state: str | None = None, limit: int = 50,
-                        offset: int = 0) -> tuple[list[JobRecord], int]: ...
-    def get_job(self, job_id: int) -> JobRecord | None: ...
-    def cancel_job(self, job_id: int) -> JobRecord | None: ...
-    # the queue
-    def claim(self, worker_id: str, lease_s: float,
-              kernel_version: str | None = None) -> JobRecord | None: ...
-    def renew(self, job_id: int, worker_id: str, lease_s: float, progress_tau: float,
-              progress_collisions: int) -> LeaseStatus: ...
-    def complete(self, job_id: int, worker_id: str, result: JobResult) -> bool: ...
-    def fail(self, job_id: int, worker_id: str, error: str, retry: bool = False) -> str | None: ...
-    def release(self, job_id: int, worker_id: str) -> bool: ...
-    def requeue_expired(self, now: float | None = None) -> int: ...
-    def changed(self) -> bool: ...
-    # results
-    def get_curve(self, job_id: int) -> dict[str, np.ndarray] | None: ...
-    def get_histograms(self, job_id: int) -> list[Histogram]: ...
-    def get_snapshots(self, job_id: int) -> list[Snapshot]: ...
-    # workers and health
-    def heartbeat(self, worker_id: str, job_id: int | None = None) -> None: ...
-    def remove_worker(self, worker_id: str) -> None: ...
-    def workers_alive(self, within_s: float) -> list[WorkerRecord]: ...
-    def queue_depth(self) -> dict[str, int]: ...
-    def close(self) -> None: ...
-
-
-# ------------------------------------------------------------------------- schema
-SCHEMA_V1 = """
-CREATE TABLE sweeps (
-    id          INTEGER PRIMARY KEY,
-    created_at  REAL NOT NULL,
-    spec        TEXT NOT NULL,
-    seed        INTEGER NOT NULL,
-    priority    INTEGER NOT NULL DEFAULT 0,
-    cancelled   INTEGER NOT NULL DEFAULT 0,
-    n_jobs      INTEGER NOT NULL
-);
-CREATE TABLE jobs (
-    id                  INTEGER PRIMARY KEY,
-    identity            TEXT NOT NULL,
-    param_hash          TEXT NOT NULL,
-    params              TEXT NOT NULL,
-    seed                INTEGER NOT NULL,
-    kernel_version      TEXT NOT NULL,
-    state               TEXT NOT NULL
-        CHECK (state IN ('queued', 'running', 'done', 'failed', 'cancelled')),
-    attempts            INTEGER NOT NULL DEFAULT 0,
-    lease_owner         TEXT,
-    lease_expires       REAL,
-    progress_tau        REAL NOT NULL DEFAULT 0,
-    progress_collisions INTEGER NOT NULL DEFAULT 0,
-    error               TEXT,
-    summary             TEXT,
-    created_at          REAL NOT NULL,
-    started_at          REAL,
-    finished_at         REAL,
-    updated_at          REAL NOT NULL
-);
-CREATE INDEX jobs_identity ON jobs (identity);
-CREATE INDEX jobs_state ON jobs (state);
-CREATE TABLE sweep_jobs (
-    sweep_id  INTEGER NOT NULL REFERENCES sweeps (id),
-    position  INTEGER NOT NULL,
-    job_id    INTEGER NOT NULL REFERENCES jobs (id),
-    reused    INTEGER NOT NULL,
-    PRIMARY KEY (sweep_id, position)
-);
-CREATE INDEX sweep_jobs_job ON sweep_jobs (job_id);
-CREATE TABLE curves (
-    job_id  INTEGER NOT NULL REFERENCES jobs (id),
-    name    TEXT NOT NULL,
-    data    BLOB NOT NULL,
-    PRIMARY KEY (job_id, name)
-);
-CREATE TABLE histograms (
-    job_id    INTEGER NOT NULL REFERENCES jobs (id),
-    idx       INTEGER NOT NULL,
-    tau       REAL NOT NULL,
-    quantity  TEXT NOT NULL,
-    edges     BLOB NOT NULL,
-    counts    BLOB NOT NULL,
-    excluded  INTEGER NOT NULL DEFAULT 0,
-    PRIMARY KEY (job_id, idx, quantity)
-);
-"""
-
-# v2: job priorities (backfilled from their sweeps) with a queue index, per-particle snapshots,
-# and the workers table behind /health.
-SCHEMA_V2 = """
-ALTER TABLE jobs ADD COLUMN priority INTEGER NOT NULL DEFAULT 0;
-UPDATE jobs SET priority = COALESCE((SELECT MAX(s.priority) FROM sweep_jobs sj
-    JOIN sweeps s ON s.id = sj.sweep_id WHERE sj.job_id = jobs.id), 0);
-DROP INDEX jobs_state;
-CREATE INDEX jobs_queue ON jobs (state, priority DESC, id);
-CREATE TABLE snapshots (
-    job_id  INTEGER NOT NULL REFERENCES jobs (id),
-    idx     INTEGER NOT NULL,
-    tau     REAL NOT NULL,
-    n       INTEGER NOT NULL,
-    v       BLOB NOT NULL,
-    w       BLOB NOT NULL,
-    PRIMARY KEY (job_id, idx)
-);
-CREATE TABLE workers (
-    id          TEXT PRIMARY KEY,
-    pid         INTEGER NOT NULL,
-    host        TEXT NOT NULL,
-    started_at  REAL NOT NULL,
-    last_seen   REAL NOT NULL,
-    job_id      INTEGER
-);
-"""
-
-#: MIGRATIONS[i] takes the schema from version i to version i + 1
-MIGRATIONS: list[str] = [SCHEMA_V1, SCHEMA_V2]
-SCHEMA_VERSION = len(MIGRATIONS)
-
-
-def _statements(script: str) -> Iterable[str]:
-    return (s.strip() for s in script.split(";") if s.strip())
-
-
-def schema_version(conn: sqlite3.Connection) -> int:
-    row = conn.execute("SELECT name FROM sqlite_master WHERE type = 'table' AND "
-                       "name = 'schema_version'").fetchone()
-    if row is None:
-        return 0
-    row = conn.execute("SELECT MAX(version) FROM schema_version").fetchone()
-    return int(row[0] or 0)
-
-
-def migrate(conn: sqlite3.Connection, target: int = SCHEMA_VERSION) -> int:
-    """Bring the database to schema version ``target``, one step a transaction.  Safe when
-    several processes open a new database at once (each step re-reads the version under the
-    write lock).  Returns the version reached."""
-    if target > SCHEMA_VERSION:
-        raise ValueError(f"schema version {target} is newer than this code ({SCHEMA_VERSION})")
-    while True:
-        conn.execute("BEGIN IMMEDIATE")
-        try:
-            conn.execute("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL, "
-                         "applied_at REAL NOT NULL)")
-            current = schema_version(conn)
-            if current > SCHEMA_VERSION:
-                raise RuntimeError(f"database schema version {current} is newer than this "
-                                   f"code ({SCHEMA_VERSION}); upgrade roughgas_service")
-            if current >= target:
-                conn.execute("COMMIT")
-                return current
-            for stmt in _statements(MIGRATIONS[current]):
-                conn.execute(stmt)
-            conn.execute("INSERT INTO schema_version (version, applied_at) VALUES (?, ?)",
-                         (current + 1, time.time()))
-            conn.execute("COMMIT")
-        except BaseException:
-            conn.execute("ROLLBACK")
+@contextmanager
+def _unavailable_as_such(path: str) -> Iterator[None]:
+    """Turn the sqlite3 errors of _UNAVAILABLE into StorageUnavailable."""
+    try:
+        yield
+    except sqlite3.Error as exc:
+        code = getattr(exc, "sqlite_errorcode", None)
+        if code is None or (code & 0xFF) not in _UNAVAILABLE:
             raise
+        kind, words = _UNAVAILABLE[code & 0xFF]
+        raise StorageUnavailable(path, kind, f"{words}: {exc}") from exc
 
 
 # ------------------------------------------------------------------------- helpers
@@ -327,30 +91,30 @@ def _job(row: sqlite3.Row) -> JobRecord:
         finished_at=row["finished_at"], updated_at=row["updated_at"])
 
 
-#: sweeps with their job counts and state; {jobs_of} narrows the counted jobs (to one sweep's,
-#: so that reading one sweep does not aggregate the jobs of every sweep in the database)
-_SWEEP_SELECT_TEMPLATE = """
+#: a sweep's state in SQL over the columns of _SWEEP_SELECT: the form of jobs.sweep_state that
+#: list_sweeps filters by (the records take their state from jobs.sweep_state itself;
+#: test_storage checks that the two agree on every combination of counts)
+SWEEP_STATE_SQL = """CASE
+    WHEN n_done = n_total THEN 'done'
+    WHEN cancelled THEN 'cancelled'
+    WHEN n_running > 0 OR (n_queued > 0 AND n_queued < n_total) THEN 'running'
+    WHEN n_queued = n_total THEN 'queued'
+    WHEN n_failed > 0 THEN 'failed'
+    ELSE 'cancelled'
+END"""
+
+#: sweeps with their job counts (n_total, n_queued, ... one column a state) and state; {jobs_of}
+#: narrows the counted jobs (to one sweep's, so that reading one sweep does not aggregate the
+#: jobs of every sweep in the database)
+_SWEEP_SELECT_TEMPLATE = f"""
 WITH c AS (
-    SELECT sj.sweep_id AS sweep_id,
-           COUNT(*) AS total,
-           SUM(j.state = 'queued') AS queued,
-           SUM(j.state = 'running') AS running,
-           SUM(j.state = 'done') AS done,
-           SUM(j.state = 'failed') AS failed,
-           SUM(j.state = 'cancelled') AS cancelled_jobs
+    SELECT sj.sweep_id AS sweep_id, COUNT(*) AS n_total,
+           {", ".join(f"SUM(j.state = '{state}') AS n_{state}" for state in JOB_STATES)}
     FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id
-    {jobs_of}
+    {{jobs_of}}
     GROUP BY sj.sweep_id
 ), s AS (
-    SELECT sweeps.*, c.total, c.queued, c.running, c.done, c.failed, c.cancelled_jobs,
-           CASE
-               WHEN c.done = c.total THEN 'done'
-               WHEN sweeps.cancelled THEN 'cancelled'
-               WHEN c.running > 0 OR (c.queued > 0 AND c.queued < c.total) THEN 'running'
-               WHEN c.queued = c.total THEN 'queued'
-               WHEN c.failed > 0 THEN 'failed'
-               ELSE 'cancelled'
-           END AS state
+    SELECT sweeps.*, c.*, {SWEEP_STATE_SQL} AS state
     FROM sweeps JOIN c ON c.sweep_id = sweeps.id
 )
 SELECT * FROM s
@@ -360,35 +124,49 @@ _ONE_SWEEP_SELECT = _SWEEP_SELECT_TEMPLATE.format(jobs_of="WHERE sj.sweep_id = :
 
 
 class SQLiteStorage:
-    """The Storage interface over one SQLite file (created with its folder if missing)."""
+    """The JobQueue and the Catalog over one SQLite file, created with its folder if missing
+    and migrated to the current schema; ``read_only`` opens an existing file for reading alone
+    (no migration; every write raises StorageUnavailable)."""
 
     def __init__(self, path: str | os.PathLike = "./data/roughgas.db", busy_timeout_s: float = 10.0,
-                 max_attempts: int = MAX_ATTEMPTS, migrate_schema: bool = True):
+                 max_attempts: int = MAX_ATTEMPTS, read_only: bool = False,
+                 worker_expiry_s: float = WORKER_EXPIRY_S):
         self.path = os.fspath(path)
         self.busy_timeout_s = float(busy_timeout_s)
         self.max_attempts = int(max_attempts)
+        self.read_only = bool(read_only)
+        self.worker_expiry_s = float(worker_expiry_s)
         self._local = threading.local()
         self._all: list[sqlite3.Connection] = []
         self._lock = threading.Lock()
-        if self.path != ":memory:":
+        if self.path != ":memory:" and not self.read_only:
             folder = os.path.dirname(os.path.abspath(self.path))
-            os.makedirs(folder, exist_ok=True)
-        conn = self._conn()
-        conn.execute("PRAGMA journal_mode = WAL")
-        if migrate_schema:
-            migrate(conn)
+            try:
+                os.makedirs(folder, exist_ok=True)
+            except OSError as exc:
+                raise StorageUnavailable(self.path, "cannot-open",
+                                         f"its folder cannot be created: {exc}") from exc
+        conn = self._conn()  # fails here, not at the first call, if the file cannot be opened
+        if not self.read_only:
+            with _unavailable_as_such(self.path):
+                conn.execute("PRAGMA journal_mode = WAL")
+                migrate(conn)
 
     # -- connections and transactions ----------------------------------------------------
     def _conn(self) -> sqlite3.Connection:
         conn = getattr(self._local, "conn", None)
         if conn is not None and self._local.pid == os.getpid():
             return conn
-        conn = sqlite3.connect(self.path, timeout=self.busy_timeout_s, isolation_level=None,
-                               check_same_thread=False)
-        conn.row_factory = sqlite3.Row
-        conn.execute(f"PRAGMA busy_timeout = {int(self.busy_timeout_s * 1000)}")
-        conn.execute("PRAGMA synchronous = NORMAL")
-        conn.execute("PRAGMA foreign_keys = ON")
+        target, uri = self.path, False
+        if self.read_only:
+            target, uri = Path(self.path).absolute().as_uri() + "?mode=ro", True
+        with _unavailable_as_such(self.path):
+            conn = sqlite3.connect(target, timeout=self.busy_timeout_s, isolation_level=None,
+                                   check_same_thread=False, uri=uri)
+            conn.row_factory = sqlite3.Row
+            conn.execute(f"PRAGMA busy_timeout = {int(self.busy_timeout_s * 1000)}")
+            conn.execute("PRAGMA synchronous = NORMAL")
+            conn.execute("PRAGMA foreign_keys = ON")
         self._local.conn, self._local.pid = conn, os.getpid()
         self._local.data_version = None  # per connection (``changed``)
         with self._lock:
@@ -397,37 +175,43 @@ class SQLiteStorage:
 
     @contextmanager
     def _write(self) -> Iterator[sqlite3.Connection]:
-        conn = self._conn()
-        conn.execute("BEGIN IMMEDIATE")
-        try:
-            yield conn
-        except BaseException:
-            conn.execute("ROLLBACK")
-            raise
-        conn.execute("COMMIT")
+        """One write transaction: committed at the end of the block, rolled back if the block
+        or the commit fails (a full disk may fail either)."""
+        with _unavailable_as_such(self.path):
+            conn = self._conn()
+            conn.execute("BEGIN IMMEDIATE")
+            try:
+                yield conn
+                conn.execute("COMMIT")
+            except BaseException:
+                if conn.in_transaction:
+                    with suppress(sqlite3.Error):
+                        conn.execute("ROLLBACK")
+                raise
 
     @contextmanager
     def _read(self) -> Iterator[sqlite3.Connection]:
-        conn = self._conn()
-        conn.execute("BEGIN")  # one consistent snapshot for several SELECTs
-        try:
-            yield conn
-        finally:
-            conn.execute("COMMIT")
+        """One read transaction: a consistent snapshot for several SELECTs."""
+        with _unavailable_as_such(self.path):
+            conn = self._conn()
+            conn.execute("BEGIN")
+            try:
+                yield conn
+            finally:
+                conn.execute("COMMIT")
 
     def close(self) -> None:
         with self._lock:
             for conn in self._all:
-                try:
+                with suppress(sqlite3.Error):
                     conn.close()
-                except sqlite3.Error:
-                    pass
             self._all.clear()
         self._local = threading.local()
 
     @property
     def schema_version(self) -> int:
-        return schema_version(self._conn())
+        with self._read() as c:
+            return schema_version(c)
 
     # -- sweeps -------------------------------------------------------------------------
     def create_sweep(self, spec: dict[str, Any], seed: int, priority: int,
@@ -482,29 +266,27 @@ class SQLiteStorage:
                                                 args).fetchall())
 
     def _sweep_records(self, c: sqlite3.Connection, rows: list) -> list[SweepRecord]:
+        """SweepRecords of rows of _SWEEP_SELECT; state and progress by the rules of jobs.py."""
         if not rows:
             return []
-        # progress of running jobs: ln(1 + tau reached) / ln(1 + tau_max)
         ids = [r["id"] for r in rows]
-        partial: dict[int, float] = {i: 0.0 for i in ids}
+        running: dict[int, list[float]] = {i: [] for i in ids}
         marks = ",".join("?" * len(ids))
         for r in c.execute(
                 f"SELECT sj.sweep_id, j.progress_tau, json_extract(j.params, '$.tau_max') AS "
                 f"tau_max FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id WHERE j.state = "
                 f"'running' AND sj.sweep_id IN ({marks})", ids):
-            tau_max = float(r["tau_max"] or 1.0)
-            partial[r["sweep_id"]] += min(1.0, math.log1p(max(r["progress_tau"], 0.0))
-                                          / math.log1p(tau_max))
+            running[r["sweep_id"]].append(job_progress("running", r["progress_tau"],
+                                                       r["tau_max"]))
         out = []
         for r in rows:
-            counts = {"queued": r["queued"], "running": r["running"], "done": r["done"],
-                      "failed": r["failed"], "cancelled": r["cancelled_jobs"]}
-            finished = r["done"] + r["failed"] + r["cancelled_jobs"]
+            counts = {state: r[f"n_{state}"] for state in JOB_STATES}
             out.append(SweepRecord(
                 id=r["id"], created_at=r["created_at"], spec=json.loads(r["spec"]),
                 seed=r["seed"], priority=r["priority"], cancelled=bool(r["cancelled"]),
-                n_jobs=r["n_jobs"], counts=counts, state=r["state"],
-                progress=(finished + partial[r["id"]]) / max(1, r["total"])))
+                n_jobs=r["n_jobs"], counts=counts,
+                state=sweep_state(counts, bool(r["cancelled"])),
+                progress=sweep_progress(counts, running[r["id"]])))
         return out
 
     def get_sweep(self, sweep_id: int) -> SweepRecord | None:
@@ -605,7 +387,8 @@ class SQLiteStorage:
         time): a cheap hint (``PRAGMA data_version``, about 2 us, no lock) that lets an idle
         worker look often and ``claim`` only when there may be something new.  The thread's own
         writes do not count; a True may be spurious (any commit, e.g. another worker's renew)."""
-        version = self._conn().execute("PRAGMA data_version").fetchone()[0]
+        with _unavailable_as_such(self.path):
+            version = self._conn().execute("PRAGMA data_version").fetchone()[0]
         last, self._local.data_version = getattr(self._local, "data_version", None), version
         return version != last
 
@@ -743,12 +526,15 @@ class SQLiteStorage:
 
     # -- workers and health ---------------------------------------------------------------
     def heartbeat(self, worker_id: str, job_id: int | None = None) -> None:
+        """Announce worker_id (this process on this host) and delete the rows of workers unseen
+        for worker_expiry_s."""
         now = time.time()
         with self._write() as c:
             c.execute("INSERT INTO workers (id, pid, host, started_at, last_seen, job_id) "
                       "VALUES (?, ?, ?, ?, ?, ?) ON CONFLICT (id) DO UPDATE SET "
                       "last_seen = excluded.last_seen, job_id = excluded.job_id",
                       (worker_id, os.getpid(), socket.gethostname(), now, now, job_id))
+            c.execute("DELETE FROM workers WHERE last_seen < ?", (now - self.worker_expiry_s,))
 
     def remove_worker(self, worker_id: str) -> None:
         with self._write() as c:
@@ -769,15 +555,5 @@ class SQLiteStorage:
         out.update({r["state"]: r["n"] for r in rows})
         return out
 
-    def counts(self) -> dict[str, int]:
-        """Row counts of every table (for tests that check a request left the database as it
-        was)."""
-        with self._read() as c:
-            return {t: c.execute(f"SELECT COUNT(*) FROM {t}").fetchone()[0]
-                    for t in ("sweeps", "jobs", "sweep_jobs", "curves", "histograms",
-                              "snapshots")}
 
-
-__all__ = ["Storage", "SQLiteStorage", "JobRecord", "SweepRecord", "SweepCreated", "JobResult",
-           "Histogram", "Snapshot", "WorkerRecord", "MIGRATIONS", "SCHEMA_VERSION", "migrate",
-           "schema_version", "JOB_STATES", "SWEEP_STATES", "MAX_ATTEMPTS"]
+__all__ = ["SQLiteStorage", "WORKER_EXPIRY_S"]

@@ -1,0 +1,85 @@
+"""``Catalog``: what the API and the reports need of storage: sweeps, jobs, results, workers and
+the schema version.
+
+``create_sweep`` belongs here, not to the JobQueue: posting a sweep is the API's act, and its core
+is a lookup in the catalogue (a job whose identity is already queued, running or done is reused,
+so a rerun costs nothing); a queue only consumes the jobs it is given.  So a backend that merely
+runs jobs (a Dask executor) implements JobQueue alone and never deduplicates.
+
+Dedup rule: a sweep reuses the newest job with the same identity (jobs.job_identity) that is
+queued, running or done, raising its priority to the sweep's if higher; failed and cancelled jobs
+are not reused, and ``force`` always creates new jobs.
+
+Listings return ``(records, total)``: one page (``limit``, ``offset``) and the number of all
+records that match.  Every method may raise ``StorageUnavailable`` (records.py) and then changed
+nothing.
+"""
+from __future__ import annotations
+
+from typing import Any, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from ..jobs import JobSpec
+from .records import Histogram, JobRecord, Snapshot, SweepCreated, SweepRecord, WorkerRecord
+
+
+@runtime_checkable
+class Catalog(Protocol):
+    """Sweeps, jobs and their results, the live workers, the schema version."""
+
+    # -- sweeps ---------------------------------------------------------------------------
+    def create_sweep(self, spec: dict[str, Any], seed: int, priority: int,
+                     jobs: Sequence[JobSpec], force: bool = False) -> SweepCreated:
+        """Store a sweep (spec: the request as posted) and its jobs, in order, reusing jobs by
+        identity unless force (the module docstring)."""
+
+    def get_sweep(self, sweep_id: int) -> SweepRecord | None:
+        """The sweep with its counts, state and progress; None if there is no such sweep."""
+
+    def list_sweeps(self, state: str | None = None, limit: int = 50,
+                    offset: int = 0) -> tuple[list[SweepRecord], int]:
+        """Sweeps in order of creation, only those in ``state`` when given."""
+
+    def cancel_sweep(self, sweep_id: int) -> SweepRecord | None:
+        """Mark the sweep cancelled and cancel its queued and running jobs, except those that
+        another sweep, not cancelled, also holds; None if there is no such sweep."""
+
+    def list_sweep_jobs(self, sweep_id: int, state: str | None = None, limit: int = 50,
+                        offset: int = 0) -> tuple[list[JobRecord], int]:
+        """A sweep's jobs in the order of its grid, only those in ``state`` when given."""
+
+    # -- jobs -----------------------------------------------------------------------------
+    def get_job(self, job_id: int) -> JobRecord | None:
+        """The job with the ids of the sweeps holding it; None if there is no such job."""
+
+    def cancel_job(self, job_id: int) -> JobRecord | None:
+        """Cancel a queued or running job (a running one stops at its worker's next renew); a
+        finished job is returned unchanged; None if there is no such job."""
+
+    # -- results (empty or None until the job is done) --------------------------------------
+    def get_curve(self, job_id: int) -> dict[str, np.ndarray] | None:
+        """The job's curves by name (tau, T, R, ..., theory.paper.T, ...)."""
+
+    def get_histograms(self, job_id: int) -> list[Histogram]:
+        """The job's histograms in the order they were recorded."""
+
+    def get_snapshots(self, job_id: int) -> list[Snapshot]:
+        """The job's snapshots in order of tau."""
+
+    # -- health ---------------------------------------------------------------------------
+    def workers_alive(self, within_s: float) -> list[WorkerRecord]:
+        """Workers seen in the last within_s seconds, by id."""
+
+    def queue_depth(self) -> dict[str, int]:
+        """The number of jobs in each state (every state of jobs.JOB_STATES)."""
+
+    @property
+    def schema_version(self) -> int:
+        """The version of the stored schema."""
+
+    def close(self) -> None:
+        """Release the backend's resources (connections)."""
+
+
+__all__ = ["Catalog"]
