@@ -58,8 +58,10 @@ static int run(const workload *w)
         rg_sim *sim = NULL;
         double t0 = now_s();
         int rc = rg_create(&sim, &p);
+        if (rc == RG_OK)
+            rc = rg_equilibrate(sim, NULL);
         if (rc != RG_OK) {
-            fprintf(stderr, "%s: rg_create: %s\n", w->name, rg_errmsg(sim));
+            fprintf(stderr, "%s: rg_create, rg_equilibrate: %s\n", w->name, rg_errmsg(sim));
             rg_free(sim);
             return 1;
         }
@@ -78,8 +80,10 @@ static int run(const workload *w)
         }
         rg_observables o;
         rg_info info;
-        rg_observe(sim, &o);
-        rg_get_info(sim, &info);
+        if (rg_observe(sim, &o) != RG_OK || rg_get_info(sim, &info) != RG_OK) {
+            rg_free(sim);
+            return 1;
+        }
         collisions += o.collisions;
         events += o.events;
         setup += t1 - t0;

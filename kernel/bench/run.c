@@ -21,8 +21,10 @@ int main(int argc, char **argv)
     if (argc > 5) p.seed = (uint64_t)atoll(argv[5]);
     rg_sim *sim = NULL;
     int rc = rg_create(&sim, &p);
+    if (rc == RG_OK)
+        rc = rg_equilibrate(sim, NULL);
     if (rc != RG_OK) {
-        fprintf(stderr, "rg_create: %s: %s\n", rg_strerror(rc), rg_errmsg(sim));
+        fprintf(stderr, "rg_create, rg_equilibrate: %s: %s\n", rg_strerror(rc), rg_errmsg(sim));
         rg_free(sim);
         return 1;
     }
@@ -38,7 +40,8 @@ int main(int argc, char **argv)
             return 1;
         }
         rg_observables o;
-        rg_observe(sim, &o);
+        if (rg_observe(sim, &o) != RG_OK)
+            break;
         printf("  %12.5g %14.6e %14.6e %12.2f %10llu %10llu %10llu\n", o.tau, o.T, o.R,
                o.collisions_per_particle, (unsigned long long)o.sliding,
                (unsigned long long)o.sticking, (unsigned long long)o.tc_elastic);

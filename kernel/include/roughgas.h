@@ -15,9 +15,14 @@
  * Threads.  The library has no global or static mutable state.  Distinct handles may be used from
  * distinct threads at the same time; one handle must not be used from two threads at once.
  *
+ * Life cycle (after msprime's alloc/initialise/run).  rg_create validates the parameters, allocates
+ * and places the spheres; rg_equilibrate, called until it returns RG_OK, runs the smooth elastic
+ * equilibration in budgeted steps and then starts the clock at tau = 0; rg_run_until, also in
+ * budgeted steps, advances the clock.  rg_free releases the handle at any point.
+ *
  * Errors.  Functions return RG_OK (0) or a negative RG_ERR_* code; rg_strerror() names the code and
  * rg_errmsg() returns the detail text of the last error on a handle (for parameter errors it names
- * the field and its allowed range).
+ * the field and its allowed range).  Every call that can fail is marked RG_NODISCARD.
  */
 #ifndef ROUGHGAS_H
 #define ROUGHGAS_H
@@ -34,7 +39,20 @@ extern "C" {
 #define RG_VERSION_PATCH 0
 #define RG_VERSION_STRING "0.2.0"
 
-/* Return codes.  RG_PARTIAL is not an error: rg_run_until() stopped at its collision budget. */
+/* RG_NODISCARD: the compiler warns when the result of a call that can fail is ignored. */
+#if defined(__cplusplus) && __cplusplus >= 201703L
+#define RG_NODISCARD [[nodiscard]]
+#elif !defined(__cplusplus) && defined(__STDC_VERSION__) && __STDC_VERSION__ >= 202311L
+#define RG_NODISCARD [[nodiscard]]
+#elif defined(__GNUC__) || defined(__clang__)
+#define RG_NODISCARD __attribute__((warn_unused_result))
+#elif defined(_MSC_VER)
+#define RG_NODISCARD _Check_return_
+#else
+#define RG_NODISCARD
+#endif
+
+/* Return codes.  RG_PARTIAL is not an error: a budgeted call stopped at its budget (rg_budget). */
 enum {
     RG_OK = 0,
     RG_PARTIAL = 1,
@@ -42,9 +60,37 @@ enum {
     RG_ERR_NOMEM = -2,   /* memory could not be allocated                                  */
     RG_ERR_ARG = -3,     /* a function argument is invalid (NULL handle, tau in the past)  */
     RG_ERR_BUFFER = -4,  /* a caller buffer is too short                                   */
-    RG_ERR_STATE = -5,   /* the handle is unusable (its creation failed)                   */
+    RG_ERR_STATE = -5,   /* the handle's state refuses the call: its creation failed, or
+                            its equilibration is not finished                              */
     RG_ERR_NUMERIC = -6  /* an internal consistency check failed (overlap beyond 1e-9 a)   */
 };
+
+/* Why a budgeted call (rg_equilibrate, rg_run_until) returned: rg_budget.stop. */
+enum {
+    RG_STOP_TARGET = 0,     /* its target was reached (RG_OK)                               */
+    RG_STOP_EVENTS = 1,     /* max_events events were processed (RG_PARTIAL)                */
+    RG_STOP_COLLISIONS = 2  /* max_collisions collisions were processed (RG_PARTIAL)        */
+};
+
+/*
+ * The budget of one call of rg_equilibrate or rg_run_until, and what the call used of it.
+ *   in   max_events      at most this many events: every event counts (collisions, cell
+ *                        crossings, stale predictions), so the call's duration is bounded by
+ *                        about max_events times the cost of one event; 0 = no limit
+ *   in   max_collisions  at most this many collisions; 0 = no limit
+ *   out  events          events the call processed
+ *   out  collisions      collisions the call processed
+ *   out  stop            RG_STOP_*: why the call returned (RG_STOP_TARGET on errors)
+ * A call stops between two events, never inside one, so cutting a run into budgeted calls never
+ * changes its trajectory.
+ */
+typedef struct rg_budget {
+    uint64_t max_events;
+    uint64_t max_collisions;
+    uint64_t events;
+    uint64_t collisions;
+    int stop;
+} rg_budget;
 
 /* How a collision that falls under the t_c rule is made elastic (see rg_params.t_c). */
 enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
@@ -71,7 +117,7 @@ enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
  *                    either partner's previous collision is less than t_c ago        (1e-5)
  *   tc_mode          RG_TC_SMOOTH (beta = -1) or RG_TC_ROUGH (beta = +1)          (SMOOTH)
  *   equilibration    collisions per particle of smooth elastic equilibration before
- *                    tau = 0, [0, 1e6]                                                   (200)
+ *                    tau = 0 (rg_equilibrate), [0, 1e6]                                  (200)
  *   seed             seed of the GSL mt19937 generator, [0, 2^32 - 1] (mt19937 takes 32 bits;
  *                    GSL replaces 0 by its default seed 4357)                              (1)
  */
@@ -140,23 +186,37 @@ void rg_params_default(rg_params *params);
  * message naming the field and its allowed range written to msg (NUL-terminated, truncated to
  * msg_len bytes; msg may be NULL when msg_len is 0).  RG_ERR_ARG if params is NULL.
  */
-int rg_params_check(const rg_params *params, char *msg, size_t msg_len);
+RG_NODISCARD int rg_params_check(const rg_params *params, char *msg, size_t msg_len);
 
 /*
- * Create a simulation: validate params, allocate, place the spheres on the lattice, draw
- * Maxwell-Boltzmann velocities (zero total momentum, T_tr = 1 exactly, zero angular velocities),
- * equilibrate with smooth elastic collisions for params->equilibration collisions per particle,
- * then switch the requested collision parameters on and start the clock at tau = 0.
+ * Create a simulation: validate params, allocate, place the spheres on the lattice and draw
+ * Maxwell-Boltzmann velocities (zero total momentum, T_tr = 1 exactly, zero angular velocities).
+ * The handle is then equilibrating: rg_equilibrate must return RG_OK before rg_run_until and
+ * rg_observe accept it (rg_get_info and rg_get_state accept it at once).
  *
  * *sim receives a handle in every case but allocation failure of the handle itself (then *sim is
  * NULL and RG_ERR_NOMEM is returned).  On failure the handle holds the detail text (rg_errmsg) and
  * accepts only rg_errmsg and rg_free.  The caller owns the handle and releases it with rg_free.
- * Returns RG_OK, RG_ERR_PARAM, RG_ERR_NOMEM, RG_ERR_ARG (NULL arguments), RG_ERR_NUMERIC.
+ * Returns RG_OK, RG_ERR_PARAM, RG_ERR_NOMEM, RG_ERR_ARG (NULL arguments).
  */
-int rg_create(rg_sim **sim, const rg_params *params);
+RG_NODISCARD int rg_create(rg_sim **sim, const rg_params *params);
 
 /* Release a handle and all it holds.  NULL-safe; valid after a failed rg_create. */
 void rg_free(rg_sim *sim);
+
+/*
+ * Equilibrate: smooth elastic collisions (eps = 1, beta = -1, no t_c rule) until
+ * ceil(params->equilibration N / 2) collisions have been made since rg_create, that is
+ * params->equilibration collisions per particle.  Then switch the requested collision rule on and
+ * start the clock at tau = 0 (T_tr(0) is measured there).
+ *
+ * budget (may be NULL: no limit) bounds this call (rg_budget); the equilibration goes on where
+ * the previous call stopped, so any sequence of calls gives the bit-identical state.  Returns
+ * RG_PARTIAL while the equilibration is not finished, RG_OK once it is (and at once, using
+ * nothing, on an equilibrated handle), RG_ERR_ARG (NULL handle), RG_ERR_STATE (failed handle),
+ * RG_ERR_NUMERIC.
+ */
+RG_NODISCARD int rg_equilibrate(rg_sim *sim, rg_budget *budget);
 
 /*
  * Advance the simulation to reduced time tau, processing every event at or before it, and stop
@@ -165,24 +225,28 @@ void rg_free(rg_sim *sim);
  * that many collisions, with RG_PARTIAL and the clock at the last processed event; call again to
  * go on.  max_collisions = 0 means no budget.
  * Returns RG_OK (tau reached), RG_PARTIAL, RG_ERR_ARG (tau NaN or before the current time),
- * RG_ERR_STATE, RG_ERR_NUMERIC.
+ * RG_ERR_STATE (failed handle, or equilibration not finished: see rg_errmsg), RG_ERR_NUMERIC.
  */
-int rg_run_until(rg_sim *sim, double tau, uint64_t max_collisions);
+RG_NODISCARD int rg_run_until(rg_sim *sim, double tau, uint64_t max_collisions);
 
-/* Copy the observables at the current time into *out.  O(N).  RG_OK, RG_ERR_ARG, RG_ERR_STATE. */
-int rg_observe(const rg_sim *sim, rg_observables *out);
+/*
+ * Copy the observables at the current time into *out.  O(N).  RG_OK, RG_ERR_ARG, RG_ERR_STATE
+ * (failed handle, or equilibration not finished; the detail text is not updated by this call).
+ */
+RG_NODISCARD int rg_observe(const rg_sim *sim, rg_observables *out);
 
-/* Copy the handle's fixed facts into *out.  RG_OK, RG_ERR_ARG, RG_ERR_STATE. */
-int rg_get_info(const rg_sim *sim, rg_info *out);
+/* Copy the handle's fixed facts into *out.  RG_OK, RG_ERR_ARG, RG_ERR_STATE (failed handle). */
+RG_NODISCARD int rg_get_info(const rg_sim *sim, rg_info *out);
 
 /*
  * Copy the state at the current time into caller buffers of len doubles each, laid out
  * x0 y0 z0 x1 ... (3 N doubles).  Positions lie in [0, box_length), velocities are in units of
- * sqrt(T_tr(0)/m) and angular velocities in sqrt(T_tr(0)/m)/a.  Any of the three pointers may be
- * NULL to skip it.  Returns RG_OK, RG_ERR_BUFFER when len < 3 N, RG_ERR_ARG, RG_ERR_STATE.
+ * sqrt(T_tr(0)/m) and angular velocities in sqrt(T_tr(0)/m)/a (during equilibration T_tr(0) is
+ * the preparation's, 1).  Any of the three pointers may be NULL to skip it.  Returns RG_OK,
+ * RG_ERR_BUFFER when len < 3 N, RG_ERR_ARG, RG_ERR_STATE (failed handle).
  */
-int rg_get_state(const rg_sim *sim, double *positions, double *velocities, double *angular,
-                 size_t len);
+RG_NODISCARD int rg_get_state(const rg_sim *sim, double *positions, double *velocities,
+                              double *angular, size_t len);
 
 /*
  * Apply Walton's collision rule (paper eqs. Deltas, betagamma, gamma0x, betax, with the roughness
@@ -194,8 +258,9 @@ int rg_get_state(const rg_sim *sim, double *positions, double *velocities, doubl
  * set to pi/2.  info may be NULL.  Returns RG_OK, RG_ERR_PARAM (msg as in rg_params_check),
  * RG_ERR_ARG (NULL or zero n).
  */
-int rg_collide(const rg_params *params, const double n[3], double v1[3], double v2[3],
-               double w1[3], double w2[3], rg_collision *info, char *msg, size_t msg_len);
+RG_NODISCARD int rg_collide(const rg_params *params, const double n[3], double v1[3],
+                            double v2[3], double w1[3], double w2[3], rg_collision *info,
+                            char *msg, size_t msg_len);
 
 /* The static name of a return code, e.g. "invalid parameter".  Never NULL. */
 const char *rg_strerror(int code);

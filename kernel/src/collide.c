@@ -25,8 +25,7 @@ int rg_collide(const rg_params *params, const double n[3], double v1[3], double 
         return RG_ERR_ARG;
     }
     double unit[3] = {n[0] / len, n[1] / len, n[2] / len};
-    rg_rule rule = rg_rule_make(params->eps, params->mu, params->beta0, params->beta_min,
-                                params->cohesion, params->q);
+    rg_rule rule = rg_rule_of(params);
     double beta, cos_gamma;
     int branch = rg_rule_apply(&rule, unit, v1, v2, w1, w2, &beta, &cos_gamma);
     if (info != NULL) {

@@ -38,6 +38,32 @@ static inline rg_rule rg_rule_make(double eps, double mu, double beta0, double b
     return r;
 }
 
+/* The rule of a parameter set: its eps, mu, beta0, beta_min, cohesion and q. */
+static inline rg_rule rg_rule_of(const rg_params *p)
+{
+    return rg_rule_make(p->eps, p->mu, p->beta0, p->beta_min, p->cohesion, p->q);
+}
+
+/*
+ * Smooth elastic spheres: n.g' = -n.g and no tangential impulse (mu = 0, so beta = -1).  The rule
+ * of the equilibration, and of the t_c rule in RG_TC_SMOOTH mode.
+ */
+static inline rg_rule rg_rule_smooth_elastic(double q)
+{
+    const double eps = 1.0, mu = 0.0, beta0 = 1.0, beta_min = -1.0, cohesion = 0.0;
+    return rg_rule_make(eps, mu, beta0, beta_min, cohesion, q);
+}
+
+/*
+ * Perfectly rough elastic spheres: n.g' = -n.g and n x g' = -n x g (beta = +1 always: mu = inf,
+ * beta0 = 1).  The t_c rule in RG_TC_ROUGH mode.
+ */
+static inline rg_rule rg_rule_rough_elastic(double q)
+{
+    const double eps = 1.0, mu = INFINITY, beta0 = 1.0, beta_min = -1.0, cohesion = 0.0;
+    return rg_rule_make(eps, mu, beta0, beta_min, cohesion, q);
+}
+
 /*
  * The tangential restitution for a contact with normal speed |n.g| = gn_abs and tangential speed
  * |g x n| = gt_abs > 0, and the branch it falls on.

@@ -447,21 +447,34 @@ static inline void prefetch_soon(const rg_sim *s)
     }
 }
 
-/*
- * Process every event at or before t_stop, or until max_collisions collisions (0 = no budget),
- * whichever comes first.  *partial is set when the budget stopped the run; the clock is then at
- * the last processed event, otherwise at t_stop.
- */
-int rg_engine_run(rg_sim *s, double t_stop, uint64_t max_collisions, int *partial)
+/* count + budget, saturated; a budget of 0 is no limit */
+static uint64_t budget_target(uint64_t count, uint64_t budget)
 {
-    uint64_t target = max_collisions > 0 ? s->collisions + max_collisions : UINT64_MAX;
-    *partial = 0;
+    return budget == 0 || budget > UINT64_MAX - count ? UINT64_MAX : count + budget;
+}
+
+/*
+ * Process every event at or before t_stop, or until max_events events or max_collisions
+ * collisions (0 = no limit), whichever comes first.  *stop gets RG_STOP_TARGET when t_stop was
+ * reached (or no event is left), else the budget that stopped the run; the clock is then at the
+ * last processed event, otherwise at t_stop.
+ */
+int rg_engine_run(rg_sim *s, double t_stop, uint64_t max_events, uint64_t max_collisions,
+                  int *stop)
+{
+    const uint64_t collision_target = budget_target(s->collisions, max_collisions);
+    const uint64_t event_target = budget_target(s->events, max_events);
+    *stop = RG_STOP_TARGET;
     for (;;) {
         double te = rg_queue_top_key(&s->queue);
         if (!(te <= t_stop) || te == INFINITY)
             break;
-        if (s->collisions >= target) {
-            *partial = 1;
+        if (s->collisions >= collision_target) {
+            *stop = RG_STOP_COLLISIONS;
+            break;
+        }
+        if (s->events >= event_target) {
+            *stop = RG_STOP_EVENTS;
             break;
         }
         uint32_t i = rg_queue_top(&s->queue);
@@ -482,7 +495,7 @@ int rg_engine_run(rg_sim *s, double t_stop, uint64_t max_collisions, int *partia
             }
         }
     }
-    if (!*partial && isfinite(t_stop))
+    if (*stop == RG_STOP_TARGET && isfinite(t_stop))
         s->now = t_stop;
     if (s->max_overlap > 1e-9)
         return rg_fail(s, RG_ERR_NUMERIC, "overlap of %.3g a at a collision exceeds 1e-9 a",

@@ -87,6 +87,8 @@ static inline uint32_t rg_cell_index(uint32_t m, const uint32_t c[3])
 
 struct rg_sim {
     int status;                 /* RG_OK, or the error of a failed creation              */
+    int equilibrating;          /* 1 from rg_create until rg_equilibrate has finished    */
+    uint64_t equilibration_collisions; /* the collisions equilibration makes            */
     char msg[RG_MSG_LEN];       /* detail text of the last error                         */
     rg_params params;
     uint32_t n;
@@ -147,6 +149,7 @@ int rg_init_state(rg_sim *sim, gsl_rng *rng);
 /* engine.c */
 void rg_engine_file(rg_sim *sim, uint32_t i);
 void rg_engine_start(rg_sim *sim);
-int rg_engine_run(rg_sim *sim, double t_stop, uint64_t max_collisions, int *partial);
+int rg_engine_run(rg_sim *sim, double t_stop, uint64_t max_events, uint64_t max_collisions,
+                  int *stop);
 
 #endif /* RG_INTERNAL_H */

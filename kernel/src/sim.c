@@ -22,12 +22,12 @@ const char *rg_strerror(int code)
 {
     switch (code) {
     case RG_OK: return "ok";
-    case RG_PARTIAL: return "stopped at the collision budget";
+    case RG_PARTIAL: return "stopped at the budget";
     case RG_ERR_PARAM: return "invalid parameter";
     case RG_ERR_NOMEM: return "out of memory";
     case RG_ERR_ARG: return "invalid argument";
     case RG_ERR_BUFFER: return "buffer too short";
-    case RG_ERR_STATE: return "handle unusable after a failed creation";
+    case RG_ERR_STATE: return "call refused in the handle's state";
     case RG_ERR_NUMERIC: return "numerical consistency check failed";
     default: return "unknown error code";
     }
@@ -163,10 +163,9 @@ int rg_create(rg_sim **out, const rg_params *params)
     gsl_rng_set(&rng, (unsigned long)params->seed);
 
     const rg_params *p = params;
-    s->rule = rg_rule_make(p->eps, p->mu, p->beta0, p->beta_min, p->cohesion, p->q);
-    s->rule_elastic = rg_rule_make(1.0, 0.0, 1.0, -1.0, 0.0, p->q);
-    s->rule_tc = p->tc_mode == RG_TC_ROUGH ? rg_rule_make(1.0, INFINITY, 1.0, -1.0, 0.0, p->q)
-                                           : s->rule_elastic;
+    s->rule = rg_rule_of(p);
+    s->rule_elastic = rg_rule_smooth_elastic(p->q);
+    s->rule_tc = p->tc_mode == RG_TC_ROUGH ? rg_rule_rough_elastic(p->q) : s->rule_elastic;
     s->contact_g = rg_contact_g(p->volume_fraction);
     double number_density = 6.0 * p->volume_fraction / RG_PI;
     s->nu = 16.0 / 3.0 * sqrt(RG_PI) * number_density * s->contact_g;
@@ -175,26 +174,12 @@ int rg_create(rg_sim **out, const rg_params *params)
     if (rc != RG_OK)
         goto out;
 
-    /* equilibration: smooth elastic spheres (eps = 1, beta = -1), no t_c rule */
+    /* ready for rg_equilibrate: smooth elastic spheres, no t_c rule */
     s->active = &s->rule_elastic;
     s->t_c = 0.0;
     rg_engine_start(s);
-    uint64_t equil = (uint64_t)ceil(p->equilibration * (double)s->n / 2.0);
-    if (equil > 0) {
-        int partial;
-        rc = rg_engine_run(s, INFINITY, equil, &partial);
-        if (rc != RG_OK)
-            goto out;
-    }
-
-    /* switch the requested parameters on and start the clock at tau = 0 */
-    s->active = &s->rule;
-    s->t_zero = s->now;
-    s->tau = 0.0;
-    s->t_tr0 = translational(s);
-    s->tau_per_t = s->nu * sqrt(s->t_tr0);
-    s->t_c = p->t_c / s->tau_per_t;
-    s->collisions = s->events = s->sliding = s->sticking = s->floored = s->tc_elastic = 0;
+    s->equilibrating = 1;
+    s->equilibration_collisions = (uint64_t)ceil(p->equilibration * (double)s->n / 2.0);
     s->status = RG_OK;
     s->msg[0] = '\0';
 out:
@@ -204,6 +189,67 @@ out:
     return rc;
 }
 
+/* The end of equilibration: switch the requested collision rule on and start the clock at tau = 0. */
+static void start_clock(rg_sim *s)
+{
+    s->active = &s->rule;
+    s->t_zero = s->now;
+    s->tau = 0.0;
+    s->t_tr0 = translational(s);
+    s->tau_per_t = s->nu * sqrt(s->t_tr0);
+    s->t_c = s->params.t_c / s->tau_per_t;
+    s->collisions = s->events = s->sliding = s->sticking = s->floored = s->tc_elastic = 0;
+    s->equilibrating = 0;
+}
+
+/*
+ * Run the event loop to t_stop within max_collisions (0: no limit) and *budget (NULL: none);
+ * fill the budget's outputs and *stop.
+ */
+static int run_budgeted(rg_sim *s, double t_stop, uint64_t max_collisions, rg_budget *budget,
+                        int *stop)
+{
+    uint64_t events = s->events, collisions = s->collisions;
+    uint64_t max_events = budget != NULL ? budget->max_events : 0;
+    if (budget != NULL && budget->max_collisions > 0 &&
+        (max_collisions == 0 || budget->max_collisions < max_collisions))
+        max_collisions = budget->max_collisions;
+    int rc = rg_engine_run(s, t_stop, max_events, max_collisions, stop);
+    if (budget != NULL) {
+        budget->events = s->events - events;
+        budget->collisions = s->collisions - collisions;
+        budget->stop = rc == RG_OK ? *stop : RG_STOP_TARGET;
+    }
+    return rc;
+}
+
+int rg_equilibrate(rg_sim *s, rg_budget *budget)
+{
+    if (budget != NULL) {
+        budget->events = budget->collisions = 0;
+        budget->stop = RG_STOP_TARGET;
+    }
+    if (s == NULL)
+        return RG_ERR_ARG;
+    if (s->status != RG_OK)
+        return RG_ERR_STATE;
+    if (!s->equilibrating)
+        return RG_OK;
+    uint64_t left = s->equilibration_collisions - s->collisions;
+    if (left > 0) {
+        int stop;
+        int rc = run_budgeted(s, INFINITY, left, budget, &stop);
+        if (rc != RG_OK)
+            return rc;
+        /* done when the collisions are made, or when no event is left (stop = target) */
+        if (s->collisions < s->equilibration_collisions && stop != RG_STOP_TARGET)
+            return RG_PARTIAL;
+        if (budget != NULL)
+            budget->stop = RG_STOP_TARGET;
+    }
+    start_clock(s);
+    return RG_OK;
+}
 
 int rg_run_until(rg_sim *s, double tau, uint64_t max_collisions)
 {
@@ -211,16 +257,20 @@ int rg_run_until(rg_sim *s, double tau, uint64_t max_collisions)
         return RG_ERR_ARG;
     if (s->status != RG_OK)
         return RG_ERR_STATE;
+    if (s->equilibrating)
+        return rg_fail(s, RG_ERR_STATE, "equilibration is not finished: call rg_equilibrate until "
+                       "it returns RG_OK");
     if (!(isfinite(tau) && tau >= s->tau))
         return rg_fail(s, RG_ERR_ARG, "tau: must be finite and >= the current tau %.17g, got %.17g",
                        s->tau, tau);
     double t_stop = s->t_zero + tau / s->tau_per_t;
     if (t_stop < s->now) /* tau == now_tau up to the rounding of the conversion */
         t_stop = s->now;
-    int partial;
-    int rc = rg_engine_run(s, t_stop, max_collisions, &partial);
+    int stop;
+    int rc = rg_engine_run(s, t_stop, 0, max_collisions, &stop);
     if (rc != RG_OK)
         return rc;
+    int partial = stop != RG_STOP_TARGET;
     /* the clock reads the tau asked for, not its round trip through simulation time, so that
        asking for the same tau again is a no-op */
     double reached = (s->now - s->t_zero) * s->tau_per_t;
@@ -232,7 +282,7 @@ int rg_observe(const rg_sim *s, rg_observables *out)
 {
     if (s == NULL || out == NULL)
         return RG_ERR_ARG;
-    if (s->status != RG_OK)
+    if (s->status != RG_OK || s->equilibrating)
         return RG_ERR_STATE;
     out->tau = s->tau;
     out->T = translational(s) / s->t_tr0;

@@ -38,7 +38,16 @@ enum {
     RG_OK = 0, RG_PARTIAL = 1, RG_ERR_PARAM = -1, RG_ERR_NOMEM = -2, RG_ERR_ARG = -3,
     RG_ERR_BUFFER = -4, RG_ERR_STATE = -5, RG_ERR_NUMERIC = -6
 };
+enum { RG_STOP_TARGET = 0, RG_STOP_EVENTS = 1, RG_STOP_COLLISIONS = 2 };
 enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
+
+typedef struct rg_budget {
+    uint64_t max_events;
+    uint64_t max_collisions;
+    uint64_t events;
+    uint64_t collisions;
+    int stop;
+} rg_budget;
 enum { RG_BRANCH_STICKING = 0, RG_BRANCH_SLIDING = 1, RG_BRANCH_FLOORED = 2 };
 
 typedef struct rg_params {
@@ -91,6 +100,7 @@ void rg_params_default(rg_params *params);
 int rg_params_check(const rg_params *params, char *msg, size_t msg_len);
 int rg_create(rg_sim **sim, const rg_params *params);
 void rg_free(rg_sim *sim);
+int rg_equilibrate(rg_sim *sim, rg_budget *budget);
 int rg_run_until(rg_sim *sim, double tau, uint64_t max_collisions);
 int rg_observe(const rg_sim *sim, rg_observables *out);
 int rg_get_info(const rg_sim *sim, rg_info *out);

@@ -11,9 +11,18 @@ needs nothing at run time but the system's GSL.  Usable on its own, e.g. in a no
         obs = sim.observe()          # frozen dataclass: tau, T, R, collisions, sliding, ...
         v = sim.velocities()         # numpy (N, 3), a copy
 
+Creation equilibrates by default (``Simulation(**params)`` is ready to run at tau = 0).  With
+``equilibrate=False`` the equilibration is left to budgeted calls, as the worker does to stay
+responsive::
+
+    sim = Simulation(n_particles=100_000, equilibrate=False)
+    while not sim.equilibrate(max_events=200_000):   # True once tau = 0 has started
+        ...                                          # renew a lease, check for a cancel
+
 Units are the kernel's (``roughgas.h``): sphere diameter 1, mass 1, T_tr(0) = 1, the reduced time
-tau.  Kernel errors raise ``KernelError`` (``KernelParamError``, also a ``ValueError``, for
-RG_ERR_PARAM) carrying the kernel's code and detail text, which names the offending field.
+tau.  Kernel errors raise ``KernelError`` carrying the kernel's code and detail text; RG_ERR_PARAM
+raises ``KernelParamError``, which is also the service's ``InputError`` (a ``ValueError``) with
+``field`` and ``allowed`` set here, from the kernel's message contract (``param_error``).
 
 The kernel releases the GIL during calls (cffi does so for every call), so distinct
 ``Simulation`` objects may run in distinct threads; one object must not be used from two threads
@@ -21,12 +30,14 @@ at once.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ._kernel import ffi, lib
+from .errors import InputError
 
 _MSG_LEN = 512
 
@@ -38,6 +49,10 @@ MAX_PARTICLES = int(lib.RG_MAX_PARTICLES)
 #: the rg_params fields, in the order of the C struct, with the kernel's defaults filled in below
 PARAM_FIELDS = ("n_particles", "volume_fraction", "q", "eps", "mu", "beta0", "beta_min",
                 "cohesion", "t_c", "tc_mode", "equilibration", "seed")
+
+
+STOPS = {lib.RG_STOP_TARGET: "target", lib.RG_STOP_EVENTS: "events",
+         lib.RG_STOP_COLLISIONS: "collisions"}
 
 
 class KernelError(RuntimeError):
@@ -53,14 +68,36 @@ class KernelError(RuntimeError):
         return (kernel_error, (self.code, self.message))
 
 
-class KernelParamError(KernelError, ValueError):
-    """RG_ERR_PARAM: a parameter is out of range; ``message`` names the field and its range."""
+class KernelParamError(KernelError, InputError):
+    """RG_ERR_PARAM: a parameter is out of range.  ``field`` names it, ``allowed`` is its range
+    (None when the message states none) and ``message`` is the kernel's full text, which starts
+    with "<field>: "; ``str()`` is that text, as for any InputError."""
+
+    def __init__(self, code: int, message: str, field: str, allowed: str | None = None):
+        KernelError.__init__(self, code, message)
+        self.field, self.allowed, self.status = field, allowed, 422
+        Exception.__init__(self, self.message)
+
+    def __reduce__(self):
+        return (KernelParamError, (self.code, self.message, self.field, self.allowed))
+
+
+#: roughgas.h's contract for every RG_ERR_PARAM detail text:
+#: "<field>: must be in <allowed>[ <qualification>], got <value>[; <reason>]"
+_PARAM_MESSAGE = re.compile(r"(?P<field>\w+): (?:.*?must be in (?P<allowed>[\[({][^\])}]*[\])}]))?")
+
+
+def param_error(message: str) -> KernelParamError:
+    """The KernelParamError of an RG_ERR_PARAM detail text: the one place that reads the kernel's
+    message contract (roughgas.h) for the field and its allowed range."""
+    m = _PARAM_MESSAGE.match(message)
+    field = m.group("field") if m else "params"
+    return KernelParamError(lib.RG_ERR_PARAM, message, field, m.group("allowed") if m else None)
 
 
 def kernel_error(code: int, message: str) -> KernelError:
     """The exception for a kernel return code: KernelParamError for RG_ERR_PARAM."""
-    cls = KernelParamError if code == lib.RG_ERR_PARAM else KernelError
-    return cls(code, message)
+    return param_error(message) if code == lib.RG_ERR_PARAM else KernelError(code, message)
 
 
 def kernel_version() -> str:
@@ -83,6 +120,25 @@ def default_params() -> dict[str, Any]:
     return out
 
 
+#: the integer fields' ranges (the kernel's: roughgas.h)
+INTEGER_RANGES = {"n_particles": (2, MAX_PARTICLES), "seed": (0, 2**32 - 1)}
+
+
+def _integer(name: str, value: Any) -> int:
+    """value as an integer within the field's range, or KernelParamError (the C field could not
+    even hold some of them)."""
+    lo, hi = INTEGER_RANGES[name]
+    allowed = f"[{lo}, {hi}]"
+    try:
+        iv = int(value)
+    except (TypeError, ValueError, OverflowError):
+        iv = None
+    if iv is None or iv != value or not lo <= iv <= hi:
+        raise KernelParamError(lib.RG_ERR_PARAM, f"{name}: must be in {allowed} (an integer), "
+                               f"got {value!r}", name, allowed)
+    return iv
+
+
 def _fill_params(kwargs: dict[str, Any]):
     unknown = set(kwargs) - set(PARAM_FIELDS)
     if unknown:
@@ -96,19 +152,13 @@ def _fill_params(kwargs: dict[str, Any]):
         if name == "tc_mode":
             if isinstance(value, str):
                 if value not in TC_MODES:
-                    raise KernelParamError(lib.RG_ERR_PARAM,
-                                           f"tc_mode: must be 'smooth' or 'rough', got {value!r}")
+                    raise KernelParamError(lib.RG_ERR_PARAM, "tc_mode: must be in {'smooth', "
+                                           f"'rough'}}, got {value!r}", "tc_mode",
+                                           "{'smooth', 'rough'}")
                 value = TC_MODES[value]
             p.tc_mode = int(value)
-        elif name in ("n_particles", "seed"):
-            iv = int(value)
-            if iv != value:
-                raise KernelParamError(lib.RG_ERR_PARAM, f"{name}: must be an integer, got {value!r}")
-            limit = 2**32 - 1 if name == "n_particles" else 2**64 - 1
-            if not 0 <= iv <= limit:
-                what = f"[2, {MAX_PARTICLES}]" if name == "n_particles" else "[0, 2^64 - 1]"
-                raise KernelParamError(lib.RG_ERR_PARAM, f"{name}: must be in {what}, got {iv}")
-            setattr(p, name, iv)
+        elif name in INTEGER_RANGES:
+            setattr(p, name, _integer(name, value))
         else:
             setattr(p, name, float(value))
     return p
@@ -158,13 +208,24 @@ class CollisionInfo:
     branch: str
 
 
+@dataclass(frozen=True)
+class BudgetUse:
+    """rg_budget's outputs after a budgeted call: the ``events`` and ``collisions`` it processed
+    and why it returned, ``stop``: "target" (reached), "events" or "collisions" (a budget)."""
+    events: int
+    collisions: int
+    stop: str
+
+
 class Simulation:
     """One kernel handle (rg_sim).  Keyword arguments mirror rg_params; omitted ones take the
     kernel's defaults (``default_params()``).  ``mu`` may be ``math.inf`` (constant beta0),
-    ``tc_mode`` is "smooth" or "rough".  Creation equilibrates and starts the clock at tau = 0;
-    it raises KernelParamError naming the field for an invalid parameter."""
+    ``tc_mode`` is "smooth" or "rough".  Creation raises KernelParamError naming the field for an
+    invalid parameter.  With ``equilibrate=True`` (the default) creation also equilibrates, so the
+    clock stands at tau = 0; with ``equilibrate=False`` call ``equilibrate(max_events)`` until it
+    returns True before ``run_until`` or ``observe`` (both raise KernelError RG_ERR_STATE before)."""
 
-    def __init__(self, **params):
+    def __init__(self, *, equilibrate: bool = True, **params):
         self.params = dict(default_params(), **{k: v for k, v in params.items() if v is not None})
         p = _fill_params(params)
         handle = ffi.new("rg_sim **")
@@ -172,15 +233,23 @@ class Simulation:
         self._sim = handle[0]
         if rc != lib.RG_OK:
             message = ffi.string(lib.rg_errmsg(self._sim)).decode() if self._sim != ffi.NULL else ""
-            lib.rg_free(self._sim)
-            self._sim = ffi.NULL
+            self.close()
             raise kernel_error(rc, message)
         self._obs = ffi.new("rg_observables *")
+        self._budget = ffi.new("rg_budget *")
+        self.equilibrated = False
+        self.last_budget = BudgetUse(0, 0, "target")
         info = ffi.new("rg_info *")
         self._check(lib.rg_get_info(self._sim, info))
         self.info = Info(int(info.n_particles), float(info.box_length), float(info.nu),
                          float(info.contact_g), int(info.cells_per_edge), int(info.bytes))
         self.n_particles = self.info.n_particles
+        if equilibrate:
+            try:
+                self.equilibrate()
+            except KernelError:
+                self.close()
+                raise
 
     # -- lifetime ---------------------------------------------------------------------------
     def close(self) -> None:
@@ -206,7 +275,8 @@ class Simulation:
             pass
 
     def __repr__(self) -> str:
-        state = "closed" if self.closed else f"tau={self.tau:g}"
+        state = ("closed" if self.closed else f"tau={self.tau:g}" if self.equilibrated
+                 else "equilibrating")
         return f"Simulation(n_particles={self.params['n_particles']}, {state})"
 
     # -- running ----------------------------------------------------------------------------
@@ -220,6 +290,38 @@ class Simulation:
             raise kernel_error(rc, ffi.string(lib.rg_errmsg(self._sim)).decode())
         return rc
 
+    def _budgeted(self, call, max_events: int, max_collisions: int) -> bool:
+        """Run a budgeted kernel call (rg_equilibrate, rg_run_until) with an rg_budget; True when
+        it reached its target (RG_OK), False when a budget stopped it (RG_PARTIAL)."""
+        for name, value in (("max_events", max_events), ("max_collisions", max_collisions)):
+            if not 0 <= value < 2**64:
+                raise ValueError(f"{name}: must be in [0, 2^64 - 1] (0: no limit), got {value}")
+        b = self._budget
+        b.max_events, b.max_collisions = int(max_events), int(max_collisions)
+        rc = self._check(call(b))
+        self.last_budget = BudgetUse(int(b.events), int(b.collisions), STOPS[b.stop])
+        return rc == lib.RG_OK
+
+    def equilibrate(self, max_events: int = 0, max_collisions: int = 0) -> bool:
+        """Go on with the equilibration (rg_equilibrate) for at most ``max_events`` events (every
+        event counts: collisions, cell crossings, stale predictions) and ``max_collisions``
+        collisions, 0 = no limit.  True once the equilibration is finished and tau = 0 has
+        started (at once, doing nothing, when it already was); False when a budget stopped it.
+        ``last_budget`` tells what the call used.  Any sequence of calls gives the same state."""
+        sim = self._handle()
+        self.equilibrated = self._budgeted(lambda b: lib.rg_equilibrate(sim, b), max_events,
+                                           max_collisions)
+        return self.equilibrated
+
+    def _running(self):
+        """The handle, once equilibrated (RG_ERR_STATE before: the kernel's const calls leave no
+        detail text, so it is written here)."""
+        sim = self._handle()
+        if not self.equilibrated:
+            raise KernelError(lib.RG_ERR_STATE, "equilibration is not finished: call "
+                              "equilibrate() until it returns True")
+        return sim
+
     def run_until(self, tau: float, max_collisions: int = 0) -> bool:
         """Advance to reduced time ``tau``; with ``max_collisions > 0`` stop after that many
         collisions.  Returns True when tau was reached, False when the budget stopped it (call
@@ -227,12 +329,12 @@ class Simulation:
         tau gives bit-identical state."""
         if max_collisions < 0:
             raise ValueError(f"max_collisions: must be >= 0, got {max_collisions}")
-        rc = self._check(lib.rg_run_until(self._handle(), float(tau), int(max_collisions)))
+        rc = self._check(lib.rg_run_until(self._running(), float(tau), int(max_collisions)))
         return rc == lib.RG_OK
 
     def observe(self) -> Observables:
         """The observables at the current time (O(N))."""
-        self._check(lib.rg_observe(self._handle(), self._obs))
+        self._check(lib.rg_observe(self._running(), self._obs))
         o = self._obs
         return Observables(o.tau, o.T, o.R, o.collisions_per_particle, int(o.collisions),
                            int(o.events), int(o.sliding), int(o.sticking), int(o.floored),
@@ -359,6 +461,7 @@ def collide_many(n, v1, v2, w1, w2, *, eps: float, mu: float, beta0: float, q: f
                                           out["branch"].astype(np.int32))
 
 
-__all__ = ["Simulation", "Observables", "Info", "CollisionInfo", "Collisions", "KernelError",
-           "KernelParamError", "collide", "collide_many", "check_params", "default_params",
-           "kernel_version", "kernel_build", "TC_MODES", "BRANCHES", "MAX_PARTICLES"]
+__all__ = ["Simulation", "Observables", "Info", "BudgetUse", "CollisionInfo", "Collisions",
+           "KernelError", "KernelParamError", "param_error", "collide", "collide_many",
+           "check_params", "default_params", "kernel_version", "kernel_build", "TC_MODES",
+           "BRANCHES", "STOPS", "MAX_PARTICLES"]

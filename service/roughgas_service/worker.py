@@ -7,18 +7,19 @@ other shells (``roughgas-worker --db PATH``).  One job at a time:
    An idle worker asks ``storage.changed()`` (a lock-free read of a counter) every WAKE_S (5 ms)
    and claims when another process committed something, or every ROUGHGAS_POLL_S anyway (a
    lease may have expired without a commit);
-2. create the Simulation (equilibration cannot be chunked, so a helper thread renews the lease
-   while ``rg_create`` runs); meanwhile a second helper thread computes both theories' curves on
-   the job's sample grid (they depend on nothing the run produces), or takes them from the
-   cache of analysis.cached_theory_curves (replicas of a sweep share them);
+2. create the Simulation without equilibrating it, and equilibrate in chunks (``equilibrate``
+   with an event budget) exactly as the run goes in step 3; meanwhile a helper thread computes
+   both theories' curves on the job's sample grid (they depend on nothing the run produces), or
+   takes them from the cache of analysis.cached_theory_curves (replicas of a sweep share them);
 3. run in chunks: one ``run_until`` per stop time (the output samples, the histogram and snapshot
-   times) with a collision budget adapted so that a chunk lasts at most about ROUGHGAS_CHUNK_S
-   (0.5 s).  After a chunk the lease is renewed with the progress (tau, collisions), skipped when
-   the last renewal is under RENEW_MIN_S (20 ms) old, except at the last stop; the answer tells
-   of a cancellation ("cancelled") or a lost lease ("lost"), and either stops the kernel there.
-   SIGTERM/SIGINT also stop at the next chunk: the job is released unchanged to the queue and
-   the worker exits.  Stopping at a chunk never changes the trajectory (the kernel
-   guarantees that run_until sequences are bit-identical), so a rerun gives the same curve;
+   times) with a budget adapted so that a chunk lasts at most about ROUGHGAS_CHUNK_S (0.5 s).
+   After a chunk (of equilibration or of the run) the lease is renewed with the progress (tau,
+   collisions; 0 during equilibration), skipped when the last renewal is under RENEW_MIN_S
+   (20 ms) old, except at the last stop; the answer tells of a cancellation ("cancelled") or a
+   lost lease ("lost"), and either stops the kernel there.  SIGTERM/SIGINT also stop at the next
+   chunk: the job is released unchanged to the queue and the worker exits.  Stopping at a chunk
+   never changes the trajectory (the kernel guarantees that sequences of budgeted calls are
+   bit-identical), so a rerun gives the same curve;
 4. record, at the sample times tau = 0 and ``samples`` log-spaced times from tau_min to tau_max:
    tau, T, R, collisions per particle and the cumulative collision, sliding, sticking, floored and
    t_c-elastic counts; histograms of ln|w| and |v| at ``histogram_taus``; v and w of every particle
@@ -38,11 +39,10 @@ import os
 import signal
 import socket
 import sys
-import threading
 import time
 import traceback
 import uuid
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -103,32 +103,29 @@ class Plan:
         return cls(stops=sorted(roles), roles=roles)
 
 
-class _LeaseKeeper:
-    """Renews a lease from a helper thread while the main thread is inside one long kernel call
-    (rg_create's equilibration), which releases the GIL."""
+class Chunks:
+    """The budgets of a job's kernel calls, adapted after each call so that one lasts about
+    0.8 chunk_s: ``budget`` units (events or collisions) now, never below ``minimum``."""
 
-    def __init__(self, worker: "Worker", job_id: int):
-        self.worker, self.job_id = worker, job_id
-        self.status = "ok"
-        self._done = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
+    def __init__(self, initial: int, minimum: int, target_s: float):
+        self.budget, self.minimum, self.target_s = int(initial), int(minimum), float(target_s)
+        self.count = 0
 
-    def _run(self) -> None:
-        interval = max(0.05, self.worker.settings.lease_s / 3.0)
-        while not self._done.wait(interval):
-            status = self.worker.storage.renew(self.job_id, self.worker.id,
-                                               self.worker.settings.lease_s, 0.0, 0)
-            if status != "ok":
-                self.status = status
-                return
+    def adapt(self, ran: int, elapsed: float) -> None:
+        """After a call that processed ``ran`` units in ``elapsed`` seconds."""
+        self.count += 1
+        if ran > 0 and elapsed > 1e-4:
+            self.budget = int(min(1e12, max(self.minimum, 0.8 * self.target_s * ran / elapsed)))
 
-    def __enter__(self) -> "_LeaseKeeper":
-        self._thread.start()
-        return self
 
-    def __exit__(self, *exc) -> None:
-        self._done.set()
-        self._thread.join()
+@dataclass
+class Recorded:
+    """What a job's run records: sample rows (CURVE_FIELDS) and, at the end, their columns as
+    ``curves``; histograms and snapshots."""
+    rows: list[tuple] = field(default_factory=list)
+    curves: dict[str, np.ndarray] = field(default_factory=dict)
+    histograms: list[Histogram] = field(default_factory=list)
+    snapshots: list[Snapshot] = field(default_factory=list)
 
 
 class Worker:
@@ -146,8 +143,8 @@ class Worker:
         self._last_beat = 0.0
         self._last_renew = 0.0
         self.current_job: int | None = None
-        #: the theory curves are computed beside the kernel's equilibration (rg_create releases
-        #: the GIL); analysis.cached_theory_curves remembers them for replicas
+        #: the theory curves are computed beside the kernel (its calls release the GIL);
+        #: analysis.cached_theory_curves remembers them for replicas
         self._theory_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="theory")
 
     # -- loop -----------------------------------------------------------------------------
@@ -250,63 +247,88 @@ class Worker:
         elif self.stop_requested:
             raise Stopped("shutdown")
 
-    # -- theory ---------------------------------------------------------------------------
+    # -- the kernel -----------------------------------------------------------------------
     def _execute(self, job: JobRecord) -> JobResult:
         t_start = time.perf_counter()
         params = decode_params(job.params)
         plan = Plan.of(params)
-        bins = int(params.get("histogram_bins", 50))
         grid = np.array([t for t in plan.stops if "sample" in plan.roles[t]], dtype=np.float64)
         theory_soon = self._theory_pool.submit(analysis.cached_theory_curves, params, grid)
-        with _LeaseKeeper(self, job.id) as keeper:
-            sim = Simulation(**kernel_kwargs(params, job.seed))
-        with sim:
-            if keeper.status != "ok":
-                raise Stopped(keeper.status)
+        chunks = Chunks(self.initial_budget, self.min_budget, self.settings.chunk_s)
+        with Simulation(equilibrate=False, **kernel_kwargs(params, job.seed)) as sim:
             self._renew(job.id, 0.0, 0)
-            rows: list[tuple] = []
-            histograms: list[Histogram] = []
-            snapshots: list[Snapshot] = []
-            budget, chunks = self.initial_budget, 0
-            target_s = self.settings.chunk_s
-            last = sim.observe()
-            for stop in plan.stops:
-                while True:
-                    before = last.collisions
-                    t0 = time.perf_counter()
-                    reached = sim.run_until(stop, budget)
-                    elapsed = time.perf_counter() - t0
-                    last = sim.observe()
-                    chunks += 1
-                    ran = last.collisions - before
-                    if ran > 0 and elapsed > 1e-4:  # adapt the budget to about 0.8 chunk_s
-                        budget = int(min(1e12, max(self.min_budget,
-                                                 0.8 * target_s * ran / elapsed)))
-                    self._progress(job.id, last.tau, last.collisions,
-                                   reached and stop == plan.stops[-1])
-                    if reached:
-                        break
-                roles = plan.roles[stop]
-                if "sample" in roles:
-                    rows.append((stop, last.T, last.R, last.collisions_per_particle,
-                                 last.collisions, last.sliding, last.sticking, last.floored,
-                                 last.tc_elastic))
-                if roles & {"histogram", "snapshot"}:
-                    _, v, w = sim.state()
-                    if "histogram" in roles:
-                        for name, fn in (("ln_w", analysis.ln_abs_w_histogram),
-                                         ("v", analysis.speed_histogram)):
-                            edges, counts, excluded = fn(w if name == "ln_w" else v, bins)
-                            histograms.append(Histogram(stop, name, edges, counts, excluded))
-                    if "snapshot" in roles:
-                        snapshots.append(Snapshot(stop, v, w))
+            self._equilibrate(sim, job, chunks)
+            recorded = self._run(sim, job, plan, int(params.get("histogram_bins", 50)), chunks)
             final = sim.observe()
-        data = np.array(rows, dtype=np.float64)
-        curves = {name: np.ascontiguousarray(data[:, i]) for i, name in enumerate(CURVE_FIELDS)}
+        summary = self._summary(job, params, recorded, theory_soon)
+        summary["run"] = {"wall_s": time.perf_counter() - t_start, "chunks": chunks.count,
+                          "worker": self.id, "kernel_version": self.kernel_version,
+                          "kernel_build": kernel_build(),
+                          "events": final.events, "max_overlap": final.max_overlap}
+        return JobResult(curves=recorded.curves, histograms=recorded.histograms,
+                         snapshots=recorded.snapshots, summary=summary)
+
+    def _equilibrate(self, sim: Simulation, job: JobRecord, chunks: Chunks) -> None:
+        """The equilibration in event-budget chunks, renewing the lease (progress 0) between
+        them: a cancel or SIGTERM is honoured within a chunk."""
+        while True:
+            t0 = time.perf_counter()
+            done = sim.equilibrate(max_events=chunks.budget)
+            chunks.adapt(sim.last_budget.events, time.perf_counter() - t0)
+            self._progress(job.id, 0.0, 0, last=False)
+            if done:
+                return
+
+    def _run(self, sim: Simulation, job: JobRecord, plan: Plan, bins: int,
+             chunks: Chunks) -> Recorded:
+        """From tau = 0 through every stop of the plan in budgeted chunks, recording at each."""
+        recorded = Recorded()
+        last = sim.observe()
+        for stop in plan.stops:
+            while True:
+                before = last.collisions
+                t0 = time.perf_counter()
+                reached = sim.run_until(stop, chunks.budget)
+                elapsed = time.perf_counter() - t0
+                last = sim.observe()
+                chunks.adapt(last.collisions - before, elapsed)
+                self._progress(job.id, last.tau, last.collisions,
+                               reached and stop == plan.stops[-1])
+                if reached:
+                    break
+            self._record(sim, stop, plan.roles[stop], last, bins, recorded)
+        recorded.curves = {name: np.ascontiguousarray(column) for name, column in
+                           zip(CURVE_FIELDS, np.array(recorded.rows, dtype=np.float64).T)}
+        return recorded
+
+    @staticmethod
+    def _record(sim: Simulation, stop: float, roles: set[str], last: Any, bins: int,
+                recorded: Recorded) -> None:
+        """What the plan asks for at ``stop``: a sample row, histograms, a snapshot."""
+        if "sample" in roles:
+            recorded.rows.append((stop, last.T, last.R, last.collisions_per_particle,
+                                  last.collisions, last.sliding, last.sticking, last.floored,
+                                  last.tc_elastic))
+        if roles & {"histogram", "snapshot"}:
+            _, v, w = sim.state()
+            if "histogram" in roles:
+                for name, fn in (("ln_w", analysis.ln_abs_w_histogram),
+                                 ("v", analysis.speed_histogram)):
+                    edges, counts, excluded = fn(w if name == "ln_w" else v, bins)
+                    recorded.histograms.append(Histogram(stop, name, edges, counts, excluded))
+            if "snapshot" in roles:
+                recorded.snapshots.append(Snapshot(stop, v, w))
+
+    # -- theory ---------------------------------------------------------------------------
+    @staticmethod
+    def _summary(job: JobRecord, params: dict[str, Any], recorded: Recorded,
+                 theory_soon: Future) -> dict[str, Any]:
+        """analysis.summarize's summary, with both theories' curves added to the recorded ones
+        on the job's tau grid ("theory.paper.T", ...); an analysis failure keeps the results."""
+        curves = recorded.curves
         try:
             theory = theory_soon.result()  # on the grid of curves["tau"] (the sample stops)
             summary = analysis.summarize(curves, params, theory)
-            # both theories on the job's tau grid, stored beside it ("theory.paper.T", ...)
             for name, entry in theory.items():
                 for k in ("T", "R"):
                     if k in entry:
@@ -314,12 +336,7 @@ class Worker:
         except Exception as exc:  # keep the simulation's results even if the analysis breaks
             log.exception("job %d: summary failed", job.id)
             summary = {"error": f"summary failed: {type(exc).__name__}: {exc}"}
-        summary["run"] = {"wall_s": time.perf_counter() - t_start, "chunks": chunks,
-                          "worker": self.id, "kernel_version": self.kernel_version,
-                          "kernel_build": kernel_build(),
-                          "events": final.events, "max_overlap": final.max_overlap}
-        return JobResult(curves=curves, histograms=histograms, snapshots=snapshots,
-                         summary=summary)
+        return summary
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,12 +22,15 @@ static rg_params base(uint32_t n, double phi, uint64_t seed)
     return p;
 }
 
+/* A created and equilibrated simulation, or NULL. */
 static rg_sim *make(const rg_params *p)
 {
     rg_sim *s = NULL;
     int rc = rg_create(&s, p);
+    if (rc == RG_OK)
+        rc = rg_equilibrate(s, NULL);
     if (rc != RG_OK) {
-        fprintf(stderr, "  rg_create: %s: %s\n", rg_strerror(rc), rg_errmsg(s));
+        fprintf(stderr, "  rg_create, rg_equilibrate: %s: %s\n", rg_strerror(rc), rg_errmsg(s));
         rg_free(s);
         return NULL;
     }
@@ -91,7 +94,7 @@ static void conservation_case(double eps, double mu, double beta0, uint64_t coll
     energy_momentum(&a, p.q, &e0, &p0);
     CHECK(rg_run_until(s, 1e300, collisions) == RG_PARTIAL);
     rg_observables o;
-    rg_observe(s, &o);
+    CHECK(rg_observe(s, &o) == RG_OK);
     CHECK(o.collisions == collisions);
     state b = grab(s, p.n_particles);
     double e1, p1;
@@ -148,7 +151,7 @@ static void overlap_case(uint32_t n, double phi, double eps, double mu, double t
     if (s == NULL)
         return;
     rg_info info;
-    rg_get_info(s, &info);
+    CHECK(rg_get_info(s, &info) == RG_OK);
     double worst = INFINITY;
     for (double tau = 0.0; tau <= tau_max; tau = tau * 1.37 + 0.013) {
         CHECK(rg_run_until(s, tau, 0) == RG_OK);
@@ -161,7 +164,7 @@ static void overlap_case(uint32_t n, double phi, double eps, double mu, double t
     }
     CHECK(worst >= 1.0 - 1e-9);
     rg_observables o;
-    rg_observe(s, &o);
+    CHECK(rg_observe(s, &o) == RG_OK);
     CHECK(o.max_overlap < 1e-9);
     CHECK(o.collisions > 0);
     rg_free(s);
@@ -194,12 +197,12 @@ static void test_enskog_frequency(void)
     double tau = harness_quick() ? 10.0 : 40.0;
     CHECK(rg_run_until(s, tau, 0) == RG_OK);
     rg_observables o;
-    rg_observe(s, &o);
+    CHECK(rg_observe(s, &o) == RG_OK);
     double rate = o.collisions_per_particle / o.tau;
     printf("  Enskog: %.4f collisions per particle per tau (theory 0.75)\n", rate);
     CHECK_CLOSE(rate / 0.75, 1.0, 0.03);
     rg_info info;
-    rg_get_info(s, &info);
+    CHECK(rg_get_info(s, &info) == RG_OK);
     double g = (1.0 - 0.101 / 2.0) / pow(1.0 - 0.101, 3.0);
     CHECK_CLOSE(info.contact_g, g, 1e-14);
     CHECK_CLOSE(info.nu, 16.0 / 3.0 * sqrt(PI) * (6.0 * 0.101 / PI) * g, 1e-12);
@@ -229,7 +232,7 @@ static void test_haff(void)
         for (int k = 0; k < 5; k++) {
             CHECK(rg_run_until(s, taus[k], 0) == RG_OK);
             rg_observables o;
-            rg_observe(s, &o);
+            CHECK(rg_observe(s, &o) == RG_OK);
             mean[k] += o.T / seeds;
             CHECK(o.R == 0.0);
             CHECK(o.sliding + o.tc_elastic == o.collisions); /* mu = 0: beta* = -1 always */
@@ -267,7 +270,7 @@ static void test_deep_cooling(void)
         double now = s->now;
         CHECK(rg_run_until(s, taus[k], 0) == RG_OK);
         rg_observables o;
-        rg_observe(s, &o);
+        CHECK(rg_observe(s, &o) == RG_OK);
         CHECK(o.T < previous);
         previous = o.T;
         double rate = (double)(s->events - events) / (s->now - now);
@@ -346,7 +349,7 @@ static void test_constant_beta_ratio(void)
         for (double e = 2.0; e <= 3.0 + 1e-9; e += 0.25) {
             CHECK(rg_run_until(s, pow(10.0, e), 0) == RG_OK);
             rg_observables o;
-            rg_observe(s, &o);
+            CHECK(rg_observe(s, &o) == RG_OK);
             sum += o.R / o.T;
             count++;
             CHECK(o.sticking == o.collisions - o.tc_elastic);
@@ -391,8 +394,8 @@ static void test_determinism_and_chunking(void)
     CHECK(memcmp(sa.x, sc.x, bytes) == 0 && memcmp(sa.v, sc.v, bytes) == 0 &&
           memcmp(sa.w, sc.w, bytes) == 0);
     rg_observables oa, ob;
-    rg_observe(a, &oa);
-    rg_observe(b, &ob);
+    CHECK(rg_observe(a, &oa) == RG_OK);
+    CHECK(rg_observe(b, &ob) == RG_OK);
     CHECK(oa.collisions == ob.collisions && oa.events == ob.events && oa.T == ob.T &&
           oa.R == ob.R && oa.tau == ob.tau);
     CHECK(oa.sliding + oa.sticking + oa.floored + oa.tc_elastic == oa.collisions);
@@ -404,9 +407,9 @@ static void test_determinism_and_chunking(void)
     rg_sim *d = make(&p);
     CHECK(d != NULL);
     if (d != NULL) {
-        rg_run_until(d, tau2, 0);
+        CHECK(rg_run_until(d, tau2, 0) == RG_OK);
         rg_observables od;
-        rg_observe(d, &od);
+        CHECK(rg_observe(d, &od) == RG_OK);
         CHECK(od.T != oa.T);
         rg_free(d);
     }
@@ -429,6 +432,8 @@ static void *run_job(void *arg)
     job *j = arg;
     rg_sim *s = NULL;
     j->rc = rg_create(&s, &j->p);
+    if (j->rc == RG_OK)
+        j->rc = rg_equilibrate(s, NULL);
     if (j->rc == RG_OK)
         j->rc = rg_run_until(s, 30.0, 0);
     rg_observables o;
@@ -480,7 +485,7 @@ static void test_tc_rule(void)
             return;
         CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
         rg_observables o;
-        rg_observe(s, &o);
+        CHECK(rg_observe(s, &o) == RG_OK);
         /* each particle's first collision after tau = 0 still follows a pre-tau-0 one */
         CHECK(o.tc_elastic == o.collisions);
         CHECK_CLOSE(o.T + o.R, 1.0, 1e-10); /* elastic, smooth or perfectly rough */
@@ -498,7 +503,7 @@ static void test_tc_rule(void)
     if (s != NULL) {
         CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
         rg_observables o;
-        rg_observe(s, &o);
+        CHECK(rg_observe(s, &o) == RG_OK);
         CHECK(o.tc_elastic == 0 && o.collisions > 0);
         rg_free(s);
     }

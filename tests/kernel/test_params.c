@@ -73,6 +73,9 @@ static void every_call_refused(rg_sim *s, int code)
     rg_observables o;
     rg_info info;
     double buf[6];
+    rg_budget budget = {.max_events = 10};
+    CHECK(rg_equilibrate(s, NULL) == code);
+    CHECK(rg_equilibrate(s, &budget) == code && budget.events == 0);
     CHECK(rg_run_until(s, 1.0, 0) == code);
     CHECK(rg_observe(s, &o) == code);
     CHECK(rg_get_info(s, &info) == code);
@@ -289,6 +292,8 @@ static void test_valid_edges(void)
         CHECK(rg_params_check(&p, msg, sizeof msg) == RG_OK);
         rg_sim *s = NULL;
         int rc = rg_create(&s, &p);
+        if (rc == RG_OK)
+            rc = rg_equilibrate(s, NULL);
         rg_observables o = {0};
         int rc_run = rc == RG_OK ? rg_run_until(s, 1.0, 0) : rc;
         int rc_obs = rc == RG_OK ? rg_observe(s, &o) : rc;
@@ -323,6 +328,7 @@ static void test_run_and_state(void)
     CHECK(rg_create(&s, &p) == RG_OK);
     if (s == NULL)
         return;
+    CHECK(rg_equilibrate(s, NULL) == RG_OK);
     rg_observables o;
     CHECK(rg_run_until(s, 0.5, 0) == RG_OK);
     CHECK(rg_run_until(s, 0.25, 0) == RG_ERR_ARG);
@@ -382,6 +388,7 @@ static void test_same_tau_again(void)
         CHECK(rg_create(&s, &p) == RG_OK);
         if (s == NULL)
             return;
+        CHECK(rg_equilibrate(s, NULL) == RG_OK);
         const double taus[] = {0.5, 0.7, 1.0, 1.3};
         for (int k = 0; k < 4; k++) {
             rg_observables o = {0};
@@ -397,6 +404,66 @@ static void test_same_tau_again(void)
         }
         rg_free(s);
     }
+}
+
+/*
+ * The life cycle (roughgas.h): after rg_create the handle is equilibrating; rg_run_until refuses it
+ * with RG_ERR_STATE and a detail text naming rg_equilibrate, rg_observe refuses it, rg_get_info
+ * and rg_get_state accept it.  rg_equilibrate with an event budget returns RG_PARTIAL, having
+ * used no more than the budget and reporting RG_STOP_EVENTS, until the equilibration's
+ * ceil(equilibration N / 2) collisions are made; then RG_OK (RG_STOP_TARGET), the clock at
+ * tau = 0, and again RG_OK at once, using nothing.  A collision budget stops it the same way.
+ * With equilibration = 0 the first call finishes at once.
+ */
+static void test_lifecycle(void)
+{
+    rg_params p = small_params();
+    p.equilibration = 10.0; /* 320 collisions at N = 64 */
+    rg_sim *s = NULL;
+    CHECK(rg_create(&s, &p) == RG_OK);
+    if (s == NULL)
+        return;
+    rg_observables o;
+    rg_info info;
+    double x[192];
+    CHECK(rg_run_until(s, 1.0, 0) == RG_ERR_STATE);
+    CHECK(strstr(rg_errmsg(s), "rg_equilibrate") != NULL);
+    CHECK(rg_observe(s, &o) == RG_ERR_STATE);
+    CHECK(rg_get_info(s, &info) == RG_OK && info.n_particles == 64);
+    CHECK(rg_get_state(s, x, NULL, NULL, 192) == RG_OK);
+    uint64_t events = 0, collisions = 0;
+    int rc, partial = 0;
+    rg_budget budget = {.max_events = 50};
+    while ((rc = rg_equilibrate(s, &budget)) == RG_PARTIAL) {
+        CHECK(budget.events == 50 && budget.stop == RG_STOP_EVENTS);
+        events += budget.events;
+        collisions += budget.collisions;
+        partial++;
+    }
+    CHECK(rc == RG_OK && budget.stop == RG_STOP_TARGET && budget.events <= 50);
+    collisions += budget.collisions;
+    CHECK(partial > 3 && collisions == 320);
+    CHECK(rg_observe(s, &o) == RG_OK && o.tau == 0.0 && o.collisions == 0 && o.T == 1.0);
+    budget = (rg_budget){.max_events = 50, .events = 7, .collisions = 7, .stop = 7};
+    CHECK(rg_equilibrate(s, &budget) == RG_OK);
+    CHECK(budget.events == 0 && budget.collisions == 0 && budget.stop == RG_STOP_TARGET);
+    CHECK(rg_run_until(s, 1.0, 0) == RG_OK);
+    rg_free(s);
+
+    CHECK(rg_create(&s, &p) == RG_OK);
+    budget = (rg_budget){.max_collisions = 100};
+    CHECK(rg_equilibrate(s, &budget) == RG_PARTIAL);
+    CHECK(budget.collisions == 100 && budget.stop == RG_STOP_COLLISIONS);
+    CHECK(rg_equilibrate(s, NULL) == RG_OK);
+    rg_free(s);
+
+    p.equilibration = 0.0;
+    CHECK(rg_create(&s, &p) == RG_OK);
+    CHECK(rg_run_until(s, 1.0, 0) == RG_ERR_STATE);
+    budget = (rg_budget){.max_events = 1};
+    CHECK(rg_equilibrate(s, &budget) == RG_OK && budget.events == 0);
+    CHECK(rg_run_until(s, 1.0, 0) == RG_OK);
+    rg_free(s);
 }
 
 /*
@@ -432,6 +499,7 @@ int main(void)
     RUN(test_valid_edges);
     RUN(test_run_and_state);
     RUN(test_same_tau_again);
+    RUN(test_lifecycle);
     RUN(test_too_large_for_memory);
     DONE();
 }

@@ -108,13 +108,17 @@ static int measure(const rg_sim *s, uint32_t n, point *pt)
 }
 
 /*
- * Run case p to each of TAUS, in chunks of `chunk` collisions (0: in one call per tau), and
- * measure at each.  Returns RG_OK or the first error.
+ * Run case p to each of TAUS, equilibrating in chunks of `chunk` events and running in chunks of
+ * `chunk` collisions (0: in one call each), and measure at each.  Returns RG_OK or the first error.
  */
 static int run_case(const rg_params *p, uint64_t chunk, point pts[MAX_TAUS])
 {
     rg_sim *s = NULL;
     int rc = rg_create(&s, p);
+    rg_budget budget = {.max_events = chunk};
+    if (rc == RG_OK)
+        while ((rc = rg_equilibrate(s, &budget)) == RG_PARTIAL)
+            ;
     for (int k = 0; k < MAX_TAUS && rc == RG_OK; k++) {
         while ((rc = rg_run_until(s, TAUS[k], chunk)) == RG_PARTIAL)
             ;

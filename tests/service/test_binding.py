@@ -11,6 +11,7 @@ import pytest
 from roughgas_service import binding
 from roughgas_service.binding import (KernelError, KernelParamError, Simulation, check_params,
                                       collide, collide_many, default_params, kernel_version)
+from roughgas_service.errors import InputError
 
 SMALL = dict(n_particles=300, equilibration=20.0, seed=7)
 
@@ -42,6 +43,28 @@ def test_errors_carry_the_kernel_message(kw, field):
         check_params(**dict(SMALL, **kw))
     clone = pickle.loads(pickle.dumps(err))
     assert type(clone) is KernelParamError and clone.message == err.message
+
+
+def test_param_errors_are_input_errors_with_field_and_range():
+    """KernelParamError is the service's InputError, with the field and the allowed range set by
+    the binding (from the kernel's message contract, roughgas.h), not left to the caller."""
+    with pytest.raises(KernelParamError) as info:
+        check_params(eps=1.5)
+    err = info.value
+    assert isinstance(err, InputError) and err.status == 422
+    assert err.field == "eps" and err.allowed == "[0, 1]"
+    assert err.problem() == {"field": "eps", "loc": ["eps"], "msg": str(err),
+                             "type": "value_error", "allowed": "[0, 1]"}
+    assert str(err) == err.message and str(err).startswith("eps: must be in [0, 1]")
+    for kw, field, allowed in [({"tc_mode": "bumpy"}, "tc_mode", "{'smooth', 'rough'}"),
+                               ({"n_particles": 2.5}, "n_particles", f"[2, {binding.MAX_PARTICLES}]"),
+                               ({"seed": 2**70}, "seed", "[0, 4294967295]"),
+                               ({"seed": math.nan}, "seed", "[0, 4294967295]")]:
+        with pytest.raises(KernelParamError) as info:
+            check_params(**kw)
+        assert (info.value.field, info.value.allowed) == (field, allowed)
+        clone = pickle.loads(pickle.dumps(info.value))
+        assert (clone.field, clone.allowed, clone.message) == (field, allowed, info.value.message)
 
 
 def test_volume_fraction_message_names_the_range():
@@ -112,6 +135,91 @@ def test_chunked_run_is_bit_identical_to_a_straight_run():
         np.testing.assert_array_equal(a, b)
     assert got[1].collisions == ref[1].collisions and got[1].T == ref[1].T
     assert got[1].R == ref[1].R
+
+
+def test_budgeted_equilibration_is_the_constructor_s():
+    """Simulation(equilibrate=False) plus equilibrate(max_events) in chunks gives the state that
+    Simulation() gives (which equilibrates in its constructor); before the end run_until and
+    observe are refused, state and info are not; each chunk stays within its event budget."""
+    kw = dict(SMALL, eps=0.9, mu=0.2, beta0=0.5)
+    with Simulation(**kw) as ref:
+        ref.run_until(3.0)
+        want = ref.state()
+    with Simulation(equilibrate=False, **kw) as sim:
+        assert not sim.equilibrated and "equilibrating" in repr(sim)
+        with pytest.raises(KernelError) as info:
+            sim.run_until(1.0)
+        assert info.value.code == binding.lib.RG_ERR_STATE and "equilibrate" in info.value.message
+        with pytest.raises(KernelError, match="equilibrate"):
+            sim.observe()
+        assert sim.positions().shape == (300, 3) and sim.info.n_particles == 300
+        chunks, collisions = 0, 0
+        while not sim.equilibrate(max_events=500):
+            assert sim.last_budget.events == 500 and sim.last_budget.stop == "events"
+            collisions += sim.last_budget.collisions
+            chunks += 1
+        collisions += sim.last_budget.collisions
+        assert sim.last_budget.stop == "target" and sim.last_budget.events <= 500
+        assert chunks > 5 and collisions == 20 * 300 // 2  # equilibration collisions per particle
+        assert sim.equilibrate(max_events=1) and sim.last_budget.events == 0  # done: no-op
+        assert sim.observe().tau == 0.0
+        sim.run_until(3.0)
+        got = sim.state()
+    for a, b in zip(want, got):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="max_events"):
+        Simulation(equilibrate=False, **SMALL).equilibrate(max_events=-1)
+
+
+FIXTURE = Path(__file__).parents[1] / "kernel/data/trajectories.txt"
+
+
+def _fixture():
+    """The cases of tests/kernel/data/trajectories.txt (format: tests/kernel/test_trajectory.c),
+    written by kernel 0.2.0 before equilibration became a budgeted call."""
+    names = ("n_particles", "volume_fraction", "q", "eps", "mu", "beta0", "beta_min", "cohesion",
+             "t_c", "tc_mode", "equilibration", "seed")
+    cases: dict[str, tuple[dict, list]] = {}
+    for line in FIXTURE.read_text().splitlines():
+        kind, name, *fields = line.split()
+        if kind == "case":
+            params = {k: (int(v) if k in ("n_particles", "tc_mode", "seed") else float.fromhex(v))
+                      for k, v in zip(names, fields)}
+            params["tc_mode"] = "rough" if params["tc_mode"] == binding.TC_MODES["rough"] else \
+                "smooth"
+            cases[name] = (params, [])
+        elif kind == "at":
+            cases[name][1].append([float.fromhex(v) for v in fields[:3]] +
+                                  [int(v) for v in fields[3:9]] + [int(fields[9], 16)])
+    return cases
+
+
+def _digest(sim) -> int:
+    """FNV-1a 64 over the bytes of positions, velocities and angular velocities."""
+    h = 14695981039346656037
+    for a in sim.state():
+        for byte in a.tobytes():
+            h = ((h ^ byte) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+@pytest.mark.parametrize("name", ["smooth", "coulomb", "rough", "cohesive", "cold_start"])
+@pytest.mark.parametrize("chunked", [False, True])
+def test_trajectories_match_the_stored_fixture(name, chunked):
+    """The kernel through the binding reproduces the stored trajectories bit for bit: T, R, every
+    counter and the digest of the full state at tau = 0, 1, 10, 100; equilibrated by the
+    constructor, or in event-budget chunks with the run in collision-budget chunks."""
+    params, points = _fixture()[name]
+    with Simulation(equilibrate=not chunked, **params) as sim:
+        while not sim.equilibrate(max_events=41):
+            pass
+        for tau, *want in points:
+            while not sim.run_until(tau, 53 if chunked else 0):
+                pass
+            o = sim.observe()
+            got = [o.T, o.R, o.collisions, o.events, o.sliding, o.sticking, o.floored,
+                   o.tc_elastic, _digest(sim)]
+            assert o.tau == tau and got == want, (name, tau)
 
 
 def test_same_seed_same_run_other_seed_other_run():

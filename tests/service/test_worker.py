@@ -120,6 +120,21 @@ def test_cancellation_stops_within_one_chunk(store):
     assert store.get_curve(job.id) is None
 
 
+def test_equilibration_runs_in_chunks_that_renew_the_lease(store, monkeypatch):
+    """Equilibration is chunked like the run (no helper thread): the lease is renewed with
+    progress 0 again and again before tau = 0, never more than a lease apart."""
+    submit(store, **dict(SMALL, n_particles=2000, equilibration=300.0, tau_max=1.0))
+    renewals = []
+    renew = store.renew
+    monkeypatch.setattr(store, "renew", lambda *a: renewals.append((time.monotonic(), a[3])) or
+                        renew(*a))
+    state, _ = run_one(store, Settings(lease_s=2.0, chunk_s=0.02))
+    assert state == "done"
+    before_tau0 = [t for t, tau in renewals if tau == 0.0]
+    assert len(before_tau0) > 5, len(before_tau0)
+    assert max(np.diff([t for t, _ in renewals])) < 2.0
+
+
 def test_graceful_stop_releases_the_job(store):
     w, job = _long_job(store)
 
