@@ -68,9 +68,9 @@ static int run(const workload *w)
         double t1 = now_s();
         if (w->per_particle > 0.0) {
             uint64_t budget = (uint64_t)(w->per_particle * w->n / 2.0);
-            rc = rg_run_until(sim, 1e300, budget);
+            rc = rg_run_until(sim, 1e300, &(rg_budget){.max_collisions = budget});
         } else {
-            rc = rg_run_until(sim, w->tau, 0);
+            rc = rg_run_until(sim, w->tau, NULL);
         }
         double t2 = now_s();
         if (rc < 0) {

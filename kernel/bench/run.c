@@ -33,7 +33,7 @@ int main(int argc, char **argv)
     printf("# %12s %14s %14s %12s %10s %10s %10s\n", "tau", "T", "R", "coll/part", "sliding",
            "sticking", "tc_elastic");
     for (double e = -2.0; e <= log10(tau_max) + 1e-9; e += 0.25) {
-        rc = rg_run_until(sim, pow(10.0, e), 0);
+        rc = rg_run_until(sim, pow(10.0, e), NULL);
         if (rc != RG_OK) {
             fprintf(stderr, "rg_run_until: %s: %s\n", rg_strerror(rc), rg_errmsg(sim));
             rg_free(sim);

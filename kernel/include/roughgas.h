@@ -221,13 +221,14 @@ RG_NODISCARD int rg_equilibrate(rg_sim *sim, rg_budget *budget);
 /*
  * Advance the simulation to reduced time tau, processing every event at or before it, and stop
  * exactly there (no particle state is touched at the stop, so running to tau1 and then to tau2 is
- * bit-identical to running straight to tau2).  When max_collisions > 0 the call also returns after
- * that many collisions, with RG_PARTIAL and the clock at the last processed event; call again to
- * go on.  max_collisions = 0 means no budget.
+ * bit-identical to running straight to tau2).  budget (may be NULL: no limit) bounds the call
+ * (rg_budget): when it is used up the call returns RG_PARTIAL with the clock at the last
+ * processed event (tau in between); call again to go on.  With max_events > 0 the call returns
+ * within that many events however cold or dilute the gas, even where the clock barely advances.
  * Returns RG_OK (tau reached), RG_PARTIAL, RG_ERR_ARG (tau NaN or before the current time),
  * RG_ERR_STATE (failed handle, or equilibration not finished: see rg_errmsg), RG_ERR_NUMERIC.
  */
-RG_NODISCARD int rg_run_until(rg_sim *sim, double tau, uint64_t max_collisions);
+RG_NODISCARD int rg_run_until(rg_sim *sim, double tau, rg_budget *budget);
 
 /*
  * Copy the observables at the current time into *out.  O(N).  RG_OK, RG_ERR_ARG, RG_ERR_STATE

@@ -223,12 +223,18 @@ static int run_budgeted(rg_sim *s, double t_stop, uint64_t max_collisions, rg_bu
     return rc;
 }
 
-int rg_equilibrate(rg_sim *s, rg_budget *budget)
+/* The outputs of a budget before a call has done anything. */
+static void budget_clear(rg_budget *budget)
 {
     if (budget != NULL) {
         budget->events = budget->collisions = 0;
         budget->stop = RG_STOP_TARGET;
     }
+}
+
+int rg_equilibrate(rg_sim *s, rg_budget *budget)
+{
+    budget_clear(budget);
     if (s == NULL)
         return RG_ERR_ARG;
     if (s->status != RG_OK)
@@ -251,8 +257,9 @@ int rg_equilibrate(rg_sim *s, rg_budget *budget)
     return RG_OK;
 }
 
-int rg_run_until(rg_sim *s, double tau, uint64_t max_collisions)
+int rg_run_until(rg_sim *s, double tau, rg_budget *budget)
 {
+    budget_clear(budget);
     if (s == NULL)
         return RG_ERR_ARG;
     if (s->status != RG_OK)
@@ -267,7 +274,7 @@ int rg_run_until(rg_sim *s, double tau, uint64_t max_collisions)
     if (t_stop < s->now) /* tau == now_tau up to the rounding of the conversion */
         t_stop = s->now;
     int stop;
-    int rc = rg_engine_run(s, t_stop, 0, max_collisions, &stop);
+    int rc = run_budgeted(s, t_stop, 0, budget, &stop);
     if (rc != RG_OK)
         return rc;
     int partial = stop != RG_STOP_TARGET;

@@ -101,7 +101,7 @@ int rg_params_check(const rg_params *params, char *msg, size_t msg_len);
 int rg_create(rg_sim **sim, const rg_params *params);
 void rg_free(rg_sim *sim);
 int rg_equilibrate(rg_sim *sim, rg_budget *budget);
-int rg_run_until(rg_sim *sim, double tau, uint64_t max_collisions);
+int rg_run_until(rg_sim *sim, double tau, rg_budget *budget);
 int rg_observe(const rg_sim *sim, rg_observables *out);
 int rg_get_info(const rg_sim *sim, rg_info *out);
 int rg_get_state(const rg_sim *sim, double *positions, double *velocities, double *angular,

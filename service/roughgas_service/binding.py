@@ -322,15 +322,15 @@ class Simulation:
                               "equilibrate() until it returns True")
         return sim
 
-    def run_until(self, tau: float, max_collisions: int = 0) -> bool:
-        """Advance to reduced time ``tau``; with ``max_collisions > 0`` stop after that many
-        collisions.  Returns True when tau was reached, False when the budget stopped it (call
-        again to go on).  Stopping never perturbs the trajectory: any sequence of calls ending at
-        tau gives bit-identical state."""
-        if max_collisions < 0:
-            raise ValueError(f"max_collisions: must be >= 0, got {max_collisions}")
-        rc = self._check(lib.rg_run_until(self._running(), float(tau), int(max_collisions)))
-        return rc == lib.RG_OK
+    def run_until(self, tau: float, max_events: int = 0, max_collisions: int = 0) -> bool:
+        """Advance to reduced time ``tau`` (rg_run_until) for at most ``max_events`` events
+        (every event counts: collisions, cell crossings, stale predictions, so the call returns
+        within it however cold or dilute the gas) and ``max_collisions`` collisions, 0 = no
+        limit.  Returns True when tau was reached, False when a budget stopped it (call again to
+        go on); ``last_budget`` tells what the call used and why it stopped.  Stopping never
+        perturbs the trajectory: any sequence of calls ending at tau gives bit-identical state."""
+        sim, tau = self._running(), float(tau)
+        return self._budgeted(lambda b: lib.rg_run_until(sim, tau, b), max_events, max_collisions)
 
     def observe(self) -> Observables:
         """The observables at the current time (O(N))."""

@@ -104,15 +104,15 @@ class Plan:
 
 
 class Chunks:
-    """The budgets of a job's kernel calls, adapted after each call so that one lasts about
-    0.8 chunk_s: ``budget`` units (events or collisions) now, never below ``minimum``."""
+    """The event budgets of a job's kernel calls, adapted after each call so that one lasts
+    about 0.8 chunk_s: ``budget`` events now, never below ``minimum``; ``count`` calls so far."""
 
     def __init__(self, initial: int, minimum: int, target_s: float):
         self.budget, self.minimum, self.target_s = int(initial), int(minimum), float(target_s)
         self.count = 0
 
     def adapt(self, ran: int, elapsed: float) -> None:
-        """After a call that processed ``ran`` units in ``elapsed`` seconds."""
+        """After a call that processed ``ran`` events in ``elapsed`` seconds."""
         self.count += 1
         if ran > 0 and elapsed > 1e-4:
             self.budget = int(min(1e12, max(self.minimum, 0.8 * self.target_s * ran / elapsed)))
@@ -132,8 +132,10 @@ class Worker:
     """Claims and runs jobs from ``storage`` until told to stop."""
 
     def __init__(self, storage: Storage, settings: Settings | None = None,
-                 worker_id: str | None = None, initial_budget: int = 20_000,
-                 min_budget: int = 1_000):
+                 worker_id: str | None = None, initial_budget: int = 50_000,
+                 min_budget: int = 2_000):
+        """``initial_budget`` and ``min_budget``: the event budget of a job's first kernel call,
+        and the least one (the budget adapts to about 0.8 chunk_s per call, Chunks)."""
         self.storage = storage
         self.initial_budget, self.min_budget = int(initial_budget), int(min_budget)
         self.settings = settings or get_settings()
@@ -283,15 +285,12 @@ class Worker:
              chunks: Chunks) -> Recorded:
         """From tau = 0 through every stop of the plan in budgeted chunks, recording at each."""
         recorded = Recorded()
-        last = sim.observe()
         for stop in plan.stops:
             while True:
-                before = last.collisions
                 t0 = time.perf_counter()
-                reached = sim.run_until(stop, chunks.budget)
-                elapsed = time.perf_counter() - t0
+                reached = sim.run_until(stop, max_events=chunks.budget)
+                chunks.adapt(sim.last_budget.events, time.perf_counter() - t0)
                 last = sim.observe()
-                chunks.adapt(last.collisions - before, elapsed)
                 self._progress(job.id, last.tau, last.collisions,
                                reached and stop == plan.stops[-1])
                 if reached:

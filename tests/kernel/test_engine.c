@@ -6,6 +6,7 @@
  * them and adds seeds.
  */
 #include <pthread.h>
+#include <time.h>
 
 #include "harness.h"
 #include "internal.h" /* the calendar's bucket width, for the deep-cooling test */
@@ -92,7 +93,7 @@ static void conservation_case(double eps, double mu, double beta0, uint64_t coll
     state a = grab(s, p.n_particles);
     double e0, p0;
     energy_momentum(&a, p.q, &e0, &p0);
-    CHECK(rg_run_until(s, 1e300, collisions) == RG_PARTIAL);
+    CHECK(rg_run_until(s, 1e300, &(rg_budget){.max_collisions = collisions}) == RG_PARTIAL);
     rg_observables o;
     CHECK(rg_observe(s, &o) == RG_OK);
     CHECK(o.collisions == collisions);
@@ -154,7 +155,7 @@ static void overlap_case(uint32_t n, double phi, double eps, double mu, double t
     CHECK(rg_get_info(s, &info) == RG_OK);
     double worst = INFINITY;
     for (double tau = 0.0; tau <= tau_max; tau = tau * 1.37 + 0.013) {
-        CHECK(rg_run_until(s, tau, 0) == RG_OK);
+        CHECK(rg_run_until(s, tau, NULL) == RG_OK);
         state st = grab(s, n);
         CHECK(st.len == 3 * (size_t)n);
         for (size_t k = 0; k < st.len; k++)
@@ -195,7 +196,7 @@ static void test_enskog_frequency(void)
     if (s == NULL)
         return;
     double tau = harness_quick() ? 10.0 : 40.0;
-    CHECK(rg_run_until(s, tau, 0) == RG_OK);
+    CHECK(rg_run_until(s, tau, NULL) == RG_OK);
     rg_observables o;
     CHECK(rg_observe(s, &o) == RG_OK);
     double rate = o.collisions_per_particle / o.tau;
@@ -230,7 +231,7 @@ static void test_haff(void)
         if (s == NULL)
             return;
         for (int k = 0; k < 5; k++) {
-            CHECK(rg_run_until(s, taus[k], 0) == RG_OK);
+            CHECK(rg_run_until(s, taus[k], NULL) == RG_OK);
             rg_observables o;
             CHECK(rg_observe(s, &o) == RG_OK);
             mean[k] += o.T / seeds;
@@ -268,7 +269,7 @@ static void test_deep_cooling(void)
     for (int k = 0; k < 7; k++) {
         uint64_t events = s->events;
         double now = s->now;
-        CHECK(rg_run_until(s, taus[k], 0) == RG_OK);
+        CHECK(rg_run_until(s, taus[k], NULL) == RG_OK);
         rg_observables o;
         CHECK(rg_observe(s, &o) == RG_OK);
         CHECK(o.T < previous);
@@ -304,8 +305,9 @@ static void test_prefetch_changes_nothing(void)
     CHECK(on->prefetch && off->prefetch);
     off->prefetch = 0;
     uint64_t budget = harness_quick() ? 20000 : 100000;
-    CHECK(rg_run_until(on, 1e300, budget) == RG_PARTIAL);
-    CHECK(rg_run_until(off, 1e300, budget) == RG_PARTIAL);
+    rg_budget chunk = {.max_collisions = budget};
+    CHECK(rg_run_until(on, 1e300, &chunk) == RG_PARTIAL);
+    CHECK(rg_run_until(off, 1e300, &chunk) == RG_PARTIAL);
     state a = grab(on, p.n_particles), b = grab(off, p.n_particles);
     CHECK(a.len > 0 && a.len == b.len);
     CHECK(memcmp(a.x, b.x, a.len * sizeof(double)) == 0);
@@ -347,7 +349,7 @@ static void test_constant_beta_ratio(void)
         if (s == NULL)
             return;
         for (double e = 2.0; e <= 3.0 + 1e-9; e += 0.25) {
-            CHECK(rg_run_until(s, pow(10.0, e), 0) == RG_OK);
+            CHECK(rg_run_until(s, pow(10.0, e), NULL) == RG_OK);
             rg_observables o;
             CHECK(rg_observe(s, &o) == RG_OK);
             sum += o.R / o.T;
@@ -377,13 +379,14 @@ static void test_determinism_and_chunking(void)
     CHECK(a != NULL && b != NULL && c != NULL);
     if (a == NULL || b == NULL || c == NULL)
         goto out;
-    CHECK(rg_run_until(a, tau2, 0) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, 0) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, 0) == RG_OK); /* again at the same tau: no-op */
-    CHECK(rg_run_until(b, 20.0, 0) == RG_OK);
-    CHECK(rg_run_until(b, tau2, 0) == RG_OK);
+    CHECK(rg_run_until(a, tau2, NULL) == RG_OK);
+    CHECK(rg_run_until(b, 3.7, NULL) == RG_OK);
+    CHECK(rg_run_until(b, 3.7, NULL) == RG_OK); /* again at the same tau: no-op */
+    CHECK(rg_run_until(b, 20.0, NULL) == RG_OK);
+    CHECK(rg_run_until(b, tau2, NULL) == RG_OK);
     int rc, chunks = 0;
-    while ((rc = rg_run_until(c, tau2, 97)) == RG_PARTIAL)
+    rg_budget chunk = {.max_collisions = 97};
+    while ((rc = rg_run_until(c, tau2, &chunk)) == RG_PARTIAL)
         chunks++;
     CHECK(rc == RG_OK);
     CHECK(chunks > 3);
@@ -407,7 +410,7 @@ static void test_determinism_and_chunking(void)
     rg_sim *d = make(&p);
     CHECK(d != NULL);
     if (d != NULL) {
-        CHECK(rg_run_until(d, tau2, 0) == RG_OK);
+        CHECK(rg_run_until(d, tau2, NULL) == RG_OK);
         rg_observables od;
         CHECK(rg_observe(d, &od) == RG_OK);
         CHECK(od.T != oa.T);
@@ -435,7 +438,7 @@ static void *run_job(void *arg)
     if (j->rc == RG_OK)
         j->rc = rg_equilibrate(s, NULL);
     if (j->rc == RG_OK)
-        j->rc = rg_run_until(s, 30.0, 0);
+        j->rc = rg_run_until(s, 30.0, NULL);
     rg_observables o;
     if (j->rc == RG_OK && rg_observe(s, &o) == RG_OK) {
         j->T = o.T;
@@ -483,7 +486,7 @@ static void test_tc_rule(void)
         CHECK(s != NULL);
         if (s == NULL)
             return;
-        CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
+        CHECK(rg_run_until(s, 20.0, NULL) == RG_OK);
         rg_observables o;
         CHECK(rg_observe(s, &o) == RG_OK);
         /* each particle's first collision after tau = 0 still follows a pre-tau-0 one */
@@ -501,12 +504,81 @@ static void test_tc_rule(void)
     rg_sim *s = make(&p);
     CHECK(s != NULL);
     if (s != NULL) {
-        CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
+        CHECK(rg_run_until(s, 20.0, NULL) == RG_OK);
         rg_observables o;
         CHECK(rg_observe(s, &o) == RG_OK);
         CHECK(o.tc_elastic == 0 && o.collisions > 0);
         rg_free(s);
     }
+}
+
+static double seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/*
+ * Budgets count every event (roughgas.h, rg_budget), and a call returns within its budget where
+ * collisions are rare and cell crossings are not.  The issue's two hangs:
+ * - two spheres at phi = 1e-12 (box 1.0e4 a): a collision needs some 1e7 crossings; each call of
+ *   rg_equilibrate returns after exactly its 10^4 events, RG_STOP_EVENTS, in well under a second;
+ * - rg_run_until(1e300) with 20000 events once T has fallen below 1e-30 (N = 100, eps = 0.5:
+ *   inelastic collapse, then the gas drifts as a whole with the round-off momentum, T ~ 1e-34 and
+ *   crossings outnumber collisions by orders of magnitude): every call returns within its 20000
+ *   events.
+ */
+static void test_budget_counts_every_event(void)
+{
+    rg_params p = base(2, 1e-12, 1);
+    rg_sim *s = NULL;
+    CHECK(rg_create(&s, &p) == RG_OK);
+    for (int k = 0; k < 5 && s != NULL; k++) {
+        rg_budget budget = {.max_events = 10000};
+        double t0 = seconds();
+        CHECK(rg_equilibrate(s, &budget) == RG_PARTIAL);
+        CHECK(seconds() - t0 < 1.0);
+        CHECK(budget.events == 10000 && budget.stop == RG_STOP_EVENTS && budget.collisions < 10);
+    }
+    rg_free(s);
+
+    p = base(100, 0.101, 1);
+    p.eps = 0.5;
+    p.mu = 0.0;
+    p.equilibration = 5.0;
+    s = make(&p);
+    CHECK(s != NULL);
+    if (s == NULL)
+        return;
+    rg_observables o = {.T = 1.0};
+    int calls = 0, cold_calls = 0;
+    uint64_t cold_events = 0, cold_collisions = 0;
+    while (calls < 200 && cold_calls < 40) {
+        rg_budget budget = {.max_events = 20000};
+        double t0 = seconds();
+        int rc = rg_run_until(s, 1e300, &budget);
+        double elapsed = seconds() - t0;
+        calls++;
+        if (rc != RG_PARTIAL || budget.events != 20000 || budget.stop != RG_STOP_EVENTS ||
+            !(elapsed < 1.0)) {
+            fprintf(stderr, "  call %d: rc %d (%s), %llu events, stop %d, %.3f s\n", calls, rc,
+                    rg_errmsg(s), (unsigned long long)budget.events, budget.stop, elapsed);
+            harness_failures_in_test++;
+            break;
+        }
+        if (o.T < 1e-30) {
+            cold_calls++;
+            cold_events += budget.events;
+            cold_collisions += budget.collisions;
+        }
+        CHECK(rg_observe(s, &o) == RG_OK);
+    }
+    printf("  budget: %d calls, T %.3g at tau %.3g; below T = 1e-30: %llu events for %llu "
+           "collisions\n", calls, o.T, o.tau, (unsigned long long)cold_events,
+           (unsigned long long)cold_collisions);
+    CHECK(cold_calls == 40 && cold_collisions * 10 < cold_events);
+    rg_free(s);
 }
 
 int main(void)
@@ -522,5 +594,6 @@ int main(void)
     RUN(test_determinism_and_chunking);
     RUN(test_threads);
     RUN(test_tc_rule);
+    RUN(test_budget_counts_every_event);
     DONE();
 }

@@ -76,7 +76,7 @@ static void every_call_refused(rg_sim *s, int code)
     rg_budget budget = {.max_events = 10};
     CHECK(rg_equilibrate(s, NULL) == code);
     CHECK(rg_equilibrate(s, &budget) == code && budget.events == 0);
-    CHECK(rg_run_until(s, 1.0, 0) == code);
+    CHECK(rg_run_until(s, 1.0, NULL) == code);
     CHECK(rg_observe(s, &o) == code);
     CHECK(rg_get_info(s, &info) == code);
     CHECK(rg_get_state(s, buf, NULL, NULL, 6) == code);
@@ -295,7 +295,7 @@ static void test_valid_edges(void)
         if (rc == RG_OK)
             rc = rg_equilibrate(s, NULL);
         rg_observables o = {0};
-        int rc_run = rc == RG_OK ? rg_run_until(s, 1.0, 0) : rc;
+        int rc_run = rc == RG_OK ? rg_run_until(s, 1.0, NULL) : rc;
         int rc_obs = rc == RG_OK ? rg_observe(s, &o) : rc;
         if (rc != RG_OK || rc_run != RG_OK || rc_obs != RG_OK || !(fabs(o.tau - 1.0) <= 1e-12) ||
             !(o.T > 0.0 && isfinite(o.T)) || !(o.R >= 0.0 && isfinite(o.R)) ||
@@ -330,18 +330,18 @@ static void test_run_and_state(void)
         return;
     CHECK(rg_equilibrate(s, NULL) == RG_OK);
     rg_observables o;
-    CHECK(rg_run_until(s, 0.5, 0) == RG_OK);
-    CHECK(rg_run_until(s, 0.25, 0) == RG_ERR_ARG);
-    CHECK(rg_run_until(s, NAN, 0) == RG_ERR_ARG);
-    CHECK(rg_run_until(s, -INFINITY, 0) == RG_ERR_ARG);
+    CHECK(rg_run_until(s, 0.5, NULL) == RG_OK);
+    CHECK(rg_run_until(s, 0.25, NULL) == RG_ERR_ARG);
+    CHECK(rg_run_until(s, NAN, NULL) == RG_ERR_ARG);
+    CHECK(rg_run_until(s, -INFINITY, NULL) == RG_ERR_ARG);
     CHECK(rg_observe(s, &o) == RG_OK);
     CHECK_CLOSE(o.tau, 0.5, 1e-12);
     CHECK(rg_observe(s, NULL) == RG_ERR_ARG);
-    CHECK(rg_run_until(s, 1.0, 0) == RG_OK);
+    CHECK(rg_run_until(s, 1.0, NULL) == RG_OK);
     CHECK(rg_observe(s, &o) == RG_OK && o.collisions > 0);
     CHECK_CLOSE(o.tau, 1.0, 1e-12);
     uint64_t c0 = o.collisions;
-    CHECK(rg_run_until(s, 1e3, 10) == RG_PARTIAL);
+    CHECK(rg_run_until(s, 1e3, &(rg_budget){.max_collisions = 10}) == RG_PARTIAL);
     CHECK(rg_observe(s, &o) == RG_OK && o.collisions == c0 + 10 && o.tau >= 1.0 && o.tau < 1e3);
 
     rg_info info;
@@ -370,7 +370,7 @@ static void test_run_and_state(void)
     CHECK(inside);
     CHECK_CLOSE(e / 192.0, o.T + o.R, 1e-12); /* T + R = sum (v^2 + I w^2) / (3 N) */
     /* still usable after the errors */
-    CHECK(rg_run_until(s, o.tau + 0.5, 0) == RG_OK);
+    CHECK(rg_run_until(s, o.tau + 0.5, NULL) == RG_OK);
     rg_free(s);
 }
 
@@ -392,9 +392,9 @@ static void test_same_tau_again(void)
         const double taus[] = {0.5, 0.7, 1.0, 1.3};
         for (int k = 0; k < 4; k++) {
             rg_observables o = {0};
-            int rc1 = rg_run_until(s, taus[k], 0);
+            int rc1 = rg_run_until(s, taus[k], NULL);
             int rco = rg_observe(s, &o);
-            int rc2 = rg_run_until(s, taus[k], 0);
+            int rc2 = rg_run_until(s, taus[k], NULL);
             if (rc1 != RG_OK || rco != RG_OK || rc2 != RG_OK) {
                 fprintf(stderr, "  equilibration %g: run to %g: %d, clock reads %.17g, same tau "
                         "again: %d (%s)\n", p.equilibration, taus[k], rc1, o.tau, rc2,
@@ -426,7 +426,7 @@ static void test_lifecycle(void)
     rg_observables o;
     rg_info info;
     double x[192];
-    CHECK(rg_run_until(s, 1.0, 0) == RG_ERR_STATE);
+    CHECK(rg_run_until(s, 1.0, NULL) == RG_ERR_STATE);
     CHECK(strstr(rg_errmsg(s), "rg_equilibrate") != NULL);
     CHECK(rg_observe(s, &o) == RG_ERR_STATE);
     CHECK(rg_get_info(s, &info) == RG_OK && info.n_particles == 64);
@@ -447,7 +447,7 @@ static void test_lifecycle(void)
     budget = (rg_budget){.max_events = 50, .events = 7, .collisions = 7, .stop = 7};
     CHECK(rg_equilibrate(s, &budget) == RG_OK);
     CHECK(budget.events == 0 && budget.collisions == 0 && budget.stop == RG_STOP_TARGET);
-    CHECK(rg_run_until(s, 1.0, 0) == RG_OK);
+    CHECK(rg_run_until(s, 1.0, NULL) == RG_OK);
     rg_free(s);
 
     CHECK(rg_create(&s, &p) == RG_OK);
@@ -459,10 +459,10 @@ static void test_lifecycle(void)
 
     p.equilibration = 0.0;
     CHECK(rg_create(&s, &p) == RG_OK);
-    CHECK(rg_run_until(s, 1.0, 0) == RG_ERR_STATE);
+    CHECK(rg_run_until(s, 1.0, NULL) == RG_ERR_STATE);
     budget = (rg_budget){.max_events = 1};
     CHECK(rg_equilibrate(s, &budget) == RG_OK && budget.events == 0);
-    CHECK(rg_run_until(s, 1.0, 0) == RG_OK);
+    CHECK(rg_run_until(s, 1.0, NULL) == RG_OK);
     rg_free(s);
 }
 

@@ -115,12 +115,12 @@ static int run_case(const rg_params *p, uint64_t chunk, point pts[MAX_TAUS])
 {
     rg_sim *s = NULL;
     int rc = rg_create(&s, p);
-    rg_budget budget = {.max_events = chunk};
+    rg_budget budget = {.max_events = chunk}, run_budget = {.max_collisions = chunk};
     if (rc == RG_OK)
         while ((rc = rg_equilibrate(s, &budget)) == RG_PARTIAL)
             ;
     for (int k = 0; k < MAX_TAUS && rc == RG_OK; k++) {
-        while ((rc = rg_run_until(s, TAUS[k], chunk)) == RG_PARTIAL)
+        while ((rc = rg_run_until(s, TAUS[k], &run_budget)) == RG_PARTIAL)
             ;
         if (rc == RG_OK)
             rc = measure(s, p->n_particles, &pts[k]);

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import pickle
+import time
 from pathlib import Path
 
 import numpy as np
@@ -171,6 +172,35 @@ def test_budgeted_equilibration_is_the_constructor_s():
         Simulation(equilibrate=False, **SMALL).equilibrate(max_events=-1)
 
 
+def test_budgets_count_every_event():
+    """Every budgeted call returns within its event budget (rg_budget), where the old collision
+    budget never ran out: the equilibration of two spheres at phi = 1e-12 (a collision takes
+    some 1e7 cell crossings), and run_until(1e300, 20000) once the gas is colder than T = 1e-30
+    (N = 100, eps = 0.5: T ~ 1e-34, crossings outnumber collisions 100 to 1)."""
+    with Simulation(n_particles=2, volume_fraction=1e-12, equilibrate=False) as sim:
+        for _ in range(3):
+            t0 = time.perf_counter()
+            assert not sim.equilibrate(max_events=10_000)
+            assert time.perf_counter() - t0 < 1.0
+            assert sim.last_budget.events == 10_000 and sim.last_budget.stop == "events"
+    with Simulation(n_particles=100, eps=0.5, mu=0.0, equilibration=5.0, seed=1) as sim:
+        cold = []
+        while len(cold) < 20:
+            t0 = time.perf_counter()
+            assert not sim.run_until(1e300, 20000)
+            assert time.perf_counter() - t0 < 1.0
+            use = sim.last_budget
+            assert use.events == 20000 and use.stop == "events"
+            if sim.observe().T < 1e-30:
+                cold.append(use.collisions)
+        assert sum(cold) * 10 < 20 * 20000
+    with Simulation(**SMALL) as sim:  # a collision budget alone stops at exactly that many
+        assert not sim.run_until(1e3, max_collisions=10)
+        assert sim.last_budget.collisions == 10 and sim.last_budget.stop == "collisions"
+        assert sim.observe().collisions == 10
+        assert sim.run_until(sim.tau) and sim.last_budget.stop == "target"
+
+
 FIXTURE = Path(__file__).parents[1] / "kernel/data/trajectories.txt"
 
 
@@ -214,7 +244,7 @@ def test_trajectories_match_the_stored_fixture(name, chunked):
         while not sim.equilibrate(max_events=41):
             pass
         for tau, *want in points:
-            while not sim.run_until(tau, 53 if chunked else 0):
+            while not sim.run_until(tau, max_collisions=53 if chunked else 0):
                 pass
             o = sim.observe()
             got = [o.T, o.R, o.collisions, o.events, o.sliding, o.sticking, o.floored,
