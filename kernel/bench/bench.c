@@ -58,17 +58,19 @@ static int run(const workload *w)
         rg_sim *sim = NULL;
         double t0 = now_s();
         int rc = rg_create(&sim, &p);
+        if (rc == RG_OK)
+            rc = rg_equilibrate(sim, NULL);
         if (rc != RG_OK) {
-            fprintf(stderr, "%s: rg_create: %s\n", w->name, rg_errmsg(sim));
+            fprintf(stderr, "%s: rg_create, rg_equilibrate: %s\n", w->name, rg_errmsg(sim));
             rg_free(sim);
             return 1;
         }
         double t1 = now_s();
         if (w->per_particle > 0.0) {
             uint64_t budget = (uint64_t)(w->per_particle * w->n / 2.0);
-            rc = rg_run_until(sim, 1e300, budget);
+            rc = rg_run_until(sim, 1e300, &(rg_budget){.max_collisions = budget});
         } else {
-            rc = rg_run_until(sim, w->tau, 0);
+            rc = rg_run_until(sim, w->tau, NULL);
         }
         double t2 = now_s();
         if (rc < 0) {
@@ -78,8 +80,10 @@ static int run(const workload *w)
         }
         rg_observables o;
         rg_info info;
-        rg_observe(sim, &o);
-        rg_get_info(sim, &info);
+        if (rg_observe(sim, &o) != RG_OK || rg_get_info(sim, &info) != RG_OK) {
+            rg_free(sim);
+            return 1;
+        }
         collisions += o.collisions;
         events += o.events;
         setup += t1 - t0;
