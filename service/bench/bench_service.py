@@ -34,7 +34,7 @@ import httpx
 import numpy as np
 
 from roughgas_service.binding import Simulation
-from roughgas_service.worker import sample_times
+from roughgas_service.runner import sample_times
 
 PAPER = {"n_particles": 3250, "volume_fraction": 0.101, "eps": [0.97], "mu": [0.092],
          "beta0": [0.44], "samples": 100, "tau_min": 0.01}

@@ -17,7 +17,8 @@ from roughgas_service.jobs import JobSpec, decode_params
 from roughgas_service.models import SweepRequest
 from roughgas_service.settings import Settings
 from roughgas_service.storage import SQLiteStorage
-from roughgas_service.worker import Worker, sample_times
+from roughgas_service.runner import sample_times
+from roughgas_service.worker import Worker
 
 from support.server import wait_for
 from support.sweeps import LONG, SMALL, post_sweep, wait_job, wait_sweep
