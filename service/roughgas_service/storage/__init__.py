@@ -2,8 +2,8 @@
 
 Two interfaces (typing.Protocol), each with the records it passes (records.py):
 
-- ``JobQueue`` (job_queue.py): claim, renew, complete, fail, release, requeue_expired, changed,
-  heartbeat, remove_worker, close; what a worker or an executor needs;
+- ``JobQueue`` (job_queue.py): claim, renew, complete, fail, release, release_owned,
+  requeue_expired, changed, heartbeat, remove_worker, close; what a worker or an executor needs;
 - ``Catalog`` (catalog.py): create_sweep, get_sweep, list_sweeps, cancel_sweep, list_sweep_jobs,
   get_job, cancel_job, get_curve, get_histograms, get_snapshots, workers_alive, queue_depth,
   schema_version, close; what the API and the reports need.

@@ -7,7 +7,8 @@ and the summary at once; ``fail`` requeues (retryable errors) or fails the job; 
 a job back unchanged on a graceful stop.  ``requeue_expired`` puts a running job whose lease has
 expired back in the queue with attempts + 1, or fails it once attempts reaches the backend's
 maximum (MAX_ATTEMPTS by default) with the last error.  Only the lease owner's renew, complete,
-fail and release count.  ``heartbeat`` and ``remove_worker`` keep the list of live workers that
+fail and release count; ``release_owned`` hands all of one owner's jobs back at once.
+``heartbeat`` and ``remove_worker`` keep the list of live workers that
 /health shows (a backend forgets workers unseen for long); ``changed`` is a cheap hint that
 something may be new, so an idle worker claims only then.
 
@@ -52,6 +53,11 @@ class JobQueue(Protocol):
 
     def release(self, job_id: int, worker_id: str) -> bool:
         """Hand a running job back to the queue unchanged (attempts and all)."""
+
+    def release_owned(self, worker_id: str) -> list[int]:
+        """Hand every running job of worker_id back to the queue unchanged, as ``release``
+        does one (an executor that restarts under a stable id takes back at once what its
+        previous run held); their ids."""
 
     def requeue_expired(self, now: float | None = None) -> int:
         """Requeue (or fail, at the last attempt) every running job whose lease expired before

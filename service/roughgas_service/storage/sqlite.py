@@ -501,6 +501,18 @@ class SQLiteStorage:
             c.execute("UPDATE workers SET job_id = NULL WHERE id = ?", (worker_id,))
         return n == 1
 
+    def release_owned(self, worker_id: str) -> list[int]:
+        now = time.time()
+        with self._write() as c:
+            ids = [r[0] for r in c.execute("SELECT id FROM jobs WHERE state = 'running' AND "
+                                           "lease_owner = ? ORDER BY id", (worker_id,))]
+            c.execute("UPDATE jobs SET state = 'queued', lease_owner = NULL, "
+                      "lease_expires = NULL, progress_tau = 0, progress_collisions = 0, "
+                      "updated_at = ? WHERE state = 'running' AND lease_owner = ?",
+                      (now, worker_id))
+            c.execute("UPDATE workers SET job_id = NULL WHERE id = ?", (worker_id,))
+        return ids
+
     # -- results ------------------------------------------------------------------------
     def get_curve(self, job_id: int) -> dict[str, np.ndarray] | None:
         with self._read() as c:
