@@ -27,8 +27,8 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, PlainSerializer, Wi
 __all__ = ["Float", "State", "TheoryName", "SweepRequest", "StateCounts", "SweepOut",
            "SweepCreatedOut", "SweepPage", "Progress", "JobOut", "JobPage", "TheoryPair",
            "SimulationCurve", "CurveOut", "HistogramOut", "HistogramsOut", "SnapshotOut",
-           "SnapshotsOut", "WorkerOut", "HealthOut", "TheoryCurveOut", "CriticalOut",
-           "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery", "AsymptoteQuery", "CurveQuery",
+           "SnapshotsOut", "WorkerOut", "ExecutorOut", "HealthOut", "TheoryCurveOut",
+           "CriticalOut", "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery", "AsymptoteQuery", "CurveQuery",
            "PhaseDiagramQuery", "Problem", "REQUEST_MODELS", "QUERY_MODELS", "RESPONSE_MODELS",
            "parse_float"]
 
@@ -297,6 +297,22 @@ class WorkerOut(_Out):
     job_id: int | None
 
 
+class ExecutorOut(_Out):
+    """Where the server runs jobs: local worker processes or a Dask cluster (its fields)."""
+    kind: Literal["local", "dask"]
+    dispatcher_alive: bool | None = None
+    dispatcher_id: str | None = None
+    cluster: str | None = None
+    scheduler: str | None = None
+    scheduler_reachable: bool | None = None
+    dashboard: str | None = None
+    workers: int | None = None
+    threads: int | None = None
+    in_flight: int | None = None
+    capacity: int | None = None
+    error: str | None = None
+
+
 class HealthOut(_Out):
     status: Literal["ok"]
     version: str
@@ -307,6 +323,7 @@ class HealthOut(_Out):
     workers: list[WorkerOut]
     queue_depth: int
     jobs: StateCounts
+    executor: ExecutorOut
 
 
 class TheoryCurveOut(_Out):
@@ -360,4 +377,4 @@ QUERY_MODELS: tuple[type[_TheoryQuery], ...] = (CurveQuery, CriticalQuery, Asymp
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
     StateCounts, SweepOut, SweepCreatedOut, SweepPage, Progress, JobOut, JobPage, TheoryPair,
     SimulationCurve, CurveOut, HistogramOut, HistogramsOut, SnapshotOut, SnapshotsOut, WorkerOut,
-    HealthOut, TheoryCurveOut, CriticalOut, AsymptoteOut, PhaseDiagramOut)
+    ExecutorOut, HealthOut, TheoryCurveOut, CriticalOut, AsymptoteOut, PhaseDiagramOut)

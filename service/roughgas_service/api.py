@@ -27,6 +27,7 @@ from fastapi.responses import JSONResponse, Response
 
 from . import __version__, analysis, theory
 from .binding import kernel_build, kernel_version
+from .executors.status import executor_health
 from .models import (ALLOWED, AsymptoteOut, AsymptoteQuery, CriticalOut, CriticalQuery,
                      CurveOut, CurveQuery, FieldProblem, HealthOut, HistogramsOut, JobOut,
                      JobPage, PhaseDiagramOut, PhaseDiagramQuery, SnapshotsOut, SweepCreatedOut,
@@ -250,7 +251,8 @@ def create_app(settings: Settings | None = None, storage: Catalog | None = None)
                 "schema_version": schema, "workers_alive": len(workers),
                 "workers": [{"id": w.id, "pid": w.pid, "host": w.host, "last_seen": w.last_seen,
                              "job_id": w.job_id} for w in workers],
-                "queue_depth": depth.get("queued", 0), "jobs": depth}
+                "queue_depth": depth.get("queued", 0), "jobs": depth,
+                "executor": executor_health(settings)}
 
     # -- sweeps --------------------------------------------------------------------------
     @app.post("/sweeps", status_code=201, response_model=SweepCreatedOut, tags=["sweeps"],

@@ -344,6 +344,23 @@ class WorkerOut(BaseModel):
     job_id: int | None
 
 
+class ExecutorOut(BaseModel):
+    """Where jobs run (executors/status.py); the fields after ``kind`` are the Dask executor's."""
+    kind: Literal["local", "dask"]
+    dispatcher_alive: bool | None = None
+    dispatcher_id: str | None = None
+    cluster: str | None = Field(None, description="the scheduler address given, local or "
+                                "jobqueue:<class>")
+    scheduler: str | None = None
+    scheduler_reachable: bool | None = None
+    dashboard: str | None = Field(None, description="the Dask dashboard")
+    workers: int | None = Field(None, description="Dask workers")
+    threads: int | None = Field(None, description="threads of the Dask workers")
+    in_flight: int | None = Field(None, description="Dask tasks submitted and not finished")
+    capacity: int | None = Field(None, description="tasks in flight at most")
+    error: str | None = Field(None, description="why the scheduler is unreachable")
+
+
 class HealthOut(BaseModel):
     status: Literal["ok"]
     version: str
@@ -354,6 +371,7 @@ class HealthOut(BaseModel):
     workers: list[WorkerOut]
     queue_depth: int = Field(description="jobs queued")
     jobs: StateCounts
+    executor: ExecutorOut
 
 
 # ------------------------------------------------------------------------- theory queries

@@ -7,7 +7,9 @@ Each flag mirrors a setting of settings.Settings and its variable (ROUGHGAS_DB, 
 ROUGHGAS_PORT, ROUGHGAS_WORKERS, ROUGHGAS_LEASE_S, ROUGHGAS_API_TOKEN, the caps ...); a flag wins
 and is written into the environment, so the worker processes see the same configuration.  The default is 127.0.0.1:8000 with one worker per core.
 
-The workers are separate processes (``python -m roughgas_service.worker``).  A supervisor thread
+The workers are separate processes (``python -m roughgas_service.worker``); with
+ROUGHGAS_EXECUTOR=dask one ``roughgas-dispatcher`` process takes their place and runs the jobs on
+a Dask cluster (executors/dispatcher.py).  A supervisor thread
 of this process polls them and restarts any that died (with a back-off when one dies right after
 starting).  On SIGTERM/SIGINT uvicorn stops serving, then every worker gets SIGTERM, hands its job
 back to the queue at its next chunk and exits (SIGKILL after a grace period).  On Linux the
@@ -167,10 +169,15 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
 
-    supervisor = Supervisor(settings.workers,
-                            [sys.executable, "-m", "roughgas_service.worker"])
-    log.info("roughgas-server on http://%s:%d, db %s, %d workers, lease %gs", settings.host,
-             settings.port, settings.db, settings.workers, settings.lease_s)
+    if settings.executor == "dask":  # one dispatcher feeds the Dask cluster (executors/)
+        supervisor = Supervisor(1, [sys.executable, "-m",
+                                    "roughgas_service.executors.dispatcher"])
+    else:
+        supervisor = Supervisor(settings.workers,
+                                [sys.executable, "-m", "roughgas_service.worker"])
+    log.info("roughgas-server on http://%s:%d, db %s, %s executor, %d processes, lease %gs",
+             settings.host, settings.port, settings.db, settings.executor, supervisor.count,
+             settings.lease_s)
     supervisor.start()
     try:
         config = uvicorn.Config(app, host=settings.host, port=settings.port,

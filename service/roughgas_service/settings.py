@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 from functools import lru_cache
+from typing import Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -44,6 +45,31 @@ class Settings(BaseSettings):
                           "(a read; the write lock is taken only when there is work)")
     heartbeat_s: float = Field(2.0, gt=0.0, le=600.0, description="worker heartbeat interval")
     busy_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="SQLite busy timeout")
+    # the executor (executors/): local worker processes, or a Dask cluster fed by a dispatcher
+    executor: Literal["local", "dask"] = Field(
+        "local", description="where jobs run: local (worker processes) or dask (a "
+        "roughgas-dispatcher feeding a Dask cluster)")
+    dask_scheduler: str | None = Field(
+        None, description="address of a running Dask scheduler, e.g. tcp://host:8786")
+    dask_cluster: Literal["local", "jobqueue"] | None = Field(
+        None, description="start a cluster instead of --dask-scheduler: local "
+        "(distributed.LocalCluster) or jobqueue (dask-jobqueue, configured by jobqueue.yaml)")
+    dask_jobqueue: str = Field(
+        "slurm", pattern="^(slurm|pbs|sge|lsf|htcondor|moab|oar|local)$",
+        description="the dask-jobqueue cluster class of --dask-cluster jobqueue (local: its "
+        "stand-in for a batch system)")
+    min_workers: int = Field(0, ge=0, le=100_000,
+                             description="fewest Dask workers of an adaptive jobqueue cluster")
+    max_workers: int = Field(default_factory=lambda: os.cpu_count() or 1, ge=1, le=100_000,
+                             description="most Dask workers of an adaptive jobqueue cluster; "
+                             "the workers of a local cluster")
+    in_flight_factor: float = Field(2.0, ge=1.0, le=100.0,
+                                    description="Dask tasks in flight per thread of the cluster")
+    dispatcher_id: str | None = Field(
+        None, max_length=200, description="the dispatcher's lease owner id, stable across "
+        "restarts (default dispatcher@HOST)")
+    dask_timeout_s: float = Field(5.0, gt=0.0, le=600.0,
+                                  description="timeout of a connection to the Dask scheduler")
 
 
 @lru_cache(maxsize=1)
