@@ -144,6 +144,7 @@ bench: $(BUILD)/rg-bench venv
 	$(BUILD)/rg-bench
 	$(VPY) service/bench/bench_theory.py
 	$(VPY) service/bench/bench_service.py
+	$(VPY) service/bench/bench_dask.py
 
 validate: $(CTESTS) venv
 	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)

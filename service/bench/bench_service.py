@@ -47,10 +47,13 @@ def free_port() -> int:
 
 
 class Server:
-    def __init__(self, workers: int, folder: str):
+    """A roughgas-server subprocess with ``workers`` workers (or the dispatcher, with
+    ROUGHGAS_EXECUTOR=dask in ``env``), up when that many are alive."""
+
+    def __init__(self, workers: int, folder: str, env: dict[str, str] | None = None):
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
-        env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")}
+        env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")} | (env or {})
         env["ROUGHGAS_LOG_LEVEL"] = "warning"
         self.log = open(Path(folder) / f"server-{self.port}.log", "wb")
         self.proc = subprocess.Popen(

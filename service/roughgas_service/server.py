@@ -27,6 +27,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
 log = logging.getLogger("roughgas.server")
 
@@ -43,6 +44,20 @@ def die_with_parent(parent_pid: int) -> None:
         return
     if os.getppid() != parent_pid:
         os.kill(os.getpid(), signal.SIGTERM)
+
+
+def stop_on_signals(target: Any) -> None:
+    """SIGTERM and SIGINT set ``target.stop_requested`` (a worker or a dispatcher then stops at
+    its next chunk or round); a process started by roughgas-server (ROUGHGAS_PARENT_PID) also
+    gets SIGTERM when the server dies, however it dies."""
+    def stop(signum, frame):  # noqa: ARG001
+        target.stop_requested = True
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    parent = os.environ.get("ROUGHGAS_PARENT_PID")
+    if parent:
+        die_with_parent(int(parent))
 
 
 class Supervisor:
@@ -158,6 +173,9 @@ def main(argv: list[str] | None = None) -> int:
 
     get_settings.cache_clear()
     settings = get_settings()
+    if settings.executor == "dask":  # a clear error now, not a dispatcher restarting for ever
+        from .executors.cluster import ClusterSource
+        ClusterSource(settings)
     storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)  # migrates
     app = create_app(settings, storage)
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import signal
 import socket
 import sys
 import time
@@ -35,6 +34,7 @@ from concurrent.futures import ThreadPoolExecutor
 from .binding import KernelError, kernel_version
 from .jobs import decode_params
 from .runner import Stopped, execute
+from .server import stop_on_signals
 from .settings import Settings, get_settings
 from .storage import JobQueue, JobRecord, JobResult, SQLiteStorage
 
@@ -196,16 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         settings = settings.model_copy(update=overrides)
     storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
     worker = Worker(storage, settings, args.id)
-
-    def stop(signum, frame):  # noqa: ARG001
-        worker.stop_requested = True
-
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
-    parent = os.environ.get("ROUGHGAS_PARENT_PID")
-    if parent:  # started by roughgas-server: stop when it dies, however it dies
-        from .server import die_with_parent
-        die_with_parent(int(parent))
+    stop_on_signals(worker)
     log.info("worker %s on %s (kernel %s, lease %gs)", worker.id, settings.db,
              worker.kernel_version, settings.lease_s)
     worker.run_forever(max_jobs=args.max_jobs, idle_exit_s=args.idle_exit)

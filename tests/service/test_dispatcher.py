@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import signal
 import sqlite3
+import threading
 import time
 
 import numpy as np
@@ -19,7 +20,7 @@ from roughgas_service.executors.dispatcher import Dispatcher
 from roughgas_service.executors.status import DispatcherLock
 from roughgas_service.executors.task import (KernelVersionMismatch, TaskSpec, cancel_event_name,
                                              run_task, task_key)
-from roughgas_service.jobs import decode_params
+from roughgas_service.jobs import JobSpec, decode_params
 from roughgas_service.models import SweepRequest
 from roughgas_service.runner import execute
 from roughgas_service.settings import Settings
@@ -28,7 +29,8 @@ from roughgas_service.storage import JobQueue, SQLiteStorage
 from support.dask_cluster import DaskCluster, dask_env, wait_dask_health
 from support.interfaces import Only
 from support.server import free_port, wait_for
-from support.sweeps import LONG, SMALL, TOKEN, post_sweep, wait_job, wait_sweep
+from support.sweeps import (LONG, SMALL, TOKEN, post_and_wait_mid_sweep, post_sweep, wait_job,
+                            wait_sweep)
 
 #: a job of a few seconds that records everything (curves, histograms, snapshots)
 RECORDING = dict(SMALL, eps=[0.9, 0.7], mu=[0.1], beta0=[0.5], histogram_taus=[1.0, 50.0],
@@ -178,11 +180,7 @@ def test_jobs_in_flight_finish_once_after_a_restart(dask_server, tmp_path, how):
     body = dict(LONG, eps=[0.999, 0.9985, 0.998, 0.9975], tau_max=LONG["tau_max"] / 5)
     srv = dask_server(db=db)
     with srv.client() as c:
-        out = post_sweep(c, body)
-        sid, ids = out["sweep"]["id"], out["job_ids"]
-        wait_for(lambda: (lambda s: s["counts"]["done"] >= 1 and s["counts"]["running"] >= 1)(
-            c.get(f"/sweeps/{sid}").json()), 120, what="one job done, one running")
-        before = {j["id"]: j for j in c.get(f"/sweeps/{sid}/jobs").json()["items"]}
+        sid, ids, before = post_and_wait_mid_sweep(c, body)
         dispatcher = srv.health()["workers"][0]["pid"]
     if how == "kill9_dispatcher":
         os.kill(dispatcher, signal.SIGKILL)
@@ -236,21 +234,53 @@ def test_scheduler_away_jobs_stay_queued_and_resume_when_it_is_back(make_server,
         cl.stop()
 
 
-def test_the_dispatcher_needs_a_job_queue_alone(cluster, tmp_path):
-    """In this process, through the JobQueue interface only (support/interfaces.Only)."""
-    store = SQLiteStorage(tmp_path / "q.db")
-    req = SweepRequest(**dict(SMALL, eps=[0.5, 0.6, 0.7]))
-    created = store.create_sweep({}, 1, 0, req.expand(Settings(), kernel_version()))
+def in_process(store, cluster, tmp_path, dispatcher_id="d1") -> Dispatcher:
+    """A dispatcher in this process that sees storage through the JobQueue interface only
+    (support/interfaces.Only)."""
     settings = Settings(db=str(tmp_path / "q.db"), executor="dask",
                         dask_scheduler=cluster.address, poll_s=0.01)
-    dispatcher = Dispatcher(Only(store, JobQueue), settings, ClusterSource(settings), "d1")
-    assert dispatcher.run_forever(idle_exit_s=0.5) == 3
-    for jid in created.job_ids:
+    return Dispatcher(Only(store, JobQueue), settings, ClusterSource(settings), dispatcher_id)
+
+
+def test_the_dispatcher_needs_a_job_queue_alone_and_a_kernel_error_fails_at_once(cluster,
+                                                                                 tmp_path):
+    store = SQLiteStorage(tmp_path / "q.db")
+    specs = SweepRequest(**dict(SMALL, eps=[0.5, 0.6, 0.7])).expand(Settings(), kernel_version())
+    bad = SweepRequest(**SMALL).points()[0]
+    bad["volume_fraction"] = 0.5  # beyond phi_max(300): only the kernel knows
+    created = store.create_sweep({}, 1, 0, specs + [JobSpec(bad, 1, kernel_version())])
+    assert in_process(store, cluster, tmp_path).run_forever(idle_exit_s=0.5) == 3
+    for jid in created.job_ids[:3]:
         job = store.get_job(jid)
         assert job.state == "done" and job.summary["run"]["executor"] == "dask"
         np.testing.assert_array_equal(store.get_curve(jid)["T"],
                                       reference({"params": job.params, "seed": job.seed})["T"])
+    failed = store.get_job(created.job_ids[3])
+    assert failed.state == "failed" and failed.attempts == 1  # not retried
+    assert failed.error.startswith("kernel error: ") and "volume_fraction: must be in (0, " \
+        in failed.error
     assert store.workers_alive(60) == []  # deregistered
+    store.close()
+
+
+def test_a_stopped_dispatcher_hands_its_jobs_back_and_a_new_one_finishes_them(cluster,
+                                                                              tmp_path):
+    store = SQLiteStorage(tmp_path / "q.db")
+    req = SweepRequest(**dict(LONG, tau_max=LONG["tau_max"] / 5))
+    jid = store.create_sweep({}, 1, 0, req.expand(Settings(), kernel_version())).job_ids[0]
+    first = in_process(store, cluster, tmp_path)
+    thread = threading.Thread(target=first.run_forever)
+    thread.start()
+    try:
+        wait_for(lambda: store.get_job(jid).progress_tau > 1.0, 60, what="progress")
+    finally:
+        first.stop_requested = True  # as SIGTERM does
+        thread.join(30)
+    job = store.get_job(jid)
+    assert (job.state, job.attempts, job.lease_owner) == ("queued", 0, None)
+    assert in_process(store, cluster, tmp_path).run_forever(idle_exit_s=0.5) == 1
+    job = store.get_job(jid)
+    assert (job.state, job.attempts) == ("done", 0)
     store.close()
 
 

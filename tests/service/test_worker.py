@@ -21,7 +21,8 @@ from roughgas_service.runner import sample_times
 from roughgas_service.worker import Worker
 
 from support.server import wait_for
-from support.sweeps import LONG, SMALL, post_sweep, wait_job, wait_sweep
+from support.sweeps import (LONG, SMALL, post_and_wait_mid_sweep, post_sweep, wait_job,
+                            wait_sweep)
 
 
 @pytest.fixture
@@ -262,11 +263,7 @@ def test_server_stop_and_restart_mid_sweep_loses_nothing(make_server, tmp_path, 
     lease = 2.0 if how == "kill9_all" else 30.0
     srv = make_server(db=db, workers=2, lease_s=lease).start()
     with srv.client() as c:
-        out = post_sweep(c, body)
-        sid, ids = out["sweep"]["id"], out["job_ids"]
-        wait_for(lambda: (lambda s: s["counts"]["done"] >= 1 and s["counts"]["running"] >= 1)(
-            c.get(f"/sweeps/{sid}").json()), 120, what="one job done, one running")
-        before = {j["id"]: j for j in c.get(f"/sweeps/{sid}/jobs").json()["items"]}
+        sid, ids, before = post_and_wait_mid_sweep(c, body)
         workers = srv.worker_pids()
     if how == "sigterm":
         assert srv.stop(signal.SIGTERM, timeout=30) == 0

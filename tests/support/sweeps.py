@@ -36,3 +36,14 @@ def wait_job(c: httpx.Client, job_id: int, pred: Callable[[dict], bool], timeout
              what: str = "job condition") -> dict[str, Any]:
     return wait_for(lambda: (lambda j: j if pred(j) else None)(c.get(f"/jobs/{job_id}").json()),
                     timeout, 0.05, what)
+
+
+def post_and_wait_mid_sweep(c: httpx.Client, body: dict[str, Any]
+                            ) -> tuple[int, list[int], dict[int, dict[str, Any]]]:
+    """Post a sweep and wait until one of its jobs is done and another running: the sweep id,
+    its job ids and its jobs then (by id)."""
+    out = post_sweep(c, body)
+    sid = out["sweep"]["id"]
+    wait_for(lambda: (lambda s: s["counts"]["done"] >= 1 and s["counts"]["running"] >= 1)(
+        c.get(f"/sweeps/{sid}").json()), 120, what="one job done, one running")
+    return sid, out["job_ids"], {j["id"]: j for j in c.get(f"/sweeps/{sid}/jobs").json()["items"]}

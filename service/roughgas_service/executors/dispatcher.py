@@ -43,7 +43,6 @@ import logging
 import math
 import os
 import queue as queues
-import signal
 import socket
 import sys
 import threading
@@ -52,6 +51,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..binding import KernelError, kernel_version
+from ..errors import InputError
+from ..server import stop_on_signals
 from ..settings import Settings
 from ..storage import JobQueue, JobRecord, SQLiteStorage, StorageUnavailable
 from ..storage.job_queue import MAX_ATTEMPTS
@@ -403,43 +404,47 @@ class Dispatcher:
             log.exception("could not write %s", self._status_path)
 
 
-def main(argv: list[str] | None = None) -> int:
+#: roughgas-dispatcher's flags: (flag, setting, type); the rest comes from ROUGHGAS_ variables
+FLAGS = (("--db", "db", str), ("--dask-scheduler", "dask_scheduler", str),
+         ("--dask-cluster", "dask_cluster", str), ("--dask-jobqueue", "dask_jobqueue", str),
+         ("--min-workers", "min_workers", int), ("--max-workers", "max_workers", int),
+         ("--in-flight-factor", "in_flight_factor", float), ("--lease-s", "lease_s", float),
+         ("--id", "dispatcher_id", str))
+
+
+def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, Settings]:
     parser = argparse.ArgumentParser(prog="roughgas-dispatcher",
                                      description=__doc__.split("\n")[0])
-    for flag, name, kind in (("--db", "db", str), ("--dask-scheduler", "dask_scheduler", str),
-                             ("--dask-cluster", "dask_cluster", str),
-                             ("--dask-jobqueue", "dask_jobqueue", str),
-                             ("--min-workers", "min_workers", int),
-                             ("--max-workers", "max_workers", int),
-                             ("--lease-s", "lease_s", float), ("--id", "dispatcher_id", str)):
-        field = Settings.model_fields[name]
+    for flag, name, kind in FLAGS:
+        description = Settings.model_fields[name].description
         parser.add_argument(flag, dest=name, type=kind,
-                            help=f"{field.description} (ROUGHGAS_{name.upper()})")
+                            help=f"{description} (ROUGHGAS_{name.upper()})")
     parser.add_argument("--idle-exit", type=float, metavar="S",
-                        help="exit when the queue has been empty for S seconds")
+                        help="exit when the queue and the cluster have been idle for S seconds")
     parser.add_argument("--log-level", default=os.environ.get("ROUGHGAS_LOG_LEVEL", "INFO"))
     args = parser.parse_args(argv)
+    overrides = {name: getattr(args, name) for _, name, _ in FLAGS
+                 if getattr(args, name) is not None}
+    return args, Settings(**overrides)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, settings = parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
                         format="%(asctime)s %(name)s[%(process)d] %(levelname)s %(message)s")
-    overrides = {k: v for k, v in vars(args).items()
-                 if k in Settings.model_fields and v is not None}
-    settings = Settings(**overrides)
     lock = DispatcherLock(settings.db)
-    lock.acquire()
+    try:
+        source = ClusterSource(settings)
+        lock.acquire()
+    except (InputError, RuntimeError) as exc:
+        allowed = getattr(exc, "allowed", None)
+        log.error("%s%s", exc, f" (allowed: {allowed})" if allowed else "")
+        return 2
     storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
-    dispatcher = Dispatcher(storage, settings, ClusterSource(settings))
-
-    def stop(signum, frame):  # noqa: ARG001
-        dispatcher.stop_requested = True
-
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
-    parent = os.environ.get("ROUGHGAS_PARENT_PID")
-    if parent:  # started by roughgas-server: stop when it dies, however it dies
-        from ..server import die_with_parent
-        die_with_parent(int(parent))
+    dispatcher = Dispatcher(storage, settings, source)
+    stop_on_signals(dispatcher)
     log.info("dispatcher %s on %s: Dask cluster %s, kernel %s, lease %gs", dispatcher.id,
-             settings.db, dispatcher.source.name, dispatcher.kernel_version, settings.lease_s)
+             settings.db, source.name, dispatcher.kernel_version, settings.lease_s)
     try:
         dispatcher.run_forever(idle_exit_s=args.idle_exit)
     finally:
