@@ -95,31 +95,61 @@ typedef struct rg_budget {
 /* How a collision that falls under the t_c rule is made elastic (see rg_params.t_c). */
 enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
 
-/* Largest number of particles a handle accepts (indices are 32-bit). */
-#define RG_MAX_PARTICLES 268435456u
+/* The fixed bounds of the parameter ranges below. */
+#define RG_MAX_PARTICLES 268435456u /* indices are 32-bit                                */
+#define RG_MAX_BOX 2048.0           /* largest box edge L, units of a                    */
+#define RG_MIN_Q 1e-3
+#define RG_MAX_Q (2.0 / 3.0)        /* a thin spherical shell                            */
+#define RG_MAX_COHESION 1e6
+#define RG_MAX_T_C 1e6
+#define RG_MAX_EQUILIBRATION 1e6
+#define RG_MAX_SEED 4294967295u     /* mt19937 is seeded with 32 bits                    */
 
 /*
- * Simulation parameters.  Fill with rg_params_default() and change what you need.
+ * Simulation parameters.  Fill with rg_params_default() and change what you need.  Every value
+ * in these ranges gives finite numbers throughout (no overflow, no NaN); rg_params_check refuses
+ * every other value, NaN and infinities included (but mu = inf).
  *
- *   n_particles      N, number of spheres, [2, RG_MAX_PARTICLES]                     (3250)
- *   volume_fraction  phi = (pi/6) N / V, (0, phi_max(N)] where phi_max is the largest
- *                    value for which the initial simple-cubic lattice (the smallest with
- *                    >= N sites) keeps the spheres apart and the box edge is >= 3 a   (0.101)
- *   q                4 I/(m a^2), (0, 1]; 0.4 for homogeneous spheres                   (0.4)
+ *   n_particles      N, number of spheres, [2, RG_MAX_PARTICLES = 2^28] (and what the
+ *                    machine's memory holds: rg_create)                                  (3250)
+ *   volume_fraction  phi = (pi/6) N / V, [phi_min(N), phi_max(N)] (rg_volume_fraction_range):
+ *                    phi_min = pi N / (6 RG_MAX_BOX^3), a box edge of at most 2048 a
+ *                    (twice the largest cell grid, 1024 cells per side, the 10-bit packed
+ *                    cell coordinates: a cell is never wider than 2 a where the grid is at
+ *                    its limit; positions keep a round-off of 2^-41 a, far below the 1e-9 a
+ *                    overlap tolerance; and a dilute gas's cell crossings per collision stay
+ *                    bounded); phi_max the largest value for which the initial simple-cubic
+ *                    lattice (the smallest with >= N sites) keeps the spheres apart and the
+ *                    box edge is >= 3 a                                                 (0.101)
+ *   q                4 I/(m a^2), [RG_MIN_Q = 0.001, RG_MAX_Q = 2/3]: 0.4 for a homogeneous
+ *                    sphere, 2/3 for a thin shell, the most a sphere's mass can be spread
+ *                    out; below 0.001 the rotational energy (of order q) is negligible and
+ *                    the folded constants ((1 + q)/q) lose their meaning                 (0.4)
  *   eps              normal restitution, [0, 1]                                          (0.97)
- *   mu               Coulomb friction coefficient, [0, inf]; INFINITY = constant beta0   (0.092)
+ *   mu               Coulomb friction coefficient, [0, inf]; INFINITY = constant beta0; a
+ *                    finite mu so large that the Coulomb slope overflows is that limit  (0.092)
  *   beta0            tangential restitution of sticking contacts, (-1, 1]               (0.44)
  *   beta_min         roughness floor, beta(gamma) >= beta_min, [-1, beta0]; -1 = off     (-1)
- *   cohesion         C = F0 a c^(-4/5)/m >= 0 in units of velocity^(6/5); 0 = off; see the
- *                    cohesion-modified Coulomb law in collide.c (paper section 4)        (0)
- *   t_c              the t_c model against inelastic collapse, in units of tau, [0, inf):
- *                    a collision is elastic (eps = 1, beta = -1 or +1 by tc_mode) when
- *                    either partner's previous collision is less than t_c ago        (1e-5)
+ *   cohesion         C = F0 a c^(-4/5)/m in units of velocity^(6/5), [0, RG_MAX_COHESION =
+ *                    1e6]; 0 = off; see the cohesion-modified Coulomb law in collide.h
+ *                    (paper section 4)                                                     (0)
+ *   t_c              the t_c model against inelastic collapse, in units of tau,
+ *                    [0, RG_MAX_T_C = 1e6]: a collision is elastic (eps = 1, beta = -1 or +1
+ *                    by tc_mode) when either partner's previous collision is less than t_c
+ *                    ago; 0 = off                                                       (1e-5)
  *   tc_mode          RG_TC_SMOOTH (beta = -1) or RG_TC_ROUGH (beta = +1)          (SMOOTH)
  *   equilibration    collisions per particle of smooth elastic equilibration before
- *                    tau = 0 (rg_equilibrate), [0, 1e6]                                  (200)
- *   seed             seed of the GSL mt19937 generator, [0, 2^32 - 1] (mt19937 takes 32 bits;
- *                    GSL replaces 0 by its default seed 4357)                              (1)
+ *                    tau = 0 (rg_equilibrate), [0, RG_MAX_EQUILIBRATION = 1e6]           (200)
+ *   seed             seed of the GSL mt19937 generator, [0, RG_MAX_SEED = 2^32 - 1]
+ *                    (GSL replaces 0 by its default seed 4357)                             (1)
+ *
+ * Parameter errors.  Every RG_ERR_PARAM detail text (rg_params_check's and rg_collide's msg,
+ * rg_errmsg after rg_create) reads
+ *     <field>: must be in <allowed>[ <qualification>], got <value>[; <reason>]
+ * where <field> is the rg_params field and <allowed> its range given the other fields, an
+ * interval "[a, b]", "(a, b]" or a set "{a, b}", e.g.
+ *     volume_fraction: must be in [1.2191e-10, 0.0387849] for n_particles = 2, got 0.5; ...
+ * Numbers in <allowed> are rounded inwards: each one shown is itself accepted.
  */
 typedef struct rg_params {
     uint32_t n_particles;
@@ -184,9 +214,17 @@ void rg_params_default(rg_params *params);
 /*
  * Check every field of *params.  Returns RG_OK, or RG_ERR_PARAM for the first invalid field with a
  * message naming the field and its allowed range written to msg (NUL-terminated, truncated to
- * msg_len bytes; msg may be NULL when msg_len is 0).  RG_ERR_ARG if params is NULL.
+ * msg_len bytes; msg may be NULL when msg_len is 0; the form is stated above the struct).
+ * RG_ERR_ARG if params is NULL.
  */
 RG_NODISCARD int rg_params_check(const rg_params *params, char *msg, size_t msg_len);
+
+/*
+ * The volume fractions allowed for n_particles, exactly as rg_params_check applies them:
+ * [*min, *max] = [phi_min(N), phi_max(N)] (see rg_params).  Returns RG_OK, RG_ERR_PARAM when
+ * n_particles is out of [2, RG_MAX_PARTICLES] (then *min and *max are NaN), RG_ERR_ARG (NULL).
+ */
+RG_NODISCARD int rg_volume_fraction_range(uint32_t n_particles, double *min, double *max);
 
 /*
  * Create a simulation: validate params, allocate, place the spheres on the lattice and draw

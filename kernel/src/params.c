@@ -5,6 +5,7 @@
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 
 #include "internal.h"
 
@@ -59,12 +60,31 @@ double rg_phi_max(uint32_t n)
     return RG_PI * (double)n / (6.0 * k_eff * k_eff * k_eff);
 }
 
+/* The smallest volume fraction for n spheres: the box edge L <= RG_MAX_BOX (roughgas.h). */
+static double phi_min(uint32_t n)
+{
+    return RG_PI * (double)n / (6.0 * RG_MAX_BOX * RG_MAX_BOX * RG_MAX_BOX);
+}
+
+static int valid_n(uint32_t n) { return n >= 2 && n <= RG_MAX_PARTICLES; }
+
+int rg_volume_fraction_range(uint32_t n, double *min, double *max)
+{
+    if (min == NULL || max == NULL)
+        return RG_ERR_ARG;
+    int ok = valid_n(n);
+    *min = ok ? phi_min(n) : NAN;
+    *max = ok ? rg_phi_max(n) : NAN;
+    return ok ? RG_OK : RG_ERR_PARAM;
+}
+
 static int bad(char *msg, size_t len, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
 
+/* Write the detail text (the form of roughgas.h: "<field>: must be in <allowed>..., got ..."). */
 static int bad(char *msg, size_t len, const char *fmt, ...)
 {
     if (msg != NULL && len > 0) {
@@ -76,23 +96,52 @@ static int bad(char *msg, size_t len, const char *fmt, ...)
     return RG_ERR_PARAM;
 }
 
+/*
+ * x with 6 significant digits into buf, rounded towards the inside of the range it bounds (up
+ * for a lower bound, down for an upper one), so that the number shown is itself accepted.
+ * Rounding moves a value by at most 5e-6 of itself, so one step of that size inwards suffices.
+ */
+static const char *inward(char buf[32], double x, int lower)
+{
+    snprintf(buf, 32, "%.6g", x);
+    double shown = strtod(buf, NULL);
+    if (lower ? shown < x : shown > x)
+        snprintf(buf, 32, "%.6g", x * (lower ? 1.0 + 5e-6 : 1.0 - 5e-6));
+    return buf;
+}
+
 /* The fields the collision rule uses: eps, mu, beta0, beta_min, cohesion, q. */
 int rg_check_rule_params(const rg_params *p, char *msg, size_t len)
 {
-    if (!(p->q > 0.0 && p->q <= 1.0))
-        return bad(msg, len, "q: must be in (0, 1], got %g", p->q);
+    if (!(p->q >= RG_MIN_Q && p->q <= RG_MAX_Q))
+        return bad(msg, len, "q: must be in [0.001, 2/3], got %g; q = 4 I/(m a^2) is 0.4 for a "
+                   "homogeneous sphere and 2/3 for a thin shell", p->q);
     if (!(p->eps >= 0.0 && p->eps <= 1.0))
         return bad(msg, len, "eps: must be in [0, 1], got %g", p->eps);
     if (!(p->mu >= 0.0)) /* +inf allowed */
-        return bad(msg, len, "mu: must be in [0, inf], got %g", p->mu);
+        return bad(msg, len, "mu: must be in [0, inf], got %g; inf means beta = beta0 always",
+                   p->mu);
     if (!(p->beta0 > -1.0 && p->beta0 <= 1.0))
         return bad(msg, len, "beta0: must be in (-1, 1], got %g", p->beta0);
     if (!(p->beta_min >= -1.0 && p->beta_min <= p->beta0))
-        return bad(msg, len, "beta_min: must be in [-1, beta0] = [-1, %g], got %g", p->beta0,
-                   p->beta_min);
-    if (!(p->cohesion >= 0.0 && isfinite(p->cohesion)))
-        return bad(msg, len, "cohesion: must be finite and >= 0, got %g", p->cohesion);
+        return bad(msg, len, "beta_min: must be in [-1, %.15g] (that is [-1, beta0]), got %.15g",
+                   p->beta0, p->beta_min);
+    if (!(p->cohesion >= 0.0 && p->cohesion <= RG_MAX_COHESION))
+        return bad(msg, len, "cohesion: must be in [0, 1e6], got %g", p->cohesion);
     return RG_OK;
+}
+
+static int check_volume_fraction(const rg_params *p, char *msg, size_t len)
+{
+    double lo = phi_min(p->n_particles), hi = rg_phi_max(p->n_particles);
+    if (p->volume_fraction >= lo && p->volume_fraction <= hi)
+        return RG_OK;
+    char a[32], b[32];
+    return bad(msg, len,
+               "volume_fraction: must be in [%s, %s] for n_particles = %u, got %g; the box edge "
+               "(pi N/(6 phi))^(1/3) must lie in [3 a, %g a] and the initial lattice must keep "
+               "the spheres apart", inward(a, lo, 1), inward(b, hi, 0), p->n_particles,
+               p->volume_fraction, RG_MAX_BOX);
 }
 
 int rg_params_check(const rg_params *p, char *msg, size_t len)
@@ -104,27 +153,24 @@ int rg_params_check(const rg_params *p, char *msg, size_t len)
             snprintf(msg, len, "params: NULL");
         return RG_ERR_ARG;
     }
-    if (p->n_particles < 2 || p->n_particles > RG_MAX_PARTICLES)
+    if (!valid_n(p->n_particles))
         return bad(msg, len, "n_particles: must be in [2, %u], got %u", RG_MAX_PARTICLES,
                    p->n_particles);
-    double phi_max = rg_phi_max(p->n_particles);
-    if (!(p->volume_fraction > 0.0 && p->volume_fraction <= phi_max))
-        return bad(msg, len,
-                   "volume_fraction: must be in (0, %.6g] for n_particles = %u (the initial "
-                   "lattice must keep the spheres apart and the box edge must be >= 3 a), got %g",
-                   phi_max, p->n_particles, p->volume_fraction);
-    int rc = rg_check_rule_params(p, msg, len);
+    int rc = check_volume_fraction(p, msg, len);
     if (rc != RG_OK)
         return rc;
-    if (!(p->t_c >= 0.0 && isfinite(p->t_c)))
-        return bad(msg, len, "t_c: must be finite and >= 0, got %g", p->t_c);
+    rc = rg_check_rule_params(p, msg, len);
+    if (rc != RG_OK)
+        return rc;
+    if (!(p->t_c >= 0.0 && p->t_c <= RG_MAX_T_C))
+        return bad(msg, len, "t_c: must be in [0, 1e6], got %g", p->t_c);
     if (p->tc_mode != RG_TC_SMOOTH && p->tc_mode != RG_TC_ROUGH)
-        return bad(msg, len, "tc_mode: must be %d (smooth) or %d (rough), got %d", RG_TC_SMOOTH,
-                   RG_TC_ROUGH, p->tc_mode);
-    if (p->seed > UINT32_MAX)
-        return bad(msg, len, "seed: must be in [0, 4294967295] (mt19937 is seeded with 32 bits), "
-                   "got %llu", (unsigned long long)p->seed);
-    if (!(p->equilibration >= 0.0 && p->equilibration <= 1e6))
+        return bad(msg, len, "tc_mode: must be in {%d, %d} (%d = smooth, %d = rough), got %d",
+                   RG_TC_SMOOTH, RG_TC_ROUGH, RG_TC_SMOOTH, RG_TC_ROUGH, p->tc_mode);
+    if (p->seed > RG_MAX_SEED)
+        return bad(msg, len, "seed: must be in [0, %u], got %llu; mt19937 is seeded with 32 bits",
+                   RG_MAX_SEED, (unsigned long long)p->seed);
+    if (!(p->equilibration >= 0.0 && p->equilibration <= RG_MAX_EQUILIBRATION))
         return bad(msg, len, "equilibration: must be in [0, 1e6] collisions per particle, got %g",
                    p->equilibration);
     return RG_OK;

@@ -102,9 +102,10 @@ static int check_memory(rg_sim *s, const rg_params *p)
         return RG_OK;
     double n_max = floor(0.9 * physical / (need / (double)p->n_particles));
     return rg_fail(s, RG_ERR_PARAM,
-                   "n_particles: %u particles need %.3g GiB, more than 90 %% of this machine's "
-                   "%.3g GiB; must be in [2, about %.0f] here",
-                   p->n_particles, need / 1073741824.0, physical / 1073741824.0, n_max);
+                   "n_particles: must be in [2, about %.0f] on this machine, got %u; %u particles "
+                   "need %.3g GiB, more than 90 %% of its %.3g GiB",
+                   n_max, p->n_particles, p->n_particles, need / 1073741824.0,
+                   physical / 1073741824.0);
 }
 
 static int allocate(rg_sim *s)

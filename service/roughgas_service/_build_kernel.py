@@ -34,6 +34,13 @@ REPO = HERE.parent.parent
 
 CDEF = r"""
 #define RG_MAX_PARTICLES ...
+#define RG_MAX_SEED ...
+static const double RG_MAX_BOX;
+static const double RG_MIN_Q;
+static const double RG_MAX_Q;
+static const double RG_MAX_COHESION;
+static const double RG_MAX_T_C;
+static const double RG_MAX_EQUILIBRATION;
 enum {
     RG_OK = 0, RG_PARTIAL = 1, RG_ERR_PARAM = -1, RG_ERR_NOMEM = -2, RG_ERR_ARG = -3,
     RG_ERR_BUFFER = -4, RG_ERR_STATE = -5, RG_ERR_NUMERIC = -6
@@ -98,6 +105,7 @@ typedef struct rg_sim rg_sim;
 
 void rg_params_default(rg_params *params);
 int rg_params_check(const rg_params *params, char *msg, size_t msg_len);
+int rg_volume_fraction_range(uint32_t n_particles, double *min, double *max);
 int rg_create(rg_sim **sim, const rg_params *params);
 void rg_free(rg_sim *sim);
 int rg_equilibrate(rg_sim *sim, rg_budget *budget);

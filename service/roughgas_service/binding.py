@@ -30,6 +30,7 @@ at once.
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -45,6 +46,16 @@ TC_MODES = {"smooth": lib.RG_TC_SMOOTH, "rough": lib.RG_TC_ROUGH}
 BRANCHES = {lib.RG_BRANCH_STICKING: "sticking", lib.RG_BRANCH_SLIDING: "sliding",
             lib.RG_BRANCH_FLOORED: "floored"}
 MAX_PARTICLES = int(lib.RG_MAX_PARTICLES)
+#: the fixed bounds of the kernel's parameter ranges (roughgas.h); volume_fraction's depend on
+#: n_particles (volume_fraction_range), beta_min's on beta0 ([-1, beta0]); beta0's lower bound
+#: -1 is excluded, mu may be inf
+LIMITS: dict[str, tuple[float, float]] = {
+    "n_particles": (2, MAX_PARTICLES), "q": (lib.RG_MIN_Q, lib.RG_MAX_Q), "eps": (0.0, 1.0),
+    "mu": (0.0, math.inf), "beta0": (-1.0, 1.0), "beta_min": (-1.0, 1.0),
+    "cohesion": (0.0, lib.RG_MAX_COHESION), "t_c": (0.0, lib.RG_MAX_T_C),
+    "equilibration": (0.0, lib.RG_MAX_EQUILIBRATION), "seed": (0, int(lib.RG_MAX_SEED))}
+#: the largest box edge (units of a) that volume_fraction_range's lower bound allows
+MAX_BOX = float(lib.RG_MAX_BOX)
 
 #: the rg_params fields, in the order of the C struct, with the kernel's defaults filled in below
 PARAM_FIELDS = ("n_particles", "volume_fraction", "q", "eps", "mu", "beta0", "beta_min",
@@ -84,7 +95,7 @@ class KernelParamError(KernelError, InputError):
 
 #: roughgas.h's contract for every RG_ERR_PARAM detail text:
 #: "<field>: must be in <allowed>[ <qualification>], got <value>[; <reason>]"
-_PARAM_MESSAGE = re.compile(r"(?P<field>\w+): (?:.*?must be in (?P<allowed>[\[({][^\])}]*[\])}]))?")
+_PARAM_MESSAGE = re.compile(r"(?P<field>\w+): (?:must be in (?P<allowed>[\[({][^\])}]*[\])}]))?")
 
 
 def param_error(message: str) -> KernelParamError:
@@ -120,14 +131,13 @@ def default_params() -> dict[str, Any]:
     return out
 
 
-#: the integer fields' ranges (the kernel's: roughgas.h)
-INTEGER_RANGES = {"n_particles": (2, MAX_PARTICLES), "seed": (0, 2**32 - 1)}
+INTEGER_FIELDS = ("n_particles", "seed")
 
 
 def _integer(name: str, value: Any) -> int:
     """value as an integer within the field's range, or KernelParamError (the C field could not
     even hold some of them)."""
-    lo, hi = INTEGER_RANGES[name]
+    lo, hi = LIMITS[name]
     allowed = f"[{lo}, {hi}]"
     try:
         iv = int(value)
@@ -157,11 +167,21 @@ def _fill_params(kwargs: dict[str, Any]):
                                            "{'smooth', 'rough'}")
                 value = TC_MODES[value]
             p.tc_mode = int(value)
-        elif name in INTEGER_RANGES:
+        elif name in INTEGER_FIELDS:
             setattr(p, name, _integer(name, value))
         else:
             setattr(p, name, float(value))
     return p
+
+
+def volume_fraction_range(n_particles: int) -> tuple[float, float]:
+    """[phi_min, phi_max] for n_particles, exactly as the kernel applies them
+    (rg_volume_fraction_range); KernelParamError if n_particles is out of range."""
+    lo, hi = ffi.new("double *"), ffi.new("double *")
+    rc = lib.rg_volume_fraction_range(_integer("n_particles", n_particles), lo, hi)
+    if rc != lib.RG_OK:
+        raise kernel_error(rc, f"n_particles: must be in [2, {MAX_PARTICLES}], got {n_particles}")
+    return float(lo[0]), float(hi[0])
 
 
 def check_params(**kwargs) -> None:
@@ -463,5 +483,5 @@ def collide_many(n, v1, v2, w1, w2, *, eps: float, mu: float, beta0: float, q: f
 
 __all__ = ["Simulation", "Observables", "Info", "BudgetUse", "CollisionInfo", "Collisions",
            "KernelError", "KernelParamError", "param_error", "collide", "collide_many",
-           "check_params", "default_params", "kernel_version", "kernel_build", "TC_MODES",
-           "BRANCHES", "STOPS", "MAX_PARTICLES"]
+           "check_params", "volume_fraction_range", "default_params", "kernel_version",
+           "kernel_build", "TC_MODES", "BRANCHES", "STOPS", "MAX_PARTICLES", "LIMITS", "MAX_BOX"]

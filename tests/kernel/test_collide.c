@@ -114,7 +114,8 @@ static double energy(const pair *p, double q)
            0.125 * q * (dot(p->w1, p->w1) + dot(p->w2, p->w2));
 }
 
-/* Random rule parameters: eps in [0,1], mu in [0,2] or 0 or inf, beta0 in (-1,1], q in (0,1];
+/* Random rule parameters: eps in [0,1], mu in [0,2] or 0 or inf, beta0 in (-1,1], q in
+ * [RG_MIN_Q, RG_MAX_Q];
  * beta_min in [-1, beta0] when with_floor, else -1; cohesion 0 or 10^[-3,1] when with_coh. */
 static rg_params random_rule(int with_floor, int with_coh)
 {
@@ -126,7 +127,7 @@ static rg_params random_rule(int with_floor, int with_coh)
     p.mu = u < 0.1 ? 0.0 : u < 0.2 ? INFINITY : 2.0 * u01();
     p.beta0 = u01() < 0.05 ? 1.0 : 1.0 - 2.0 * u01();
     u = u01();
-    p.q = u < 0.1 ? 0.4 : u < 0.15 ? 1.0 : 1.0 - u01();
+    p.q = u < 0.1 ? 0.4 : u < 0.15 ? RG_MAX_Q : RG_MAX_Q - (RG_MAX_Q - RG_MIN_Q) * u01();
     p.beta_min = -1.0;
     if (with_floor) {
         u = u01();
@@ -437,7 +438,7 @@ static void test_floor(void)
                PARAMS_ARGS(p));
         /* grazing, cohesion off, finite mu: beta* = -1 + O(1e-12) < beta_min */
         p.cohesion = 0.0;
-        p.q = uni(0.05, 1.0);
+        p.q = uni(0.05, RG_MAX_Q);
         if (isinf(p.mu))
             p.mu = 2.0 * u01();
         grazing_pair(&a, 1e-12);

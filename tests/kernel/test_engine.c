@@ -522,8 +522,9 @@ static double seconds(void)
 /*
  * Budgets count every event (roughgas.h, rg_budget), and a call returns within its budget where
  * collisions are rare and cell crossings are not.  The issue's two hangs:
- * - two spheres at phi = 1e-12 (box 1.0e4 a): a collision needs some 1e7 crossings; each call of
- *   rg_equilibrate returns after exactly its 10^4 events, RG_STOP_EVENTS, in well under a second;
+ * - two spheres at phi = 1e-12 (box 1.0e4 a; now refused, so at the smallest phi accepted, box
+ *   2048 a): a collision needs some 1e6 crossings; each call of rg_equilibrate returns after
+ *   exactly its 10^4 events, RG_STOP_EVENTS, in well under a second;
  * - rg_run_until(1e300) with 20000 events once T has fallen below 1e-30 (N = 100, eps = 0.5:
  *   inelastic collapse, then the gas drifts as a whole with the round-off momentum, T ~ 1e-34 and
  *   crossings outnumber collisions by orders of magnitude): every call returns within its 20000
@@ -531,7 +532,9 @@ static double seconds(void)
  */
 static void test_budget_counts_every_event(void)
 {
-    rg_params p = base(2, 1e-12, 1);
+    double phi_min, phi_max;
+    CHECK(rg_volume_fraction_range(2, &phi_min, &phi_max) == RG_OK);
+    rg_params p = base(2, phi_min, 1);
     rg_sim *s = NULL;
     CHECK(rg_create(&s, &p) == RG_OK);
     for (int k = 0; k < 5 && s != NULL; k++) {

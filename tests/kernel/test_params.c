@@ -43,6 +43,15 @@ static void set_field(rg_params *p, const char *field, double value)
     }
 }
 
+static rg_params small_params(void)
+{
+    rg_params p;
+    rg_params_default(&p);
+    p.n_particles = 64;
+    p.volume_fraction = 0.05;
+    return p;
+}
+
 /* The documented defaults (roughgas.h), and they pass the check. */
 static void test_defaults(void)
 {
@@ -130,6 +139,13 @@ static void test_invalid(void)
         {"volume_fraction", 0.3938, 1001},
         {"q", 0.0, 0},
         {"q", 1.5, 0},
+        {"q", 1.0, 0},
+        {"q", 5e-324, 0},
+        {"volume_fraction", 5e-324, 0},
+        {"volume_fraction", 1e-12, 2},
+        {"volume_fraction", 1e-300, RG_MAX_PARTICLES},
+        {"cohesion", 1e300, 0},
+        {"t_c", 1e300, 0},
         {"q", NAN, 0},
         {"q", -0.4, 0},
         {"eps", -0.1, 0},
@@ -214,6 +230,172 @@ static void test_valid_limits(void)
     }
 }
 
+/*
+ * The allowed text of msg by the contract of roughgas.h ("<field>: must be in <allowed>...",
+ * <allowed> an interval or a set) into out; 0 if msg does not follow it.
+ */
+static int allowed_of(const char *msg, const char *field, char out[64])
+{
+    size_t n = strlen(field);
+    if (strncmp(msg, field, n) != 0 || strncmp(msg + n, ": must be in ", 13) != 0)
+        return 0;
+    const char *a = msg + n + 13, *b = strpbrk(a, "])}");
+    if (strchr("[({", a[0]) == NULL || b == NULL || (size_t)(b - a + 1) >= 64)
+        return 0;
+    memcpy(out, a, (size_t)(b - a + 1));
+    out[b - a + 1] = '\0';
+    return 1;
+}
+
+/* value in field (on the defaults, N = n when n > 0): accepted (want_ok) or refused with the
+   contract's message stating `allowed` (NULL: not compared). */
+static void edge_case(const char *field, double value, uint32_t n, int want_ok,
+                      const char *allowed)
+{
+    rg_params p;
+    rg_params_default(&p);
+    if (n > 0)
+        p.n_particles = n;
+    set_field(&p, field, value);
+    double lo, hi; /* N = 2 needs a smaller phi than the default's */
+    if (!strcmp(field, "n_particles") && rg_volume_fraction_range(p.n_particles, &lo, &hi) == 0)
+        p.volume_fraction = fmin(p.volume_fraction, hi);
+    char msg[512] = "", got[64] = "";
+    int rc = rg_params_check(&p, msg, sizeof msg);
+    int ok = want_ok ? rc == RG_OK
+                     : rc == RG_ERR_PARAM && allowed_of(msg, field, got) &&
+                           (allowed == NULL || strcmp(got, allowed) == 0) && strstr(msg, ", got ");
+    if (!ok) {
+        fprintf(stderr, "  %s = %.17g (N = %u): %s expected, got %d \"%s\"\n", field, value,
+                p.n_particles, want_ok ? "accepted" : allowed, rc, msg);
+        harness_failures_in_test++;
+    }
+}
+
+/*
+ * Each range of roughgas.h at its edges: the bound itself accepted, the next double beyond it
+ * refused with a message in the contract's form naming the field and stating the range.
+ */
+static void test_range_edges(void)
+{
+    const struct {
+        const char *field;
+        double lo, hi;
+        int lo_open;
+        const char *allowed;
+    } r[] = {
+        {"q", RG_MIN_Q, RG_MAX_Q, 0, "[0.001, 2/3]"},
+        {"eps", 0.0, 1.0, 0, "[0, 1]"},
+        {"mu", 0.0, INFINITY, 0, "[0, inf]"},
+        {"beta0", -1.0, 1.0, 1, "(-1, 1]"},
+        {"beta_min", -1.0, 0.44, 0, "[-1, 0.44]"},
+        {"cohesion", 0.0, RG_MAX_COHESION, 0, "[0, 1e6]"},
+        {"t_c", 0.0, RG_MAX_T_C, 0, "[0, 1e6]"},
+        {"equilibration", 0.0, RG_MAX_EQUILIBRATION, 0, "[0, 1e6]"},
+    };
+    for (size_t k = 0; k < sizeof r / sizeof r[0]; k++) {
+        edge_case(r[k].field, r[k].lo, 0, !r[k].lo_open, r[k].allowed);
+        edge_case(r[k].field, nextafter(r[k].lo, -INFINITY), 0, 0, r[k].allowed);
+        if (r[k].lo_open)
+            edge_case(r[k].field, nextafter(r[k].lo, INFINITY), 0, 1, NULL);
+        edge_case(r[k].field, r[k].hi, 0, 1, NULL);
+        if (isfinite(r[k].hi))
+            edge_case(r[k].field, nextafter(r[k].hi, INFINITY), 0, 0, r[k].allowed);
+        edge_case(r[k].field, NAN, 0, 0, r[k].allowed);
+    }
+    CHECK(RG_MAX_Q == 2.0 / 3.0 && RG_MIN_Q == 0.001);
+    edge_case("n_particles", 2, 0, 1, NULL);
+    edge_case("n_particles", 1, 0, 0, "[2, 268435456]");
+    edge_case("n_particles", RG_MAX_PARTICLES, 0, 1, NULL);
+    edge_case("n_particles", RG_MAX_PARTICLES + 1.0, 0, 0, "[2, 268435456]");
+    edge_case("tc_mode", RG_TC_SMOOTH, 0, 1, NULL);
+    edge_case("tc_mode", RG_TC_ROUGH, 0, 1, NULL);
+    edge_case("tc_mode", 2, 0, 0, "{0, 1}");
+    edge_case("seed", 0, 0, 1, NULL);
+    edge_case("seed", RG_MAX_SEED, 0, 1, NULL);
+    edge_case("seed", RG_MAX_SEED + 1.0, 0, 0, "[0, 4294967295]");
+
+    /* volume_fraction in [pi N/(6 2048^3), phi_max(N)]; the numbers shown are accepted */
+    const uint32_t ns[] = {2, 8, 27, 28, 3250, 1000000, RG_MAX_PARTICLES};
+    for (size_t k = 0; k < sizeof ns / sizeof ns[0]; k++) {
+        double lo = NAN, hi = NAN;
+        CHECK(rg_volume_fraction_range(ns[k], &lo, &hi) == RG_OK);
+        CHECK(lo == PI * ns[k] / (6.0 * 2048.0 * 2048.0 * 2048.0) && lo < hi && hi <= PI / 6.0);
+        CHECK_CLOSE(cbrt(PI * ns[k] / (6.0 * lo)), RG_MAX_BOX, 1e-9);
+        edge_case("volume_fraction", lo, ns[k], 1, NULL);
+        edge_case("volume_fraction", hi, ns[k], 1, NULL);
+        edge_case("volume_fraction", nextafter(lo, 0.0), ns[k], 0, NULL);
+        edge_case("volume_fraction", nextafter(hi, 1.0), ns[k], 0, NULL);
+        rg_params p;
+        rg_params_default(&p);
+        p.n_particles = ns[k];
+        p.volume_fraction = 0.9;
+        char msg[512], allowed[64];
+        CHECK(rg_params_check(&p, msg, sizeof msg) == RG_ERR_PARAM);
+        double a = NAN, b = NAN;
+        CHECK(allowed_of(msg, "volume_fraction", allowed) &&
+              sscanf(allowed, "[%lf, %lf]", &a, &b) == 2);
+        CHECK(lo <= a && a <= lo * (1.0 + 1e-5) && b <= hi && b >= hi * (1.0 - 1e-5));
+    }
+    double lo, hi;
+    CHECK(rg_volume_fraction_range(1, &lo, &hi) == RG_ERR_PARAM && isnan(lo) && isnan(hi));
+    CHECK(rg_volume_fraction_range(RG_MAX_PARTICLES + 1u, &lo, &hi) == RG_ERR_PARAM);
+    CHECK(rg_volume_fraction_range(2, NULL, &hi) == RG_ERR_ARG);
+}
+
+/*
+ * The most extreme accepted values give finite numbers: the most dilute box (2048 a) and the
+ * densest, the smallest q, the largest cohesion, the largest t_c, denormal eps and mu, each
+ * created, equilibrated and run within an event budget: T and R finite, no NaN in the state.
+ */
+static void test_extremes_stay_finite(void)
+{
+    const struct {
+        const char *field;
+        double value;
+    } ext[] = {{"q", RG_MIN_Q}, {"cohesion", RG_MAX_COHESION}, {"t_c", RG_MAX_T_C},
+               {"eps", 5e-324}, {"mu", 5e-324}, {"mu", 1e308}, {"beta0", nextafter(-1.0, 0.0)},
+               {"volume_fraction", -1.0}, {"volume_fraction", -2.0}};
+    for (size_t k = 0; k < sizeof ext / sizeof ext[0]; k++) {
+        rg_params p = small_params();
+        p.equilibration = 5.0;
+        double lo, hi;
+        CHECK(rg_volume_fraction_range(p.n_particles, &lo, &hi) == RG_OK);
+        if (ext[k].value == -1.0)
+            p.volume_fraction = lo;
+        else if (ext[k].value == -2.0)
+            p.volume_fraction = hi;
+        else
+            set_field(&p, ext[k].field, ext[k].value);
+        rg_sim *s = NULL;
+        rg_budget budget = {.max_events = 100000};
+        rg_observables o = {0};
+        double x[192], v[192], w[192], sum = 0.0;
+        int rc = rg_create(&s, &p);
+        int rc_eq = rc == RG_OK ? rg_equilibrate(s, &budget) : rc;
+        if (rc_eq == RG_PARTIAL) /* the dilute box equilibrates slowly: start from the lattice */
+            p.equilibration = 0.0;
+        if (rc_eq == RG_PARTIAL) {
+            rg_free(s);
+            rc = rg_create(&s, &p);
+            rc_eq = rc == RG_OK ? rg_equilibrate(s, &budget) : rc;
+        }
+        int rc_run = rc_eq == RG_OK ? rg_run_until(s, 1.0, &budget) : rc_eq;
+        int rc_obs = rc_run >= 0 ? rg_observe(s, &o) : rc_run;
+        int rc_st = rc_obs == RG_OK ? rg_get_state(s, x, v, w, 192) : rc_obs;
+        for (int i = 0; i < 192 && rc_st == RG_OK; i++)
+            sum += x[i] + v[i] + w[i];
+        if (rc_st != RG_OK || !isfinite(o.T) || !isfinite(o.R) || !isfinite(sum) ||
+            !isfinite(o.tau)) {
+            fprintf(stderr, "  %s = %g: create %d equilibrate %d run %d: T %g R %g state sum %g: "
+                    "%s\n", ext[k].field, p.volume_fraction, rc, rc_eq, rc_run, o.T, o.R, sum,
+                    rg_errmsg(s));
+            harness_failures_in_test++;
+        }
+        rg_free(s);
+    }
+}
+
 /* NULL arguments of rg_create; rg_free(NULL); rg_errmsg(NULL). */
 static void test_null_arguments(void)
 {
@@ -247,15 +429,6 @@ static void test_strings(void)
     CHECK(strcmp(v, RG_VERSION_STRING) == 0);
 }
 
-static rg_params small_params(void)
-{
-    rg_params p;
-    rg_params_default(&p);
-    p.n_particles = 64;
-    p.volume_fraction = 0.05;
-    return p;
-}
-
 /*
  * Valid edge values, one at a time on N = 64, phi = 0.05: accepted by the check and by rg_create,
  * and the simulation runs to tau = 1 (RG_OK, clock at 1, finite temperatures, collisions).
@@ -269,9 +442,10 @@ static void test_valid_edges(void)
         double value;
     } edge[] = {
         {"mu", INFINITY},  {"mu", 0.0},       {"eps", 0.0},          {"eps", 1.0},
-        {"beta0", 1.0},    {"beta_min", 0.44}, {"beta_min", -1.0},    {"q", 1.0},
+        {"beta0", 1.0},    {"beta_min", 0.44}, {"beta_min", -1.0},    {"q", 2.0 / 3.0},
         {"t_c", 0.0},      {"equilibration", 0.0}, {"tc_mode", RG_TC_ROUGH},
-        {"cohesion", 0.5}, {"beta0", -0.999},
+        {"cohesion", 0.5}, {"beta0", -0.999},  {"q", 1e-3},           {"cohesion", 1e6},
+        {"mu", 1e308},     {"eps", 5e-324},    {"mu", 5e-324},        {"t_c", 5e-324},
     };
     for (size_t k = 0; k < sizeof edge / sizeof edge[0] + 2; k++) {
         rg_params p = small_params();
@@ -494,6 +668,8 @@ int main(void)
     RUN(test_defaults);
     RUN(test_invalid);
     RUN(test_valid_limits);
+    RUN(test_range_edges);
+    RUN(test_extremes_stay_finite);
     RUN(test_null_arguments);
     RUN(test_strings);
     RUN(test_valid_edges);

@@ -69,8 +69,41 @@ def test_param_errors_are_input_errors_with_field_and_range():
 
 
 def test_volume_fraction_message_names_the_range():
-    with pytest.raises(KernelParamError, match=r"volume_fraction: must be in \(0, "):
+    with pytest.raises(KernelParamError, match=r"volume_fraction: must be in \[") as info:
         Simulation(n_particles=8, volume_fraction=0.3)
+    lo, hi = binding.volume_fraction_range(8)
+    a, b = (float(x) for x in info.value.allowed.strip("[]").split(","))
+    assert lo <= a < lo * (1 + 1e-5) and hi * (1 - 1e-5) < b <= hi  # rounded inwards
+    for phi in (a, b):
+        check_params(n_particles=8, volume_fraction=phi)
+
+
+@pytest.mark.parametrize("field, edge, beyond", [
+    ("q", 2 / 3, math.nextafter(2 / 3, 1)), ("q", 1e-3, math.nextafter(1e-3, 0)),
+    ("cohesion", 1e6, math.nextafter(1e6, math.inf)), ("t_c", 1e6, math.nextafter(1e6, math.inf)),
+    ("equilibration", 1e6, 1e6 + 1), ("seed", 2**32 - 1, 2**32),
+    ("volume_fraction", "min", "below"), ("volume_fraction", "max", "above"),
+])
+def test_ranges_edges_and_limits(field, edge, beyond):
+    """The kernel's ranges (roughgas.h, also binding.LIMITS and volume_fraction_range): the edge
+    accepted, the next value beyond refused with field and range; q = 5e-324 and
+    volume_fraction = 5e-324 (NaN state and a segfault before) are refused."""
+    if field == "volume_fraction":
+        lo, hi = binding.volume_fraction_range(SMALL["n_particles"])
+        assert (lo, hi) == (math.pi * 300 / (6 * binding.MAX_BOX**3), binding.volume_fraction_range(
+            300)[1]) and binding.MAX_BOX == 2048.0
+        edge = lo if edge == "min" else hi
+        beyond = math.nextafter(edge, 0.0 if beyond == "below" else 1.0)
+    else:
+        assert binding.LIMITS[field][1] == edge or binding.LIMITS[field][0] == edge
+    check_params(**dict(SMALL, **{field: edge}))
+    with pytest.raises(KernelParamError) as info:
+        check_params(**dict(SMALL, **{field: beyond}))
+    assert info.value.field == field and info.value.allowed.startswith(("[", "("))
+    for tiny in ("q", "volume_fraction"):
+        with pytest.raises(KernelParamError) as info:
+            Simulation(**dict(SMALL, **{tiny: 5e-324}))
+        assert info.value.field == tiny
 
 
 def test_unknown_parameter_is_a_type_error():
@@ -174,10 +207,13 @@ def test_budgeted_equilibration_is_the_constructor_s():
 
 def test_budgets_count_every_event():
     """Every budgeted call returns within its event budget (rg_budget), where the old collision
-    budget never ran out: the equilibration of two spheres at phi = 1e-12 (a collision takes
-    some 1e7 cell crossings), and run_until(1e300, 20000) once the gas is colder than T = 1e-30
+    budget never ran out: the equilibration of two spheres in the most dilute box (a collision
+    takes some 1e6 cell crossings), and run_until(1e300, 20000) once the gas is colder than T = 1e-30
     (N = 100, eps = 0.5: T ~ 1e-34, crossings outnumber collisions 100 to 1)."""
-    with Simulation(n_particles=2, volume_fraction=1e-12, equilibrate=False) as sim:
+    with pytest.raises(KernelParamError, match="volume_fraction"):  # box 1e4 a: now refused
+        Simulation(n_particles=2, volume_fraction=1e-12)
+    phi_min, _ = binding.volume_fraction_range(2)  # the most dilute box accepted: 2048 a
+    with Simulation(n_particles=2, volume_fraction=phi_min, equilibrate=False) as sim:
         for _ in range(3):
             t0 = time.perf_counter()
             assert not sim.equilibrate(max_events=10_000)

@@ -157,7 +157,7 @@ def test_kernel_error_fails_the_job_with_the_kernel_message(store):
     state, jid = run_one(store)
     j = store.get_job(jid)
     assert state == "failed" and j.state == "failed" and j.attempts == 1
-    assert "volume_fraction: must be in (0, " in j.error
+    assert "volume_fraction: must be in [" in j.error
 
 
 def test_worker_loop_runs_the_queue(store):
