@@ -18,10 +18,19 @@ typedef struct rg_rule {
     double coulomb;    /* ((1 + q)/q) (1 + eps) mu: slope of beta* in |cot g|   */
     double cohesive;   /* ((1 + q)/q) 2 mu C: weight of the cohesion term       */
     double eta_unit;   /* q/(2(1 + q)): eta = eta_unit (1 + beta)               */
-    int constant;      /* mu = inf: beta = beta0 always                         */
+    int constant;      /* the mu = inf limit: beta = beta0 always               */
 } rg_rule;
 
-/* Fold eps, mu, beta0, beta_min, cohesion and q into a rule.  Inputs must be valid. */
+/*
+ * Fold eps, mu, beta0, beta_min, cohesion and q into a rule.  Inputs must be valid.
+ *
+ * A finite mu so large that the Coulomb slope ((1+q)/q)(1+eps) mu overflows (mu above 9e304 to
+ * 7e307, by q and eps) is the mu = inf limit: beta* = +inf for every approaching pair, so beta = beta0 always
+ * (eq. betax), and the rule says so rather than carry inf (and inf * 0 = NaN for the cohesion
+ * weight when C = 0).  Below the overflow the finite rule is exact and tends to that limit by
+ * itself: at mu = 1e200 beta* < beta0 needs |cot gamma| < 1e-200.  A cohesion weight that
+ * overflows alone (mu C huge) is +inf and gives beta* = +inf, sticking, too.
+ */
 static inline rg_rule rg_rule_make(double eps, double mu, double beta0, double beta_min,
                                    double cohesion, double q)
 {
@@ -31,8 +40,9 @@ static inline rg_rule rg_rule_make(double eps, double mu, double beta0, double b
     r.beta_min = beta_min;
     r.q = q;
     r.normal = 0.5 * (1.0 + eps);
-    r.constant = isinf(mu);
-    r.coulomb = r.constant ? 0.0 : (1.0 + q) / q * (1.0 + eps) * mu;
+    double coulomb = (1.0 + q) / q * (1.0 + eps) * mu;
+    r.constant = isinf(mu) || !isfinite(coulomb);
+    r.coulomb = r.constant ? 0.0 : coulomb;
     r.cohesive = r.constant ? 0.0 : (1.0 + q) / q * 2.0 * mu * cohesion;
     r.eta_unit = q / (2.0 * (1.0 + q));
     return r;

@@ -9,8 +9,11 @@
 #include <stdio.h>
 #include <string.h>
 
+#include <float.h>
+
 #include "harness.h"
 #include "roughgas.h"
+#include "collide.h" /* the folded rule, for the huge-mu test */
 
 #define PI 3.14159265358979323846
 
@@ -632,6 +635,44 @@ static void test_arguments(void)
     CHECK(rg_collide(&p, n, v1, v2, w1, w2, NULL, NULL, 0) == RG_OK);
 }
 
+/*
+ * Huge finite mu is the mu = inf limit (beta = beta0 always, eq. betax with beta* -> inf): for
+ * mu = 1e200, 1e300, 1e308 and DBL_MAX, with and without cohesion and floor, every random pair
+ * collides bit for bit as with mu = inf (same velocities, gamma, beta and branch).  Where
+ * ((1+q)/q)(1+eps) mu overflows, the folded rule is the constant one and holds no inf or NaN
+ * (the cohesion weight would be inf * 0 = NaN).
+ */
+static void test_huge_mu(void)
+{
+    shown = 0;
+    const double mus[] = {1e200, 1e300, 1e308, DBL_MAX};
+    for (long i = 0; i < n_pairs() / 4; i++) {
+        rg_params p = random_rule(i % 2 == 0, i % 3 == 0);
+        p.mu = INFINITY;
+        pair a, ref, got;
+        random_pair(&a);
+        rg_collision want, info;
+        EXPECT(collide(&p, &a, &ref, &want) == RG_OK, "mu = inf");
+        for (size_t k = 0; k < sizeof mus / sizeof mus[0]; k++) {
+            p.mu = mus[k];
+            EXPECT(collide(&p, &a, &got, &info) == RG_OK, "mu = %g", mus[k]);
+            EXPECT(memcmp(&got, &ref, sizeof got) == 0 && info.gamma == want.gamma &&
+                       info.beta == want.beta && info.branch == want.branch,
+                   "mu = %g: beta %.17g (branch %d), with mu = inf %.17g " PARAMS_FMT, mus[k],
+                   info.beta, info.branch, want.beta, PARAMS_ARGS(p));
+        }
+    }
+    const double qs[] = {RG_MIN_Q, 0.4, RG_MAX_Q};
+    for (size_t k = 0; k < 3; k++) {
+        for (double mu = 1e300; mu < INFINITY; mu *= 10.0) {
+            rg_rule r = rg_rule_make(0.9, mu, 0.5, -1.0, 0.0, qs[k]);
+            double slope = (1.0 + qs[k]) / qs[k] * 1.9 * mu;
+            CHECK(r.constant == !isfinite(slope));
+            CHECK(isfinite(r.coulomb) && isfinite(r.cohesive));
+        }
+    }
+}
+
 int main(void)
 {
     RUN(test_conservation);
@@ -644,5 +685,6 @@ int main(void)
     RUN(test_receding);
     RUN(test_normalisation);
     RUN(test_arguments);
+    RUN(test_huge_mu);
     DONE();
 }

@@ -5,6 +5,7 @@
  * RG_TEST_QUICK=1 (make check) shortens the long runs; RG_VALIDATE=1 (make validate) lengthens
  * them and adds seeds.
  */
+#include <float.h>
 #include <pthread.h>
 #include <time.h>
 
@@ -512,6 +513,41 @@ static void test_tc_rule(void)
     }
 }
 
+/*
+ * Huge finite mu runs as the mu = inf limit: the same seed with mu = 1e200, 1e308 and DBL_MAX
+ * ends in the bit-identical state of mu = inf, with no sliding collision.
+ */
+static void test_huge_mu_is_the_limit(void)
+{
+    const double mus[] = {INFINITY, 1e200, 1e308, DBL_MAX};
+    state ref = {0};
+    for (int k = 0; k < 4; k++) {
+        rg_params p = base(300, 0.1, 13);
+        p.mu = mus[k];
+        p.eps = 0.8;
+        p.beta0 = 0.3;
+        p.equilibration = 5.0;
+        rg_sim *s = make(&p);
+        CHECK(s != NULL);
+        if (s == NULL)
+            break;
+        rg_observables o;
+        CHECK(rg_run_until(s, 10.0, NULL) == RG_OK && rg_observe(s, &o) == RG_OK);
+        CHECK(o.sliding == 0 && o.collisions > 300 && o.sticking + o.tc_elastic == o.collisions);
+        state st = grab(s, p.n_particles);
+        if (k == 0) {
+            ref = st;
+        } else {
+            size_t bytes = st.len * sizeof(double);
+            CHECK(st.len == ref.len && memcmp(st.x, ref.x, bytes) == 0 &&
+                  memcmp(st.v, ref.v, bytes) == 0 && memcmp(st.w, ref.w, bytes) == 0);
+            drop(&st);
+        }
+        rg_free(s);
+    }
+    drop(&ref);
+}
+
 static double seconds(void)
 {
     struct timespec ts;
@@ -598,5 +634,6 @@ int main(void)
     RUN(test_threads);
     RUN(test_tc_rule);
     RUN(test_budget_counts_every_event);
+    RUN(test_huge_mu_is_the_limit);
     DONE();
 }

@@ -297,6 +297,29 @@ def test_same_seed_same_run_other_seed_other_run():
     assert not np.array_equal(final(11), final(12))
 
 
+@pytest.mark.parametrize("mu", [1e200, 1e308, 1.7976931348623157e308])
+def test_huge_finite_mu_is_the_infinite_mu_limit(mu):
+    """The kernel treats a huge finite mu as the mu -> inf limit (beta = beta0 always): the run
+    and the collision rule are bit-identical to mu = inf's."""
+    kw = dict(SMALL, eps=0.8, beta0=0.3)
+    runs = []
+    for m in (math.inf, mu):
+        with Simulation(**dict(kw, mu=m)) as s:
+            s.run_until(5.0)
+            runs.append((s.state(), s.observe()))
+    assert runs[1][1].sliding == 0 and runs[1][1].collisions == runs[0][1].collisions
+    for a, b in zip(runs[0][0], runs[1][0]):
+        np.testing.assert_array_equal(a, b)
+    rng = np.random.default_rng(3)
+    n, v1, v2, w1, w2 = rng.normal(size=(5, 200, 3))
+    for cohesion in (0.0, 0.5):
+        want = collide_many(n, v1, v2, w1, w2, eps=0.9, mu=math.inf, beta0=0.4, cohesion=cohesion)
+        got = collide_many(n, v1, v2, w1, w2, eps=0.9, mu=mu, beta0=0.4, cohesion=cohesion)
+        for a, b in zip(want[:4], got[:4]):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(want[4].beta, got[4].beta)
+
+
 def test_infinite_mu_and_rough_tc_mode():
     with Simulation(**dict(SMALL, mu=math.inf, tc_mode="rough", t_c=1e-3)) as s:
         s.run_until(5.0)
