@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import signal
 import sqlite3
+import subprocess
 import threading
 import time
 
@@ -19,7 +20,7 @@ from roughgas_service.settings import Settings
 from roughgas_service.storage import SQLiteStorage
 from roughgas_service.worker import Worker, sample_times
 
-from support.server import wait_for
+from support.server import BIN, wait_for
 from support.sweeps import LONG, SMALL, post_sweep, wait_job, wait_sweep
 
 
@@ -133,6 +134,63 @@ def test_equilibration_runs_in_chunks_that_renew_the_lease(store, monkeypatch):
     before_tau0 = [t for t, tau in renewals if tau == 0.0]
     assert len(before_tau0) > 5, len(before_tau0)
     assert max(np.diff([t for t, _ in renewals])) < 2.0
+
+
+#: a job whose equilibration lasts about a minute here (3e7 collisions of 3e5 particles)
+BIG = dict(SMALL, n_particles=300_000, equilibration=200.0, tau_max=1.0, samples=4)
+
+
+def test_cancel_during_equilibration_stops_within_two_seconds(store, monkeypatch):
+    """A job cancelled while it equilibrates stops at the next chunk, not at the end of the
+    equilibration (before the chunked equilibration a 2M-particle job kept its worker 154 s)."""
+    submit(store, **BIG)
+    w = Worker(store, Settings(lease_s=10.0), "w")
+    job = store.claim(w.id, 10.0, w.kernel_version)
+    renewals, marks = [], {}
+    renew = store.renew
+    monkeypatch.setattr(store, "renew", lambda *a: renewals.append(a[3]) or renew(*a))
+
+    def cancel():
+        wait_for(lambda: len(renewals) >= 3, 60, what="equilibration chunks")
+        marks["cancel"] = time.monotonic()
+        store.cancel_job(job.id)
+
+    t = threading.Thread(target=cancel)
+    t.start()
+    state = w.run_job(job)
+    stopped = time.monotonic()
+    t.join()
+    assert state == "cancelled" and set(renewals) == {0.0}  # never left the equilibration
+    assert stopped - marks["cancel"] < 2.0 + w.settings.chunk_s
+    assert store.get_job(job.id).state == "cancelled"
+
+
+def test_sigterm_stops_a_worker_process_promptly(tmp_path):
+    """SIGTERM to a real roughgas-worker in the middle of an equilibration: the job goes back to
+    the queue unchanged and the process exits within a chunk or so, long before the
+    supervisor's 10 s grace period would SIGKILL it."""
+    db = tmp_path / "sigterm.db"
+    store = SQLiteStorage(db)
+    jid = submit(store, **BIG).job_ids[0]
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")}
+    proc = subprocess.Popen([str(BIN / "roughgas-worker"), "--db", str(db), "--lease-s", "30"],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        wait_for(lambda: store.get_job(jid).state == "running", 60, what="the job to start")
+        time.sleep(1.5)  # well into the equilibration (about a minute)
+        assert store.get_job(jid).progress_tau == 0.0
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        rc = proc.wait(timeout=20)
+        took = time.monotonic() - sent
+    finally:
+        proc.kill()
+        proc.wait()
+    assert rc == 0, proc.stderr.read().decode()
+    assert took < 3.0, took
+    j = store.get_job(jid)
+    assert j.state == "queued" and j.attempts == 0 and j.lease_owner is None
+    store.close()
 
 
 def test_graceful_stop_releases_the_job(store):
