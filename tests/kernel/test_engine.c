@@ -5,6 +5,7 @@
  * RG_TEST_QUICK=1 (make check) shortens the long runs; RG_VALIDATE=1 (make validate) lengthens
  * them and adds seeds.
  */
+#include <float.h>
 #include <pthread.h>
 #include <time.h>
 
@@ -512,6 +513,41 @@ static void test_tc_rule(void)
     }
 }
 
+/*
+ * Huge finite mu runs as the mu = inf limit: the same seed with mu = 1e200, 1e308 and DBL_MAX
+ * ends in the bit-identical state of mu = inf, with no sliding collision.
+ */
+static void test_huge_mu_is_the_limit(void)
+{
+    const double mus[] = {INFINITY, 1e200, 1e308, DBL_MAX};
+    state ref = {0};
+    for (int k = 0; k < 4; k++) {
+        rg_params p = base(300, 0.1, 13);
+        p.mu = mus[k];
+        p.eps = 0.8;
+        p.beta0 = 0.3;
+        p.equilibration = 5.0;
+        rg_sim *s = make(&p);
+        CHECK(s != NULL);
+        if (s == NULL)
+            break;
+        rg_observables o;
+        CHECK(rg_run_until(s, 10.0, NULL) == RG_OK && rg_observe(s, &o) == RG_OK);
+        CHECK(o.sliding == 0 && o.collisions > 300 && o.sticking + o.tc_elastic == o.collisions);
+        state st = grab(s, p.n_particles);
+        if (k == 0) {
+            ref = st;
+        } else {
+            size_t bytes = st.len * sizeof(double);
+            CHECK(st.len == ref.len && memcmp(st.x, ref.x, bytes) == 0 &&
+                  memcmp(st.v, ref.v, bytes) == 0 && memcmp(st.w, ref.w, bytes) == 0);
+            drop(&st);
+        }
+        rg_free(s);
+    }
+    drop(&ref);
+}
+
 static double seconds(void)
 {
     struct timespec ts;
@@ -522,8 +558,9 @@ static double seconds(void)
 /*
  * Budgets count every event (roughgas.h, rg_budget), and a call returns within its budget where
  * collisions are rare and cell crossings are not.  The issue's two hangs:
- * - two spheres at phi = 1e-12 (box 1.0e4 a): a collision needs some 1e7 crossings; each call of
- *   rg_equilibrate returns after exactly its 10^4 events, RG_STOP_EVENTS, in well under a second;
+ * - two spheres at phi = 1e-12 (box 1.0e4 a; now refused, so at the smallest phi accepted, box
+ *   2048 a): a collision needs some 1e6 crossings; each call of rg_equilibrate returns after
+ *   exactly its 10^4 events, RG_STOP_EVENTS, in well under a second;
  * - rg_run_until(1e300) with 20000 events once T has fallen below 1e-30 (N = 100, eps = 0.5:
  *   inelastic collapse, then the gas drifts as a whole with the round-off momentum, T ~ 1e-34 and
  *   crossings outnumber collisions by orders of magnitude): every call returns within its 20000
@@ -531,7 +568,9 @@ static double seconds(void)
  */
 static void test_budget_counts_every_event(void)
 {
-    rg_params p = base(2, 1e-12, 1);
+    double phi_min, phi_max;
+    CHECK(rg_volume_fraction_range(2, &phi_min, &phi_max) == RG_OK);
+    rg_params p = base(2, phi_min, 1);
     rg_sim *s = NULL;
     CHECK(rg_create(&s, &p) == RG_OK);
     for (int k = 0; k < 5 && s != NULL; k++) {
@@ -595,5 +634,6 @@ int main(void)
     RUN(test_threads);
     RUN(test_tc_rule);
     RUN(test_budget_counts_every_event);
+    RUN(test_huge_mu_is_the_limit);
     DONE();
 }
