@@ -257,7 +257,7 @@ def test_the_dispatcher_needs_a_job_queue_alone_and_a_kernel_error_fails_at_once
                                       reference({"params": job.params, "seed": job.seed})["T"])
     failed = store.get_job(created.job_ids[3])
     assert failed.state == "failed" and failed.attempts == 1  # not retried
-    assert failed.error.startswith("kernel error: ") and "volume_fraction: must be in (0, " \
+    assert failed.error.startswith("kernel error: ") and "volume_fraction: must be in [" \
         in failed.error
     assert store.workers_alive(60) == []  # deregistered
     store.close()
