@@ -25,8 +25,10 @@ from .errors import (APIError, AuthenticationError, ConflictError, ConnectionErr
                      ValidationError)
 from .sweep import (Asymptote, Critical, Histogram, PhaseDiagram, Result, Snapshot,  # noqa: E402
                     Sweep, TheoryCurve)
+from .transport import RetryTransport  # noqa: E402
 
 __all__ = ["Client", "TheoryAPI", "DEFAULT_URL", "Sweep", "Result", "TheoryCurve", "Critical",
            "Asymptote", "PhaseDiagram", "Histogram", "Snapshot", "RoughgasError", "APIError",
            "ValidationError", "AuthenticationError", "NotFoundError", "ConflictError",
-           "ConnectionError", "TimeoutError", "TheoryUnavailableError", "__version__"]
+           "ConnectionError", "TimeoutError", "TheoryUnavailableError", "RetryTransport",
+           "__version__"]

@@ -1,67 +1,63 @@
 """The HTTP client of the roughgas service: :class:`Client` and its ``theory`` namespace.
 
-Everything goes over HTTP (httpx); nothing is imported from the service.  Requests are retried
-with exponential backoff (``backoff * 2**attempt`` seconds with jitter, at most
-``max_backoff``; a ``Retry-After`` header wins) when retrying is safe:
+Everything goes over HTTP (httpx); nothing is imported from the service.  The client sits on
+httpx's extension points:
 
-* every request, when the connection could not be made (nothing was sent) or the server answered
-  429 (too many requests: it did not act on it);
-* idempotent requests (GET, and the cancel endpoints, which may be repeated), also on 5xx
-  answers, read timeouts and broken connections.
-
-``POST /sweeps`` is not retried after it may have reached the server: a second sweep would be
-created (its jobs would be reused, not rerun, but the sweep would be listed twice).
+* retries are a transport (:class:`~roughgas.transport.RetryTransport`, its module docstring
+  has the policy): idempotent requests are repeated on connection errors and 429/5xx answers,
+  honouring Retry-After, with backoff, at most ``max_retries`` times.  ``POST /sweeps`` is
+  repeated only when it cannot have reached the server (no connection, or 429): a second post
+  would list the sweep twice (its jobs would be reused, not rerun, by their identity);
+* every listing is read through one paginator, :meth:`Client.pages`;
+* infinities and NaN go through :mod:`roughgas.encoding`.
 """
 from __future__ import annotations
 
-import logging
-import math
 import os
-import random
-import time
-from typing import Any, Iterable, Sequence, TypeVar
+from typing import Any, Iterator, Sequence, TypeVar
 
 import httpx
 import pydantic
 
 from . import __version__
-from .errors import (ConnectionError, TimeoutError, ValidationError, error_from_response)
+from .errors import ConnectionError, TimeoutError, ValidationError, error_from_response
 from .models import (AsymptoteOut, AsymptoteQuery, CriticalOut, CriticalQuery, CurveOut,
-                     CurveQuery, HealthOut, HistogramsOut, JobOut, JobPage, PhaseDiagramOut,
+                     CurveQuery, HealthOut, HistogramsOut, JobOut, Page, PhaseDiagramOut,
                      PhaseDiagramQuery, SnapshotsOut, SweepCreatedOut, SweepOut, SweepPage,
-                     SweepRequest, TheoryCurveOut, _TheoryQuery)
+                     SweepRequest, TheoryCurveOut, _TheoryQuery, allowed)
 from .sweep import (Asymptote, Critical, PhaseDiagram, Result, Sweep, TheoryCurve, _array)
+from .transport import RetryTransport
 
-__all__ = ["Client", "TheoryAPI", "DEFAULT_URL"]
-
-log = logging.getLogger("roughgas")
+__all__ = ["Client", "TheoryAPI", "DEFAULT_URL", "PAGE_SIZE"]
 
 DEFAULT_URL = "http://127.0.0.1:8000"
-_PAGE = 500  # the server's largest page
-_RETRY_STATUS = {500, 502, 503, 504}
-_IDEMPOTENT_METHODS = {"GET", "HEAD", "OPTIONS", "PUT", "DELETE"}
+PAGE_SIZE = 500  # the server's largest page
 M = TypeVar("M", bound=pydantic.BaseModel)
+P = TypeVar("P", bound=Page)
 
 
-def _pydantic_problems(exc: pydantic.ValidationError) -> list[dict[str, Any]]:
+def _pydantic_problems(model: type[pydantic.BaseModel],
+                       exc: pydantic.ValidationError) -> list[dict[str, Any]]:
     out = []
     for err in exc.errors():
         loc = [str(x) for x in err.get("loc", ())]
         field = loc[0] if loc else "body"
         msg = str(err.get("msg", "invalid"))
         out.append({"field": field, "loc": loc, "msg": f"{field}: {msg}",
-                    "type": str(err.get("type", "value_error")), "allowed": None})
+                    "type": str(err.get("type", "value_error")),
+                    "allowed": allowed(model, field)})
     return out
 
 
 def _build(model: type[pydantic.BaseModel], values: dict[str, Any]) -> dict[str, Any]:
     """Validate ``values`` (the ones given, None meaning "the server's default") with a request
-    model and return the JSON-ready dict of what was given."""
+    model and return the JSON-ready dict of what was given; the client's own ValidationError
+    (status None, naming the field and what is allowed) when a value cannot be sent."""
     given = {k: v for k, v in values.items() if v is not None}
     try:
         obj = model(**given)
     except pydantic.ValidationError as exc:
-        raise ValidationError(None, _pydantic_problems(exc)) from None
+        raise ValidationError(None, _pydantic_problems(model, exc)) from None
     return obj.model_dump(mode="json", exclude_unset=True)
 
 
@@ -74,8 +70,11 @@ class Client:
         timeout: seconds per request (connect, read, write).
         max_retries: retries of a failed request when retrying is safe (0: none).
         backoff: first retry delay in seconds; doubles every retry, capped at ``max_backoff``.
-        http_client: an ``httpx.Client`` to use instead of one of our own (it is not closed by
-            :meth:`close`; its own timeout applies).
+        transport: the httpx transport under the retries (default ``httpx.HTTPTransport()``;
+            e.g. one with proxies, certificates or a Unix socket); closed by :meth:`close`.
+        http_client: an ``httpx.Client`` to use as it is instead of one of our own: its
+            transport is the caller's (put a :class:`~roughgas.RetryTransport` in it for
+            retries), its own timeout applies, and :meth:`close` leaves it open.
 
     Use it as a context manager, or call :meth:`close`::
 
@@ -86,17 +85,21 @@ class Client:
 
     def __init__(self, url: str | None = None, token: str | None = None, timeout: float = 30.0,
                  max_retries: int = 5, backoff: float = 0.5, max_backoff: float = 10.0,
+                 transport: httpx.BaseTransport | None = None,
                  http_client: httpx.Client | None = None):
+        if transport is not None and http_client is not None:
+            raise ValueError("give transport= or http_client=, not both")
         self.url = (url or os.environ.get("ROUGHGAS_URL") or DEFAULT_URL).rstrip("/")
         self.token = token if token is not None else (os.environ.get("ROUGHGAS_API_TOKEN")
                                                       or None)
         self.timeout = timeout
-        self.max_retries = max(0, int(max_retries))
-        self.backoff = backoff
-        self.max_backoff = max_backoff
         self._own = http_client is None
-        self._http = http_client if http_client is not None else httpx.Client(
-            timeout=timeout, headers={"User-Agent": f"roughgas-client/{__version__}"})
+        if http_client is None:
+            retrying = RetryTransport(transport, max_retries=max_retries, backoff=backoff,
+                                      max_backoff=max_backoff)
+            http_client = httpx.Client(transport=retrying, timeout=timeout,
+                                       headers={"User-Agent": f"roughgas-client/{__version__}"})
+        self._http = http_client
         self.theory = TheoryAPI(self)
 
     # -- life cycle --------------------------------------------------------------------------
@@ -114,63 +117,33 @@ class Client:
     def __repr__(self) -> str:
         return f"<roughgas.Client {self.url}>"
 
-    # -- transport ---------------------------------------------------------------------------
-    def _delay(self, attempt: int, response: httpx.Response | None) -> float:
-        if response is not None:
-            after = response.headers.get("Retry-After")
-            if after:
-                try:
-                    return min(max(0.0, float(after)), 60.0)
-                except ValueError:
-                    pass
-        base = min(self.max_backoff, self.backoff * 2 ** attempt)
-        return base * (0.75 + 0.5 * random.random())
-
+    # -- requests ----------------------------------------------------------------------------
     def request(self, method: str, path: str, *, params: dict[str, Any] | None = None,
                 json: Any = None, idempotent: bool | None = None) -> httpx.Response:
-        """Send a request with the retry policy of the module docstring; return the 2xx
-        response or raise the matching :class:`~roughgas.errors.RoughgasError`."""
-        method = method.upper()
-        if idempotent is None:
-            idempotent = method in _IDEMPOTENT_METHODS
-        url = self.url + path
+        """Send a request (retried by the transport when safe; ``idempotent`` overrides what
+        the method says); return the 2xx response or raise the matching
+        :class:`~roughgas.errors.RoughgasError`."""
         headers = {"Authorization": f"Bearer {self.token}"} if self.token else {}
-        attempt = 0
-        while True:
-            response: httpx.Response | None = None
-            error: Exception | None = None
-            try:
-                response = self._http.request(method, url, params=params, json=json,
-                                              headers=headers)
-            except (httpx.ConnectError, httpx.ConnectTimeout) as exc:
-                error, retry = exc, True  # nothing was sent
-            except httpx.TimeoutException as exc:
-                error, retry = exc, idempotent
-            except httpx.TransportError as exc:
-                error, retry = exc, idempotent
-            else:
-                if response.is_success:
-                    return response
-                retry = response.status_code == 429 or (
-                    idempotent and response.status_code in _RETRY_STATUS)
-            if not retry or attempt >= self.max_retries:
-                break
-            delay = self._delay(attempt, response)
-            what = (f"HTTP {response.status_code}" if response is not None
-                    else type(error).__name__)
-            log.info("%s %s: %s; retry %d/%d in %.2fs", method, url, what, attempt + 1,
-                     self.max_retries, delay)
-            time.sleep(delay)
-            attempt += 1
-        if response is not None:
+        extensions = {} if idempotent is None else {"idempotent": idempotent}
+        request = self._http.build_request(method.upper(), self.url + path, params=params,
+                                           json=json, headers=headers, extensions=extensions)
+        try:
+            response = self._http.send(request)
+        except httpx.TransportError as exc:
+            raise self._unreachable(request, exc) from exc
+        if not response.is_success:
             raise error_from_response(response)
-        tries = f" after {attempt + 1} attempts" if attempt else ""
+        return response
+
+    def _unreachable(self, request: httpx.Request,
+                     error: httpx.TransportError) -> ConnectionError | TimeoutError:
+        attempts = int(request.extensions.get("attempts", 1))
+        tries = f" after {attempts} attempts" if attempts > 1 else ""
         if isinstance(error, httpx.TimeoutException):
-            raise TimeoutError(f"{method} {url}: no answer within the timeout{tries} "
-                               f"({type(error).__name__})") from error
-        raise ConnectionError(f"cannot reach the roughgas server at {self.url}{tries}: {error} "
-                              "(is roughgas-server running? set url= / --url / ROUGHGAS_URL)"
-                              ) from error
+            return TimeoutError(f"{request.method} {request.url}: no answer within the timeout"
+                                f"{tries} ({type(error).__name__})")
+        return ConnectionError(f"cannot reach the roughgas server at {self.url}{tries}: {error} "
+                               "(is roughgas-server running? set url= / --url / ROUGHGAS_URL)")
 
     def _json(self, method: str, path: str, model: type[M], **kw: Any) -> M:
         return model.model_validate(self.request(method, path, **kw).json())
@@ -180,42 +153,50 @@ class Client:
         """GET /health: versions, live workers, queue depth."""
         return self._json("GET", "/health", HealthOut)
 
+    # -- listings ----------------------------------------------------------------------------
+    def pages(self, path: str, page: type[P], *, params: dict[str, Any] | None = None,
+              offset: int = 0, limit: int | None = None,
+              page_size: int = PAGE_SIZE) -> Iterator[P]:
+        """GET a paged listing (``{items, total, limit, offset}``) one page at a time, from
+        ``offset`` until it is exhausted or ``limit`` items were read; ``params`` filter it
+        (None values are left out).  Every listing of the client goes through here."""
+        query = {k: v for k, v in (params or {}).items() if v is not None}
+        read = 0
+        while limit is None or read < limit:
+            size = page_size if limit is None else min(page_size, limit - read)
+            got = self._json("GET", path, page,
+                             params={**query, "limit": size, "offset": offset + read})
+            yield got
+            read += len(got.items)
+            if not got.items or offset + read >= got.total:
+                return
+
+    def items(self, path: str, page: type[Page], **kw: Any) -> Iterator[Any]:
+        """The items of :meth:`pages` (same arguments), one by one."""
+        for got in self.pages(path, page, **kw):
+            yield from got.items
+
     # -- sweeps ------------------------------------------------------------------------------
     def submit(self, eps: float | Sequence[float] | None = None,
                mu: float | str | Sequence[float | str] | None = None,
-               beta0: float | Sequence[float] | None = None, *,
-               n_particles: int | None = None, replicas: int | None = None,
-               beta_min: float | Sequence[float] | None = None,
-               cohesion: float | Sequence[float] | None = None,
-               volume_fraction: float | None = None, q: float | None = None,
-               tau_min: float | None = None, tau_max: float | None = None,
-               samples: int | None = None, histogram_taus: Iterable[float] | None = None,
-               histogram_bins: int | None = None, snapshot_taus: Iterable[float] | None = None,
-               t_c: float | None = None, tc_mode: str | None = None,
-               equilibration: float | None = None, seed: int | None = None,
-               priority: int | None = None, label: str | None = None,
-               force: bool | None = None) -> Sweep:
-        """POST /sweeps: run every combination eps x mu x beta0 x beta_min x cohesion, each
-        ``replicas`` times (replica seeds derive from ``seed``).
+               beta0: float | Sequence[float] | None = None, **params: Any) -> Sweep:
+        """POST /sweeps: run every combination of the grid axes (eps x mu x beta0 x beta_min x
+        cohesion), each ``replicas`` times (replica seeds derive from ``seed``).
 
-        Lists or single values are accepted for the grid parameters (numpy arrays too); ``mu``
-        accepts ``math.inf`` or ``"inf"`` (perfectly rough spheres).  Parameters left as None
-        take the server's defaults (the paper's soda-lime glass case: eps 0.97, mu 0.092,
-        beta0 0.44, N 3250, phi 0.101, tau up to 1e4).  Jobs the server already has with the
-        same parameters, seed and kernel are reused, not rerun (``force=True`` reruns them).
+        The keywords are the fields of :class:`~roughgas.models.SweepRequest`
+        (``help(roughgas.models.SweepRequest)`` lists them with their bounds and defaults).
+        Lists or single values are accepted for the grid axes and the time lists (numpy arrays
+        too); ``mu`` accepts ``math.inf`` or ``"inf"`` (perfectly rough spheres).  Parameters
+        left out or None take the server's defaults (the paper's soda-lime glass case).  Jobs
+        the server already has with the same parameters, seed and kernel are reused, not rerun
+        (``force=True`` reruns them).
 
         Returns a :class:`Sweep` (``.id``, ``.jobs_new``, ``.jobs_reused``).  Raises
-        :class:`ValidationError` naming the field when a value is not allowed.
+        :class:`ValidationError` naming the field when a value is not allowed: the client's
+        own (``status`` None, nothing sent) for an unknown field, a wrong type, NaN or an
+        infinity where none is allowed; the server's (422) for a value out of range.
         """
-        body = _build(SweepRequest, dict(
-            eps=eps, mu=mu, beta0=beta0, n_particles=n_particles, replicas=replicas,
-            beta_min=beta_min, cohesion=cohesion, volume_fraction=volume_fraction, q=q,
-            tau_min=tau_min, tau_max=tau_max, samples=samples,
-            histogram_taus=list(histogram_taus) if histogram_taus is not None else None,
-            histogram_bins=histogram_bins,
-            snapshot_taus=list(snapshot_taus) if snapshot_taus is not None else None,
-            t_c=t_c, tc_mode=tc_mode, equilibration=equilibration, seed=seed,
-            priority=priority, label=label, force=force))
+        body = _build(SweepRequest, dict(params, eps=eps, mu=mu, beta0=beta0))
         out = self._json("POST", "/sweeps", SweepCreatedOut, json=body)
         return Sweep(self, out.sweep, jobs_new=out.jobs_new, jobs_reused=out.jobs_reused,
                      job_ids=out.job_ids)
@@ -228,34 +209,14 @@ class Client:
                offset: int = 0) -> list[Sweep]:
         """Sweeps in id order, optionally only those in ``state``; all of them unless
         ``limit``."""
-        out: list[Sweep] = []
-        while limit is None or len(out) < limit:
-            size = _PAGE if limit is None else min(_PAGE, limit - len(out))
-            params: dict[str, Any] = {"limit": size, "offset": offset + len(out)}
-            if state:
-                params["state"] = state
-            page = self._json("GET", "/sweeps", SweepPage, params=params)
-            out.extend(Sweep(self, s) for s in page.items)
-            if not page.items or offset + len(out) >= page.total:
-                break
-        return out
+        return [Sweep(self, s) for s in self.items("/sweeps", SweepPage, params={"state": state},
+                                                   offset=offset, limit=limit)]
 
     def _get_sweep(self, sweep_id: int) -> SweepOut:
         return self._json("GET", f"/sweeps/{int(sweep_id)}", SweepOut)
 
     def _cancel_sweep(self, sweep_id: int) -> SweepOut:
         return self._json("POST", f"/sweeps/{int(sweep_id)}/cancel", SweepOut, idempotent=True)
-
-    def _sweep_jobs(self, sweep_id: int, state: str | None = None) -> list[JobOut]:
-        out: list[JobOut] = []
-        while True:
-            params: dict[str, Any] = {"limit": _PAGE, "offset": len(out)}
-            if state:
-                params["state"] = state
-            page = self._json("GET", f"/sweeps/{int(sweep_id)}/jobs", JobPage, params=params)
-            out.extend(page.items)
-            if not page.items or len(out) >= page.total:
-                return out
 
     # -- jobs --------------------------------------------------------------------------------
     def job(self, job_id: int) -> JobOut:
@@ -288,10 +249,6 @@ class Client:
         return self._json("GET", f"/jobs/{int(job_id)}/snapshots", SnapshotsOut)
 
 
-def _f(v: Any) -> float:
-    return float(v) if v is not None else math.nan
-
-
 class TheoryAPI:
     """``client.theory``: the server's HCS theory ("paper": the paper's equations;
     "consistent": the self-consistent variant).  Parameters left as None take the server's
@@ -321,7 +278,7 @@ class TheoryAPI:
         """The critical friction coefficients mu1 <= mu2 at (eps, beta0)."""
         o = self._get(CriticalQuery, CriticalOut, dict(eps=eps, beta0=beta0, theory=theory,
                                                        q=q))
-        return Critical(o.theory, o.eps, o.beta0, o.q, _f(o.mu1), _f(o.mu2))
+        return Critical(o.theory, o.eps, o.beta0, o.q, o.mu1, o.mu2)
 
     def asymptote(self, eps: float | None = None, mu: float | str | None = None,
                   beta0: float | None = None, *, theory: str | None = None,
@@ -330,9 +287,7 @@ class TheoryAPI:
         beta0)."""
         o = self._get(AsymptoteQuery, AsymptoteOut, dict(eps=eps, mu=mu, beta0=beta0,
                                                          theory=theory, q=q, R0=R0))
-        return Asymptote(o.theory, o.phase, _array(o.zeros),
-                         None if o.ratio is None or math.isnan(o.ratio) else float(o.ratio),
-                         o.reached, _f(o.mu1), _f(o.mu2))
+        return Asymptote(o.theory, o.phase, _array(o.zeros), o.ratio, o.reached, o.mu1, o.mu2)
 
     def phase_diagram(self, beta0: float | None = None, *, theory: str | None = None,
                       q: float | None = None, eps_min: float | None = None,

@@ -2,100 +2,169 @@
 
 The client imports nothing from the service: these models are written from the schema the server
 publishes at ``/openapi.json``, and ``tests/client/test_models.py`` compares them with it (field
-names, types, required-ness, and the defaults of requests), so the two cannot drift apart
-silently.  Every class here has the name of the server's schema it mirrors.
+names, types, required-ness, bounds, and the defaults of requests and queries), so the two cannot
+drift apart silently.  Every class here has the name of the server's schema it mirrors.
 
 Three groups:
 
-* ``REQUEST_MODELS``: bodies the client sends (``SweepRequest``).  They carry the server's types
-  and defaults but **not** its bounds: the server is the one authority on what is allowed (its
-  caps are configurable), and its 422 answer names the field and the allowed range.  Locally they
-  only normalize: one value where a list belongs becomes a list, numpy arrays become lists,
+* ``REQUEST_MODELS``: bodies the client sends.  :class:`SweepRequest` is the client's one source
+  of the sweep parameters: each field carries its type, the server's bounds (:class:`Bounds`),
+  its default and a description, and ``roughgas submit``'s flags are generated from them
+  (adding a parameter is adding a field here).  Locally the models check types and refuse what
+  JSON cannot carry (NaN, and infinities where a field takes none); finite values out of range
+  are left to the server, the one authority on what is allowed (its caps are configurable, its
+  cross-field rules live there): its 422 answer names the field and the allowed range.  They
+  also normalize: one value where a list belongs becomes a list, numpy arrays become lists,
   ``mu`` takes ``math.inf`` or ``"inf"`` and is sent as ``"inf"``.
-* ``QUERY_MODELS``: query strings of the theory endpoints (``endpoint`` names the path).
+* ``QUERY_MODELS``: query strings of the theory endpoints (``endpoint`` names the path), built
+  the same way.
 * ``RESPONSE_MODELS``: what the server answers.  Floats the server may write as ``"inf"``,
   ``"-inf"`` or ``null`` (NaN) are read back as float (``Float``).  Unknown extra fields are kept
   (``extra="allow"``), so a newer server does not break an older client.
+
+Infinity and NaN go through :mod:`roughgas.encoding` in both directions.
 """
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, ClassVar, Literal
+import typing
+from dataclasses import dataclass
+from typing import Annotated, Any, ClassVar, Iterable, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, PlainSerializer, WithJsonSchema
+from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field,
+                      FiniteFloat, PlainSerializer, WithJsonSchema)
 
-__all__ = ["Float", "State", "TheoryName", "SweepRequest", "StateCounts", "SweepOut",
-           "SweepCreatedOut", "SweepPage", "Progress", "JobOut", "JobPage", "TheoryPair",
-           "SimulationCurve", "CurveOut", "HistogramOut", "HistogramsOut", "SnapshotOut",
-           "SnapshotsOut", "WorkerOut", "HealthOut", "TheoryCurveOut", "CriticalOut",
-           "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery", "AsymptoteQuery", "CurveQuery",
-           "PhaseDiagramQuery", "Problem", "REQUEST_MODELS", "QUERY_MODELS", "RESPONSE_MODELS",
-           "parse_float"]
+from .encoding import decode_float, encode_float, plain
 
-_INF = ("inf", "+inf", "infinity", "+infinity")
+__all__ = ["Bounds", "GRID_AXIS", "Float", "State", "TheoryName", "SweepRequest", "StateCounts",
+           "SweepOut", "SweepCreatedOut", "Page", "SweepPage", "Progress", "JobOut", "JobPage",
+           "TheoryPair", "SimulationCurve", "CurveOut", "HistogramOut", "HistogramsOut",
+           "SnapshotOut", "SnapshotsOut", "WorkerOut", "HealthOut", "TheoryCurveOut",
+           "CriticalOut", "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery", "AsymptoteQuery",
+           "CurveQuery", "PhaseDiagramQuery", "Problem", "REQUEST_MODELS", "QUERY_MODELS",
+           "RESPONSE_MODELS", "allowed", "grid_axes"]
+
+
+# ------------------------------------------------------------------------- bounds
+@dataclass(frozen=True)
+class Bounds:
+    """The server's allowed range of a number (``ge``/``gt``/``le``/``lt``; ``inf``: the string
+    "inf" is allowed too) or length of a list or string (``min_length``/``max_length``).
+
+    It is declared here, not enforced: it goes into the model's JSON schema (where the drift
+    test compares it with the server's), into ``--help`` and into the ``allowed`` text of the
+    client's own validation errors.  The server enforces it."""
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    inf: bool = False
+    min_length: int | None = None
+    max_length: int | None = None
+
+    def __get_pydantic_json_schema__(self, core_schema: Any, handler: Any) -> dict[str, Any]:
+        return self._apply(handler(core_schema))
+
+    def _apply(self, schema: dict[str, Any]) -> dict[str, Any]:
+        if "anyOf" in schema:
+            return dict(schema, anyOf=[self._apply(s) for s in schema["anyOf"]])
+        kind = schema.get("type")
+        keys: dict[str, Any] = {}
+        if kind in ("number", "integer"):
+            keys = {"minimum": self.ge, "exclusiveMinimum": self.gt, "maximum": self.le,
+                    "exclusiveMaximum": self.lt}
+        elif kind in ("array", "string"):
+            unit = "Items" if kind == "array" else "Length"
+            keys = {"min" + unit: self.min_length, "max" + unit: self.max_length}
+        schema = dict(schema, **{k: v for k, v in keys.items() if v is not None})
+        if self.inf and kind == "number":
+            return {"anyOf": [schema, {"const": "inf"}]}
+        return schema
+
+    def text(self) -> str | None:
+        """The range as the server writes it: "[0, 1]", "(0, 1e+12]", '[0, inf) or "inf"'."""
+        def f(x: float) -> str:
+            return str(x) if isinstance(x, int) else f"{x:g}"
+        if any(b is not None for b in (self.ge, self.gt, self.le, self.lt)):
+            lo = (f"[{f(self.ge)}" if self.ge is not None else
+                  f"({f(self.gt)}" if self.gt is not None else "(-inf")
+            hi = (f"{f(self.le)}]" if self.le is not None else
+                  f"{f(self.lt)})" if self.lt is not None else "inf)")
+            return f"{lo}, {hi}" + (' or "inf"' if self.inf else "")
+        if self.max_length is not None:
+            return f"at most {self.max_length} characters"
+        return None
+
+
+class _GridAxis:
+    """Marks a field as a grid axis: one value or several; the sweep runs every combination."""
+
+    def __repr__(self) -> str:
+        return "GRID_AXIS"
+
+
+GRID_AXIS = _GridAxis()
+MAX_GRID = 10_000  # values per axis, and replicas
 
 
 # ------------------------------------------------------------------------- value types
-def parse_float(v: Any) -> Any:
-    """A float as the server writes it: "inf"/"-inf" for infinities, null for NaN."""
-    if v is None:
-        return math.nan
-    if isinstance(v, str):
-        s = v.strip().lower()
-        if s in _INF:
-            return math.inf
-        if s in ("-inf", "-infinity"):
-            return -math.inf
-        if s == "nan":
-            return math.nan
-    return v
-
-
 #: a response float: a JSON number, "inf", "-inf", or null (NaN)
-Float = Annotated[float, BeforeValidator(parse_float),
+Float = Annotated[float, BeforeValidator(decode_float),
                   WithJsonSchema({"anyOf": [{"type": "number"}, {"enum": ["inf", "-inf"]},
                                             {"type": "null"}]})]
 
 
 def _listify(v: Any) -> Any:
-    """One value -> [value]; numpy arrays, tuples, ranges... -> list."""
-    if isinstance(v, (str, bytes, dict)):
+    """One value -> [value]; numpy arrays, tuples, ranges, generators... -> list."""
+    v = plain(v)
+    if isinstance(v, (str, bytes, dict)) or not isinstance(v, Iterable):
         return [v]
-    if hasattr(v, "tolist"):  # numpy array or numpy scalar
-        v = v.tolist()
-    if isinstance(v, (list, tuple, set, frozenset, range)):
-        return list(v)
-    return [v]
+    return list(v)
 
 
 def _mu_in(v: Any) -> Any:
-    if isinstance(v, str):
-        s = v.strip().lower()
-        if s in _INF:
-            return math.inf
-        try:
-            return float(s)
-        except ValueError:
-            raise ValueError(f'mu must be a number >= 0 or "inf", got {v!r}') from None
-    if hasattr(v, "item"):  # numpy scalar
-        v = v.item()
+    return decode_float(plain(v)) if isinstance(v, str) or hasattr(v, "tolist") else v
+
+
+def _sendable_mu(v: float) -> float:
+    """mu as the encoder can send it: a number, or +inf as "inf"; not NaN (null), not -inf."""
+    if encode_float(v) in (None, "-inf"):
+        raise ValueError('must be a number or "inf" (JSON carries neither NaN nor -inf)')
     return v
 
 
-def _mu_out(v: float) -> float | str:
-    return "inf" if v == math.inf else v
+def number(**bounds: Any) -> Any:
+    """A finite float within the server's ``bounds``."""
+    return Annotated[FiniteFloat, BeforeValidator(plain), Bounds(**bounds)]
 
 
-#: mu in a request body: a number, math.inf or "inf"; sent as "inf" when infinite
-MuValue = Annotated[float, BeforeValidator(_mu_in),
-                    PlainSerializer(_mu_out, return_type=Any, when_used="always"),
-                    WithJsonSchema({"anyOf": [{"type": "number"}, {"const": "inf"}]})]
-#: mu in a query string: the same conversion and schema as in a request body
-MuQuery = MuValue
-FloatList = Annotated[list[float], BeforeValidator(_listify)]
-MuList = Annotated[list[MuValue], BeforeValidator(_listify)]
+def integer(**bounds: Any) -> Any:
+    """An integer within the server's ``bounds``."""
+    return Annotated[int, BeforeValidator(plain), Bounds(**bounds)]
+
+
+#: mu: a number >= 0, math.inf or "inf"; sent as "inf" when infinite
+Mu = Annotated[float, BeforeValidator(_mu_in), AfterValidator(_sendable_mu),
+               PlainSerializer(encode_float, return_type=Any, when_used="always"),
+               Bounds(ge=0.0, inf=True)]
+
+
+def numbers(max_length: int, **bounds: Any) -> Any:
+    """A list of finite floats (one value is a list of one), each within ``bounds``."""
+    return Annotated[list[number(**bounds)], BeforeValidator(_listify),
+                     Bounds(max_length=max_length)]
+
+
+def axis(item: Any = None, **bounds: Any) -> Any:
+    """A grid axis: a non-empty list of ``item`` (default: finite floats within ``bounds``)."""
+    return Annotated[list[item if item is not None else number(**bounds)],
+                     BeforeValidator(_listify), GRID_AXIS, Bounds(min_length=1,
+                                                                  max_length=MAX_GRID)]
+
+
 State = Literal["queued", "running", "done", "failed", "cancelled"]
 TheoryName = Literal["paper", "consistent"]
+TAU_MAX = 1e12
 
 
 class _Request(BaseModel):
@@ -108,69 +177,101 @@ class _Out(BaseModel):
 
 # ------------------------------------------------------------------------- requests
 class SweepRequest(_Request):
-    """POST /sweeps.  The grid is eps x mu x beta0 x beta_min x cohesion x replicas; every other
-    field is common to all jobs.  Defaults are the server's (the paper's soda-lime glass)."""
+    """POST /sweeps: the sweep parameters.  The grid is the product of the grid axes (eps x mu x
+    beta0 x beta_min x cohesion) times ``replicas``; every other field is common to all jobs.
+    Defaults are the server's (the paper's soda-lime glass).  Time is tau, in units of the
+    initial mean collision time."""
 
-    label: str | None = None
-    eps: FloatList = [0.97]
-    mu: MuList = [0.092]
-    beta0: FloatList = [0.44]
-    beta_min: FloatList = [-1.0]
-    cohesion: FloatList = [0.0]
-    n_particles: int = 3250
-    volume_fraction: float = 0.101
-    q: float = 0.4
-    tau_min: float = 0.01
-    tau_max: float = 1e4
-    samples: int = 100
-    histogram_taus: FloatList = []
-    histogram_bins: int = 50
-    snapshot_taus: FloatList = []
-    t_c: float = 1e-5
-    tc_mode: Literal["smooth", "rough"] = "smooth"
-    equilibration: float = 200.0
-    replicas: int = 1
-    seed: int = 1
-    priority: int = 0
-    force: bool = False
+    label: Annotated[str | None, Bounds(max_length=200)] = Field(
+        None, description="a name for the sweep, shown in listings")
+    eps: axis(ge=0.0, le=1.0) = Field(
+        [0.97], description="normal coefficient of restitution")
+    mu: axis(Mu) = Field(
+        [0.092], description='Coulomb friction coefficient; "inf": perfectly rough spheres')
+    beta0: axis(gt=-1.0, le=1.0) = Field(
+        [0.44], description="tangential coefficient of restitution of sticking contacts")
+    beta_min: axis(ge=-1.0, le=1.0) = Field(
+        [-1.0], description="roughness floor of the tangential restitution, at most every "
+        "beta0 (-1: no floor)")
+    cohesion: axis(ge=0.0, le=1e6) = Field(
+        [0.0], description="cohesion of the cohesion-modified Coulomb law (0: none)")
+    n_particles: integer(ge=2, le=2**28) = Field(
+        3250, description="spheres per run (the server may cap it lower)")
+    volume_fraction: number(gt=0.0, le=math.pi / 6) = Field(
+        0.101, description="packing fraction phi, at most what the initial lattice allows for "
+        "n_particles")
+    q: number(gt=0.0, le=1.0) = Field(
+        0.4, description="reduced moment of inertia 4I/(m a^2) (0.4: homogeneous spheres)")
+    tau_min: number(gt=0.0, le=TAU_MAX) = Field(
+        0.01, description="first sample time, below tau_max")
+    tau_max: number(gt=0.0, le=TAU_MAX) = Field(
+        1e4, description="end of the run (the server may cap it lower)")
+    samples: integer(ge=2, le=100_000) = Field(
+        100, description="log-spaced samples of T and R between tau_min and tau_max")
+    histogram_taus: numbers(100, ge=0.0, le=TAU_MAX) = Field(
+        [], description="times of the velocity histograms, at most tau_max")
+    histogram_bins: integer(ge=2, le=10_000) = Field(
+        50, description="bins per histogram")
+    snapshot_taus: numbers(20, ge=0.0, le=TAU_MAX) = Field(
+        [], description="times of the velocity snapshots, at most tau_max")
+    t_c: number(ge=0.0, le=1e6) = Field(
+        1e-5, description="the t_c rule against inelastic collapse: a collision is elastic "
+        "when either sphere collided less than t_c ago")
+    tc_mode: Literal["smooth", "rough"] = Field(
+        "smooth", description="how the t_c rule makes a collision elastic (smooth: beta = -1, "
+        "rough: beta = +1)")
+    equilibration: number(ge=0.0, le=1e6) = Field(
+        200.0, description="collisions per sphere of smooth elastic equilibration before "
+        "tau = 0")
+    replicas: integer(ge=1, le=MAX_GRID) = Field(
+        1, description="runs of every grid point, with seeds derived from seed")
+    seed: integer(ge=0, le=2**63 - 1) = Field(
+        1, description="base seed of the replicas")
+    priority: integer(ge=-1000, le=1000) = Field(
+        0, description="queue priority (higher runs first)")
+    force: bool = Field(
+        False, description="rerun jobs the server already has")
 
 
+# ------------------------------------------------------------------------- theory queries
 class _TheoryQuery(_Request):
     endpoint: ClassVar[str] = ""
-    theory: TheoryName = "paper"
-    q: float = 0.4
+    theory: TheoryName = Field(
+        "paper", description="the paper's equations, or the self-consistent variant")
+    q: number(gt=0.0, le=1.0) = Field(0.4, description="reduced moment of inertia")
 
 
 class CriticalQuery(_TheoryQuery):
     """GET /theory/critical: the critical friction coefficients mu1 < mu2."""
     endpoint: ClassVar[str] = "/theory/critical"
-    eps: float = 0.97
-    beta0: float = 0.44
+    eps: number(ge=0.0, le=1.0) = Field(0.97, description="normal restitution")
+    beta0: number(gt=-1.0, le=1.0) = Field(0.44, description="tangential restitution")
 
 
 class AsymptoteQuery(CriticalQuery):
     """GET /theory/asymptote: the phase and the asymptotic R/T."""
     endpoint: ClassVar[str] = "/theory/asymptote"
-    mu: MuQuery = 0.092
-    R0: float = 0.0
+    mu: Mu = Field(0.092, description='friction coefficient, or "inf"')
+    R0: number(ge=0.0) = Field(0.0, description="initial R/T")
 
 
 class CurveQuery(AsymptoteQuery):
     """GET /theory/curve: T(tau) and R(tau) on a log grid."""
     endpoint: ClassVar[str] = "/theory/curve"
-    beta_min: float = -1.0
-    tau_min: float = 0.01
-    tau_max: float = 1e4
-    n: int = 100
+    beta_min: number(ge=-1.0, le=1.0) = Field(
+        -1.0, description="roughness floor (> -1 needs theory consistent)")
+    tau_min: number(gt=0.0, le=TAU_MAX) = Field(0.01, description="first time")
+    tau_max: number(gt=0.0, le=TAU_MAX) = Field(1e4, description="last time")
+    n: integer(ge=2, le=10_000) = Field(100, description="points")
 
 
 class PhaseDiagramQuery(_TheoryQuery):
     """GET /theory/phase-diagram: mu1(eps) and mu2(eps) at fixed beta0."""
     endpoint: ClassVar[str] = "/theory/phase-diagram"
-    beta0: float = 0.5
-    eps_min: float = 0.01
-    eps_max: float = 0.99
-    eps_points: int = 50
+    beta0: number(gt=-1.0, le=1.0) = Field(0.5, description="tangential restitution")
+    eps_min: number(ge=0.0, le=1.0) = Field(0.01, description="smallest eps")
+    eps_max: number(ge=0.0, le=1.0) = Field(0.99, description="largest eps")
+    eps_points: integer(ge=2, le=1000) = Field(50, description="values of eps")
 
 
 # ------------------------------------------------------------------------- responses
@@ -203,13 +304,14 @@ class SweepCreatedOut(_Out):
     job_ids: list[int]
 
 
-class _Page(_Out):
+class Page(_Out):
+    """One page of a listing: ``items`` from ``offset``, ``total`` in all."""
     total: int
     limit: int
     offset: int
 
 
-class SweepPage(_Page):
+class SweepPage(Page):
     items: list[SweepOut]
 
 
@@ -237,7 +339,7 @@ class JobOut(_Out):
     sweep_ids: list[int]
 
 
-class JobPage(_Page):
+class JobPage(Page):
     items: list[JobOut]
 
 
@@ -352,6 +454,46 @@ class Problem(_Out):
     type: str
     field: str | None = None
     allowed: str | None = None
+
+
+# ------------------------------------------------------------------------- field facts
+def _bounds(metadata: Iterable[Any]) -> Bounds | None:
+    return next((m for m in metadata if isinstance(m, Bounds)), None)
+
+
+def list_item(annotation: Any) -> Any:
+    """The item type of a list annotation (Optional unwrapped), or None."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if typing.get_origin(annotation) is list:
+        return args[0]
+    if len(args) == 1 and typing.get_origin(annotation) is not Literal:
+        return list_item(args[0])
+    return None
+
+
+def allowed(model: type[BaseModel], name: str) -> str | None:
+    """What the server allows for ``model``'s field ``name``, in its words ("each value in
+    [0, 1]", "integer in [2, 10000]", '"smooth" or "rough"'); None if nothing is known."""
+    field = model.model_fields.get(name)
+    if field is None:
+        return None
+    item = list_item(field.annotation)
+    if item is not None:
+        bounds = _bounds(typing.get_args(item)[1:])
+        text = bounds.text() if bounds is not None else None
+        return f"each value in {text}" if text else None
+    if typing.get_origin(field.annotation) is Literal:
+        return " or ".join(f'"{c}"' for c in typing.get_args(field.annotation))
+    if field.annotation is bool:
+        return "true or false"
+    bounds = _bounds(field.metadata)
+    text = bounds.text() if bounds is not None else None
+    return f"integer in {text}" if text and field.annotation is int else text
+
+
+def grid_axes(model: type[BaseModel] = SweepRequest) -> list[str]:
+    """The names of the model's grid axes, in field order."""
+    return [n for n, f in model.model_fields.items() if GRID_AXIS in f.metadata]
 
 
 REQUEST_MODELS: tuple[type[BaseModel], ...] = (SweepRequest,)

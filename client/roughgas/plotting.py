@@ -8,7 +8,6 @@ never touches pyplot: it draws on an Agg canvas and works without a display.
 """
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -36,9 +35,8 @@ def _need_matplotlib() -> Any:
 
 
 def _fmt(v: Any) -> str:
-    if isinstance(v, float) and math.isinf(v):
-        return r"\infty"
-    return f"{v:g}" if isinstance(v, (int, float)) else str(v)
+    """A parameter for a LaTeX title: numbers as %g ("inf" as the infinity sign)."""
+    return f"{v:g}".replace("inf", r"\infty") if isinstance(v, (int, float)) else str(v)
 
 
 def default_title(result: "Result") -> str:

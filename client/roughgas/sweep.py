@@ -7,7 +7,6 @@ whenever something changed), so a long sweep costs a request every few seconds.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 import warnings
@@ -16,8 +15,9 @@ from typing import TYPE_CHECKING, Any, Iterator
 
 import numpy as np
 
+from .encoding import decode
 from .errors import TheoryUnavailableError, TimeoutError
-from .models import CurveOut, JobOut, SweepOut, parse_float
+from .models import CurveOut, JobOut, JobPage, SweepOut
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
@@ -29,23 +29,11 @@ __all__ = ["Sweep", "Result", "TheoryCurve", "Histogram", "Snapshot", "Critical"
            "PhaseDiagram", "FINISHED_STATES"]
 
 FINISHED_STATES = ("done", "failed", "cancelled")
-_INF_STRINGS = {"inf": math.inf, "+inf": math.inf, "infinity": math.inf, "-inf": -math.inf,
-                "-infinity": -math.inf}
-
-
-def _decode(v: Any) -> Any:
-    """Undo the server's JSON encoding of infinities ("inf"/"-inf") inside nested data."""
-    if isinstance(v, str):
-        return _INF_STRINGS.get(v.strip().lower(), v)
-    if isinstance(v, dict):
-        return {k: _decode(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_decode(x) for x in v]
-    return v
 
 
 def _array(values: Any) -> np.ndarray:
-    return np.asarray([parse_float(v) for v in values], dtype=float)
+    """Floats of a response model (already decoded by ``models.Float``) as a float array."""
+    return np.asarray(values, dtype=float)
 
 
 # ------------------------------------------------------------------------- theory objects
@@ -165,12 +153,12 @@ class Result:
     @property
     def params(self) -> dict[str, Any]:
         """The job's parameters (``mu`` is a float, ``math.inf`` for perfectly rough)."""
-        return _decode(dict(self.job.params))
+        return decode(dict(self.job.params))
 
     @property
     def summary(self) -> dict[str, Any] | None:
         """The server's summary (final values, late exponents, measured regime, theory)."""
-        return None if self.job.summary is None else _decode(self.job.summary)
+        return None if self.job.summary is None else decode(self.job.summary)
 
     def refresh(self) -> "Result":
         """Re-read the job from the server (state, progress, summary)."""
@@ -321,7 +309,8 @@ class Sweep:
 
     def jobs(self, state: str | None = None) -> list[JobOut]:
         """Every job of the sweep (all pages), optionally only those in ``state``."""
-        return self._client._sweep_jobs(self.id, state=state)
+        return list(self._client.items(f"/sweeps/{self.id}/jobs", JobPage,
+                                       params={"state": state}))
 
     def cancel(self) -> SweepOut:
         """Cancel the sweep: queued jobs never run, running ones stop at their next chunk

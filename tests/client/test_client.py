@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import roughgas
-from roughgas.models import JobOut, SweepOut
+from roughgas.models import JobOut, JobPage, SweepOut, SweepPage
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -284,6 +284,44 @@ def test_lookups(client, tour):
     assert r.refresh() is r and r.job.id == job.id
     text = client.curve_csv(job.id)
     assert text.splitlines()[0].startswith("tau,T,R,") and len(text.splitlines()) == 26
+
+
+def test_one_paginator_serves_every_listing(server, client, small):
+    """Client.pages: a generator over pages of {items, total, limit, offset}, one request per
+    page (read lazily), from an offset, up to a limit, with filters; sweeps() and jobs() go
+    through it."""
+    sweep = client.submit(eps=[0.55, 0.65, 0.75, 0.85, 0.95], mu=0.1, beta0=0.4, seed=93,
+                          label="paged", **small)
+    path = f"/sweeps/{sweep.id}/jobs"
+    whole = next(client.pages(path, JobPage))
+    assert whole.total == 5 and len(whole.items) == 5
+    ids = [j.id for j in whole.items]
+    assert sorted(ids) == sorted(sweep.job_ids)
+    sent: list[dict] = []
+    http = httpx.Client(event_hooks={"request": [lambda r: sent.append(dict(r.url.params))]})
+    with roughgas.Client(server.url, http_client=http) as counted:
+        pages = counted.pages(path, JobPage, page_size=2)
+        first = next(pages)
+        assert len(sent) == 1  # nothing is read before it is asked for
+        rest = list(pages)
+    http.close()
+    got = [first, *rest]
+    assert [len(p.items) for p in got] == [2, 2, 1] and [p.offset for p in got] == [0, 2, 4]
+    assert all(p.total == 5 and p.limit == 2 and isinstance(p, JobPage) for p in got)
+    assert [j.id for p in got for j in p.items] == ids and len(sent) == 3
+    # from an offset, up to a limit, across pages
+    assert [j.id for j in client.items(path, JobPage, offset=1, limit=3, page_size=2)] == \
+        ids[1:4]
+    assert [len(p.items) for p in client.pages(path, JobPage, offset=1, limit=3,
+                                               page_size=2)] == [2, 1]
+    # a filter that matches nothing: one empty page
+    empty = list(client.pages(path, JobPage, params={"state": "failed"}))
+    assert len(empty) == 1 and empty[0].items == [] and empty[0].total == 0
+    # the sweeps listing, paged, is what sweeps() returns; a sweep's jobs are its listing
+    paged = [s.id for s in client.items("/sweeps", SweepPage, page_size=3)]
+    assert paged == [s.id for s in client.sweeps()] and sweep.id in paged
+    assert len(list(client.pages("/sweeps", SweepPage, page_size=3))) == -(-len(paged) // 3)
+    assert [j.id for j in sweep.jobs()] == ids
 
 
 def test_injected_http_client(server):

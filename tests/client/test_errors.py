@@ -1,7 +1,11 @@
 """Every exception of the client raised by the matching answer of a real server (422, 404,
 409, 401 from a token-protected server, connection refused, a server that does not answer),
 retries on a server that is briefly down (started late), and a unit test of the retry policy
-(429 / 5xx / Retry-After, which a healthy server never answers) on httpx's MockTransport."""
+(429 / 5xx / Retry-After, which a healthy server never answers) on httpx's MockTransport.
+
+The retries happen in the client's transport (roughgas.RetryTransport), below httpx's event
+hooks, so the tests that count attempts count them with a transport underneath it
+(``counting_transport``), not with an event hook."""
 from __future__ import annotations
 
 import builtins
@@ -14,6 +18,23 @@ import pytest
 import roughgas
 from roughgas import (APIError, AuthenticationError, ConflictError, NotFoundError,
                       RoughgasError, ValidationError)
+
+
+class CountingTransport(httpx.HTTPTransport):
+    """httpx's own transport, recording every attempt as "METHOD /path"."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.sent: list[str] = []
+
+    def handle_request(self, request: httpx.Request) -> httpx.Response:
+        self.sent.append(f"{request.method} {request.url.path}")
+        return super().handle_request(request)
+
+
+def counting_transport() -> tuple[CountingTransport, list[str]]:
+    transport = CountingTransport()
+    return transport, transport.sent
 
 
 def counting_client(**kw) -> tuple[httpx.Client, list[str]]:
@@ -114,9 +135,9 @@ def test_401_authentication(server, small):
 
 
 def test_connection_refused(port):
-    http, sent = counting_client()
+    transport, sent = counting_transport()
     c = roughgas.Client(f"http://127.0.0.1:{port}", max_retries=2, backoff=0.05,
-                        http_client=http)
+                        transport=transport)
     with pytest.raises(roughgas.ConnectionError) as info:
         c.health()
     e = info.value
@@ -127,15 +148,16 @@ def test_connection_refused(port):
     with pytest.raises(roughgas.ConnectionError):
         c.submit(eps=0.9)  # nothing was sent: safe to retry even a POST
     assert sent == ["POST /sweeps"] * 3
-    http.close()
+    c.close()
 
 
 def test_timeout_from_a_server_that_does_not_answer(make_server):
     srv = make_server(workers=0).start()
     srv.pause()  # accepts connections (the kernel's backlog), never answers
     try:
-        http, sent = counting_client(timeout=0.5)
-        c = roughgas.Client(srv.url, max_retries=1, backoff=0.05, http_client=http)
+        transport, sent = counting_transport()
+        c = roughgas.Client(srv.url, timeout=0.5, max_retries=1, backoff=0.05,
+                            transport=transport)
         t0 = time.monotonic()
         with pytest.raises(roughgas.TimeoutError) as info:
             c.health()
@@ -148,17 +170,17 @@ def test_timeout_from_a_server_that_does_not_answer(make_server):
         assert sent == ["POST /sweeps"]
     finally:
         srv.resume()
-    with roughgas.Client(srv.url) as c:
-        assert c.health().status == "ok"
-    http.close()
+    with roughgas.Client(srv.url) as c2:
+        assert c2.health().status == "ok"
+    c.close()
 
 
 def test_retries_until_a_late_server_is_up(make_server, port):
     srv = make_server(workers=0, port=port)
-    http, sent = counting_client(timeout=5.0)
+    transport, sent = counting_transport()
     # up to a minute of retries: a loaded machine can take many seconds to start a server
-    c = roughgas.Client(srv.url, max_retries=120, backoff=0.1, max_backoff=0.5,
-                        http_client=http)
+    c = roughgas.Client(srv.url, timeout=5.0, max_retries=120, backoff=0.1, max_backoff=0.5,
+                        transport=transport)
     out: dict = {}
 
     def call():
@@ -176,7 +198,7 @@ def test_retries_until_a_late_server_is_up(make_server, port):
     assert not t.is_alive()
     assert "error" not in out, f"{out.get('error')}\nserver log:\n{srv.log()}"
     assert out["health"].status == "ok" and len(sent) >= 3
-    http.close()
+    c.close()
 
 
 # ------------------------------------------------------------------------- retry policy
@@ -191,8 +213,8 @@ def mock_client(answers: list[int], **kw) -> tuple[roughgas.Client, list[str]]:
         body = {"detail": "busy"} if status >= 400 else {"ok": True}
         return httpx.Response(status, json=body, headers=headers)
 
-    http = httpx.Client(transport=httpx.MockTransport(handler))
-    return roughgas.Client("http://roughgas.test", http_client=http, backoff=0.001, **kw), seen
+    return roughgas.Client("http://roughgas.test", transport=httpx.MockTransport(handler),
+                           backoff=0.001, **kw), seen
 
 
 def test_retry_policy_unit():

@@ -2,12 +2,17 @@
 
 The schema is taken from the running server (``/openapi.json``) and, when the service is
 importable here, built in-process from ``roughgas_service.api.create_app`` (the client package
-itself never imports the service; tests may).  For every model the check compares, field by
+itself never imports the service; tests may).  For every model ``drift`` compares, field by
 field: the set of names, which are required, the type (normalized: bounds, titles and
-descriptions are ignored; the client leaves bounds to the server on purpose), and, for requests
-and query strings, the defaults.  It also checks coverage both ways: every schema the server
-publishes has a client model, every client model a server schema, every theory endpoint a query
-model.  ``test_the_check_catches_drift`` proves the check fails on drifted models.
+descriptions are ignored there), and, for requests and query strings, the defaults.  It also
+checks coverage both ways: every schema the server publishes has a client model, every client
+model a server schema, every theory endpoint a query model.  ``bound_drift`` compares the bounds
+of requests and query strings (minimum, maximum, exclusive ones, list and string lengths, at
+every depth: a grid axis's items, the number member of mu's "number or inf"), which the client
+declares (``roughgas.models.Bounds``) for its help and its errors while the server enforces
+them.  Together they prove the client's SweepRequest equal to the server's: fields, types,
+bounds, defaults.  ``test_the_check_catches_drift`` and ``test_the_bound_check_catches_drift``
+prove the checks fail on drifted models.
 
 The server's response floats that may be non-finite (``SafeFloat``) are documented as
 number | "inf" | "-inf" | null, as the client's ``roughgas.models.Float`` reads them.
@@ -118,6 +123,36 @@ def compare_fields(name: str, server: dict[str, dict], server_required: set[str]
     return diffs
 
 
+#: JSON-schema keywords that bound a value
+BOUND_KEYS = ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum", "minItems",
+              "maxItems", "minLength", "maxLength")
+
+
+def bounds(s: Any, path: str = "") -> dict[str, float]:
+    """Every bound of a schema by where it sits ("items.maximum", "anyOf[number].minimum"),
+    as floats (JSON numbers are doubles: the server writes 2**63 - 1 as 9.223372036854776e18)."""
+    if not isinstance(s, dict):
+        return {}
+    out = {f"{path}{k}": float(s[k]) for k in BOUND_KEYS if k in s}
+    if "items" in s:
+        out.update(bounds(s["items"], f"{path}items."))
+    for key in ("anyOf", "oneOf", "allOf"):
+        for member in s.get(key, []):
+            out.update(bounds(member, f"{path}{key}[{describe(norm(member))}]."))
+    return out
+
+
+def compare_bounds(name: str, server: dict[str, dict], client: dict[str, dict]) -> list[str]:
+    diffs = []
+    for f in sorted(set(server) & set(client)):
+        sb, cb = bounds(server[f]), bounds(client[f])
+        for where in sorted(set(sb) | set(cb)):
+            if sb.get(where) != cb.get(where):
+                diffs.append(f"{name}.{f}: bound {where} {cb.get(where)} in the client, "
+                             f"{sb.get(where)} on the server")
+    return diffs
+
+
 def model_fields(model: type[pydantic.BaseModel]) -> tuple[dict[str, dict], set[str]]:
     schema = model.model_json_schema(mode="validation")
     return schema.get("properties", {}), set(schema.get("required", []))
@@ -164,6 +199,29 @@ def drift(openapi: dict[str, Any], request_models=cm.REQUEST_MODELS,
     return diffs
 
 
+def query_schemas(openapi: dict[str, Any], path: str) -> dict[str, dict] | None:
+    op = openapi["paths"].get(path, {}).get("get")
+    if op is None:
+        return None
+    return {p["name"]: dict(p["schema"]) for p in op.get("parameters", [])
+            if p.get("in") == "query"}
+
+
+def bound_drift(openapi: dict[str, Any], request_models=cm.REQUEST_MODELS,
+                query_models=cm.QUERY_MODELS) -> list[str]:
+    """Every difference between the bounds of the client's requests and query strings and
+    ``openapi``'s (fields missing on one side are ``drift``'s to report)."""
+    comps = openapi["components"]["schemas"]
+    diffs: list[str] = []
+    for model in request_models:
+        server = comps.get(model.__name__, {}).get("properties", {})
+        diffs += compare_bounds(model.__name__, server, model_fields(model)[0])
+    for model in query_models:
+        server = query_schemas(openapi, model.endpoint) or {}
+        diffs += compare_bounds(model.__name__, server, model_fields(model)[0])
+    return diffs
+
+
 # ------------------------------------------------------------------------- the checks
 @pytest.fixture(scope="module")
 def live_openapi(server) -> dict[str, Any]:
@@ -174,6 +232,7 @@ def live_openapi(server) -> dict[str, Any]:
 
 def test_client_models_match_the_live_server(live_openapi):
     assert drift(live_openapi) == []
+    assert bound_drift(live_openapi) == []
 
 
 def test_client_models_match_the_service_app(tmp_path):
@@ -181,6 +240,7 @@ def test_client_models_match_the_service_app(tmp_path):
     settings_mod = pytest.importorskip("roughgas_service.settings")
     app = api.create_app(settings_mod.Settings(db=str(tmp_path / "schema.db")))
     assert drift(app.openapi()) == []
+    assert bound_drift(app.openapi()) == []
 
 
 def test_every_endpoint_response_has_a_client_model(live_openapi):
@@ -249,6 +309,47 @@ def test_the_check_catches_drift(live_openapi):
     d = drift(live_openapi, response_models=tuple(m for m in cm.RESPONSE_MODELS
                                                   if m is not cm.WorkerOut))
     assert d == ["WorkerOut: a server schema without a client model"]
+
+
+def test_the_bound_check_catches_drift(live_openapi):
+    def variant(base, **fields):
+        return pydantic.create_model(base.__name__, __base__=base, **fields)
+
+    # a grid axis's item bound, a scalar's bound, a list's length, a bound only on one side
+    d = bound_drift(live_openapi, request_models=(variant(
+        cm.SweepRequest, eps=(cm.axis(ge=0.0, le=2.0), [0.97]),
+        n_particles=(cm.integer(ge=1, le=2**28), 3250),
+        histogram_taus=(cm.numbers(50, ge=0.0, le=cm.TAU_MAX), []),
+        q=(cm.number(gt=0.0), 0.4)),), query_models=())
+    assert d == [
+        "SweepRequest.eps: bound items.maximum 2.0 in the client, 1.0 on the server",
+        "SweepRequest.histogram_taus: bound maxItems 50.0 in the client, 100.0 on the server",
+        "SweepRequest.n_particles: bound minimum 1.0 in the client, 2.0 on the server",
+        "SweepRequest.q: bound maximum None in the client, 1.0 on the server"]
+    # mu's "number or inf" member, and a query string
+    d = bound_drift(live_openapi, request_models=(variant(
+        cm.SweepRequest, mu=(cm.axis(pydantic.confloat(ge=-1.0)), [0.092])),),
+        query_models=(variant(cm.CurveQuery, n=(cm.integer(ge=2, le=20), 100)),))
+    assert d == [
+        "SweepRequest.mu: bound items.anyOf[number].minimum None in the client, 0.0 on the "
+        "server",
+        "SweepRequest.mu: bound items.minimum -1.0 in the client, None on the server",
+        "CurveQuery.n: bound maximum 20.0 in the client, 10000.0 on the server"]
+
+
+def test_every_request_field_is_described():
+    """A description (for --help) on every field, and what is allowed on every sweep field
+    (for --help and the client's own errors)."""
+    for model in (*cm.REQUEST_MODELS, *cm.QUERY_MODELS):
+        for name, field in model.model_fields.items():
+            assert field.description, f"{model.__name__}.{name} has no description"
+    for name in cm.SweepRequest.model_fields:
+        assert cm.allowed(cm.SweepRequest, name), f"SweepRequest.{name}: nothing allowed"
+    assert cm.allowed(cm.SweepRequest, "eps") == "each value in [0, 1]"
+    assert cm.allowed(cm.SweepRequest, "mu") == 'each value in [0, inf) or "inf"'
+    assert cm.allowed(cm.SweepRequest, "n_particles") == "integer in [2, 268435456]"
+    assert cm.allowed(cm.SweepRequest, "tc_mode") == '"smooth" or "rough"'
+    assert cm.grid_axes() == ["eps", "mu", "beta0", "beta_min", "cohesion"]
 
 
 def test_normalization():
