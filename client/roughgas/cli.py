@@ -9,29 +9,39 @@
 The server is ``--url`` (or $ROUGHGAS_URL, default http://127.0.0.1:8000); the token for
 submitting and cancelling is ``--token`` (or $ROUGHGAS_API_TOKEN).  Results go to stdout (tables,
 or JSON with ``--json``), progress bars and errors to stderr.  Exit codes: 0 ok, 1 an error of the
-server or the connection (or a sweep with failed jobs), 2 bad usage (including parameters the
-server rejected as invalid).
+server or the connection (or a sweep with failed jobs), 2 bad usage (including invalid
+parameters, refused by the client or by the server).
+
+The flags of ``submit`` are generated from the fields of ``models.SweepRequest`` and those of
+each ``theory`` query from its query model (:mod:`roughgas.flags`): a parameter added to a
+model is a flag, with its description, range and default in ``--help``.
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import json
-import math
 import os
 import sys
-from typing import Any, Iterable, Sequence, TextIO
+from typing import Any, Callable, Iterable, Sequence, TextIO
+
+from pydantic import BaseModel
 
 from . import __version__
 from .client import DEFAULT_URL, Client
+from .encoding import encode
 from .errors import APIError, RoughgasError, ValidationError, describe_detail
+from .flags import add_flags, given
+from .models import (AsymptoteQuery, CriticalQuery, CurveQuery, PhaseDiagramQuery,
+                     SweepRequest, grid_axes)
 from .sweep import Result, Sweep
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+GRID_AXES = grid_axes(SweepRequest)
 
-SUMMARY_COLUMNS = ["job_id", "state", "eps", "mu", "beta0", "beta_min", "cohesion",
-                   "n_particles", "seed", "final.T", "final.R", "final.R_over_T", "measured",
-                   "theory.paper.phase", "theory.consistent.phase"]
+SUMMARY_COLUMNS = ["job_id", "state", *GRID_AXES, "n_particles", "seed", "final.T", "final.R",
+                   "final.R_over_T", "measured", "theory.paper.phase",
+                   "theory.consistent.phase"]
 
 EPILOG = """\
 environment:
@@ -39,7 +49,7 @@ environment:
   ROUGHGAS_API_TOKEN   bearer token for submit and cancel, when the server requires one
 
 exit codes: 0 ok, 1 server or connection error (or failed jobs), 2 bad usage or invalid
-parameters (the server names the field and what is allowed)
+parameters (the message names the field and what is allowed)
 
 examples:
   roughgas submit --eps 0.97 --mu 0.092 --beta0 0.44 --replicas 4 --wait
@@ -54,26 +64,13 @@ examples:
 
 
 # ------------------------------------------------------------------------- output helpers
-def _clean(v: Any) -> Any:
-    """JSON-safe: inf -> "inf", NaN -> null, numpy -> Python."""
-    if hasattr(v, "tolist"):
-        v = v.tolist()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    return v
-
-
 def _cell(v: Any) -> str:
     if v is None:
         return "-"
     if isinstance(v, bool):
         return str(v).lower()
     if isinstance(v, float):
-        return "inf" if v == math.inf else f"{v:.6g}"
+        return f"{v:.6g}"
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_cell(x) for x in v) + "]"
     return str(v)
@@ -90,28 +87,28 @@ def print_table(rows: Sequence[dict[str, Any]], columns: Sequence[str],
         print("  ".join(x.ljust(w) for x, w in zip(row, widths)).rstrip(), file=out)
 
 
+def _csv_value(v: Any) -> Any:
+    if isinstance(v, (list, dict)):
+        return json.dumps(encode(v))
+    v = encode(v)
+    return "" if v is None else v
+
+
 def write_csv(rows: Sequence[dict[str, Any]], path: str,
               columns: Sequence[str] | None = None) -> None:
     """Rows as CSV (the union of their keys, in first-seen order, unless ``columns``); "-" is
-    stdout.  Lists are written as JSON, infinities as inf."""
+    stdout.  Lists are written as JSON, infinities as inf, NaN and None as empty cells."""
     if columns is None:
         seen: dict[str, None] = {}
         for r in rows:
             seen.update(dict.fromkeys(r))
         columns = list(seen)
 
-    def fmt(v: Any) -> Any:
-        if isinstance(v, (list, dict)):
-            return json.dumps(_clean(v))
-        if isinstance(v, float) and not math.isfinite(v):
-            return "" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-        return "" if v is None else v
-
     def emit(f: TextIO) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(columns)
         for r in rows:
-            w.writerow([fmt(r.get(c)) for c in columns])
+            w.writerow([_csv_value(r.get(c)) for c in columns])
 
     if path == "-":
         emit(sys.stdout)
@@ -121,7 +118,7 @@ def write_csv(rows: Sequence[dict[str, Any]], path: str,
 
 
 def print_json(obj: Any) -> None:
-    print(json.dumps(_clean(obj), indent=2))
+    print(json.dumps(encode(obj), indent=2))
 
 
 def _columns(series: dict[str, Iterable[float]]) -> list[dict[str, Any]]:
@@ -149,14 +146,7 @@ def _sweep_line(s: Sweep) -> str:
 
 
 def cmd_submit(client: Client, args: argparse.Namespace) -> int:
-    sweep = client.submit(
-        eps=args.eps, mu=args.mu, beta0=args.beta0, beta_min=args.beta_min,
-        cohesion=args.cohesion, n_particles=args.n_particles, replicas=args.replicas,
-        volume_fraction=args.volume_fraction, q=args.q, tau_min=args.tau_min,
-        tau_max=args.tau_max, samples=args.samples, histogram_taus=args.histogram_taus,
-        histogram_bins=args.histogram_bins, snapshot_taus=args.snapshot_taus, t_c=args.t_c,
-        tc_mode=args.tc_mode, equilibration=args.equilibration, seed=args.seed,
-        priority=args.priority, label=args.label, force=True if args.force else None)
+    sweep = client.submit(**given(args, SweepRequest))
     if not args.wait:
         if args.json:
             print_json({"sweep": sweep.status.model_dump(), "jobs_new": sweep.jobs_new,
@@ -188,19 +178,7 @@ def _failed_exit(sweep: Sweep) -> int:
 
 def cmd_status(client: Client, args: argparse.Namespace) -> int:
     if args.sweep is None:
-        sweeps = client.sweeps(state=args.state)
-        if args.json:
-            print_json([s.status.model_dump() for s in sweeps])
-            return EXIT_OK
-        if not sweeps:
-            print("no sweeps")
-            return EXIT_OK
-        listing = [{"id": s.id, "state": s.state, "done": f"{s.status.counts.done}/{s.n_jobs}",
-                 "running": s.status.counts.running, "failed": s.status.counts.failed,
-                 "progress": f"{100 * s.progress:.0f}%", "label": s.label} for s in sweeps]
-        print_table(listing, ["id", "state", "done", "running", "failed", "progress",
-                              "label"])
-        return EXIT_OK
+        return _status_of_all(client, args)
     sweep = client.sweep(args.sweep)
     jobs = sweep.jobs(state=args.state)
     if args.json:
@@ -209,13 +187,26 @@ def cmd_status(client: Client, args: argparse.Namespace) -> int:
     print(_sweep_line(sweep))
     rows: list[dict[str, Any]] = []
     for j in jobs:
-        r = Result(client, j).params
-        rows.append({"job": j.id, "state": j.state, "eps": r.get("eps"), "mu": r.get("mu"),
-                     "beta0": r.get("beta0"), "seed": j.seed,
-                     "tau": float(j.progress.tau), "progress": f"{100 * j.progress.fraction:.0f}%",
-                     "error": j.error})
-    print_table(rows, ["job", "state", "eps", "mu", "beta0", "seed", "tau", "progress",
-                       "error"])
+        params = Result(client, j).params
+        rows.append({"job": j.id, "state": j.state, **{a: params.get(a) for a in GRID_AXES},
+                     "seed": j.seed, "tau": float(j.progress.tau),
+                     "progress": f"{100 * j.progress.fraction:.0f}%", "error": j.error})
+    print_table(rows, ["job", "state", *GRID_AXES, "seed", "tau", "progress", "error"])
+    return EXIT_OK
+
+
+def _status_of_all(client: Client, args: argparse.Namespace) -> int:
+    sweeps = client.sweeps(state=args.state)
+    if args.json:
+        print_json([s.status.model_dump() for s in sweeps])
+        return EXIT_OK
+    if not sweeps:
+        print("no sweeps")
+        return EXIT_OK
+    listing = [{"id": s.id, "state": s.state, "done": f"{s.status.counts.done}/{s.n_jobs}",
+                "running": s.status.counts.running, "failed": s.status.counts.failed,
+                "progress": f"{100 * s.progress:.0f}%", "label": s.label} for s in sweeps]
+    print_table(listing, ["id", "state", "done", "running", "failed", "progress", "label"])
     return EXIT_OK
 
 
@@ -260,27 +251,36 @@ def cmd_cancel(client: Client, args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: roughgas theory QUERY: the query model, the help line, the flags that must be given
+THEORY_QUERIES: dict[str, tuple[type[BaseModel], str, tuple[str, ...]]] = {
+    "critical": (CriticalQuery, "critical friction coefficients mu1 <= mu2 at (eps, beta0)",
+                 ("eps", "beta0")),
+    "asymptote": (AsymptoteQuery, "phase and asymptotic R/T at (eps, mu, beta0)",
+                  ("eps", "mu", "beta0")),
+    "curve": (CurveQuery, "T(tau) and R(tau) on a log grid", ("eps", "mu", "beta0")),
+    "phase-diagram": (PhaseDiagramQuery, "mu1(eps) and mu2(eps) at fixed beta0", ("beta0",)),
+}
+
+
 def cmd_theory(client: Client, args: argparse.Namespace) -> int:
-    common: dict[str, Any] = dict(theory=args.theory, q=args.q)
-    values: dict[str, Any]
-    what = args.what
-    if what == "critical":
-        o = client.theory.critical(args.eps, args.beta0, **common)
-        values = {"theory": o.theory, "eps": o.eps, "beta0": o.beta0, "q": o.q, "mu1": o.mu1,
-                  "mu2": o.mu2}
-    elif what == "asymptote":
-        a = client.theory.asymptote(args.eps, args.mu, args.beta0, R0=args.R0, **common)
-        values = {"theory": a.theory, "phase": a.phase, "ratio": a.ratio, "reached": a.reached,
-                  "zeros": a.zeros.tolist(), "mu1": a.mu1, "mu2": a.mu2}
-    elif what == "curve":
-        c = client.theory.curve(args.eps, args.mu, args.beta0, R0=args.R0,
-                                beta_min=args.beta_min, tau_min=args.tau_min,
-                                tau_max=args.tau_max, n=args.n, **common)
+    values = given(args, THEORY_QUERIES[args.what][0])
+    if args.what == "critical":
+        o = client.theory.critical(**values)
+        return _emit_values(args, {"theory": o.theory, "eps": o.eps, "beta0": o.beta0,
+                                   "q": o.q, "mu1": o.mu1, "mu2": o.mu2})
+    if args.what == "asymptote":
+        a = client.theory.asymptote(**values)
+        return _emit_values(args, {"theory": a.theory, "phase": a.phase, "ratio": a.ratio,
+                                   "reached": a.reached, "zeros": a.zeros.tolist(),
+                                   "mu1": a.mu1, "mu2": a.mu2})
+    if args.what == "curve":
+        c = client.theory.curve(**values)
         return _emit_series(args, {"tau": c.tau, "T": c.T, "R": c.R})
-    else:
-        d = client.theory.phase_diagram(args.beta0, eps_min=args.eps_min, eps_max=args.eps_max,
-                                        eps_points=args.eps_points, **common)
-        return _emit_series(args, {"eps": d.eps, "mu1": d.mu1, "mu2": d.mu2})
+    d = client.theory.phase_diagram(**values)
+    return _emit_series(args, {"eps": d.eps, "mu1": d.mu1, "mu2": d.mu2})
+
+
+def _emit_values(args: argparse.Namespace, values: dict[str, Any]) -> int:
     if args.json:
         print_json(values)
     else:
@@ -294,7 +294,7 @@ def _emit_series(args: argparse.Namespace, series: dict[str, Any]) -> int:
     if args.csv:
         write_csv(rows, args.csv, columns=list(series))
     elif args.json:
-        print_json({k: v for k, v in series.items()})
+        print_json(series)
     else:
         print_table(rows, list(series))
     return EXIT_OK
@@ -324,52 +324,22 @@ def _wait_options(p: argparse.ArgumentParser) -> None:
                    help="give up waiting after S seconds (exit 1; the sweep goes on)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    common = _common_parser()
-    parser = argparse.ArgumentParser(
-        prog="roughgas", parents=[common], epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Submit sweeps of the rough-sphere cooling simulation to a roughgas "
-                    "server, follow them, fetch results, plot them against the HCS theory, "
-                    "and query the theory.")
-    parser.add_argument("--version", action="version", version=f"roughgas {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+AddCommand = Callable[..., argparse.ArgumentParser]
 
-    def add(name: str, help_: str, **kw: Any) -> argparse.ArgumentParser:
-        return sub.add_parser(name, parents=[common], help=help_, description=help_, **kw)
 
-    add("health", "show the server's status (versions, workers, queue)")
-
+def _add_submit(add: AddCommand) -> None:
     p = add("submit", "submit a sweep: every combination of the grid values, REPLICAS times")
-    g = p.add_argument_group("grid (one value or several each)")
-    g.add_argument("--eps", type=float, nargs="+", help="normal restitution, in [0, 1]")
-    g.add_argument("--mu", type=float, nargs="+",
-                   help="friction coefficient >= 0, or inf (perfectly rough)")
-    g.add_argument("--beta0", type=float, nargs="+", help="tangential restitution, (-1, 1]")
-    g.add_argument("--beta-min", type=float, nargs="+", help="roughness floor, [-1, beta0]")
-    g.add_argument("--cohesion", type=float, nargs="+", help="cohesion, >= 0")
-    g = p.add_argument_group("common to every job (server defaults when left out)")
-    g.add_argument("--replicas", type=int, help="runs per grid point with derived seeds")
-    g.add_argument("--n-particles", type=int, help="particles per run")
-    g.add_argument("--volume-fraction", type=float, help="packing fraction phi")
-    g.add_argument("--q", type=float, help="reduced moment of inertia (0.4: solid sphere)")
-    g.add_argument("--tau-min", type=float, help="first sample time")
-    g.add_argument("--tau-max", type=float, help="end of the run")
-    g.add_argument("--samples", type=int, help="log-spaced samples of the curve")
-    g.add_argument("--histogram-taus", type=float, nargs="+", help="times of histograms")
-    g.add_argument("--histogram-bins", type=int, help="bins per histogram")
-    g.add_argument("--snapshot-taus", type=float, nargs="+", help="times of velocity snapshots")
-    g.add_argument("--t-c", type=float, help="contact duration of the t_c rule")
-    g.add_argument("--tc-mode", choices=["smooth", "rough"], help="elastic branch of t_c")
-    g.add_argument("--equilibration", type=float, help="elastic equilibration time")
-    g.add_argument("--seed", type=int, help="base seed of the replicas")
-    g.add_argument("--priority", type=int, help="queue priority (higher runs first)")
-    g.add_argument("--label", help="a name for the sweep")
-    g.add_argument("--force", action="store_true", help="rerun jobs the server already has")
+    add_flags(p.add_argument_group("grid (one value or several each)"), SweepRequest,
+              names=GRID_AXES)
+    add_flags(p.add_argument_group("common to every job (server defaults when left out)"),
+              SweepRequest, names=[n for n in SweepRequest.model_fields if n not in GRID_AXES])
     p.add_argument("--wait", action="store_true",
                    help="wait for the sweep (progress bar on stderr), then print its results")
     _wait_options(p)
 
+
+def _add_lookups(add: AddCommand) -> None:
+    """status, results, plot and cancel."""
     p = add("status", "list sweeps, or show one sweep and its jobs")
     p.add_argument("sweep", type=int, nargs="?", metavar="SWEEP", help="sweep id")
     p.add_argument("--state", choices=["queued", "running", "done", "failed", "cancelled"],
@@ -393,41 +363,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("sweep", type=int, metavar="ID", help="sweep id (job id with --job)")
     p.add_argument("--job", action="store_true", help="ID is a job id")
 
+
+def _add_theory(add: AddCommand, common: argparse.ArgumentParser) -> None:
     p = add("theory", "query the HCS theory (critical, asymptote, curve, phase-diagram)")
-    tsub = p.add_subparsers(dest="what", metavar="QUERY", required=True)
-    tcommon = argparse.ArgumentParser(add_help=False)
-    tcommon.add_argument("--theory", choices=["paper", "consistent"],
-                         help="the paper's equations or the self-consistent variant "
-                              "(default paper)")
-    tcommon.add_argument("--q", type=float, help="reduced moment of inertia (default 0.4)")
+    queries = p.add_subparsers(dest="what", metavar="QUERY", required=True)
+    for name, (model, help_, required) in THEORY_QUERIES.items():
+        q = queries.add_parser(name, parents=[common], help=help_, description=help_)
+        add_flags(q, model, required=required)
+        if name in ("curve", "phase-diagram"):
+            q.add_argument("--csv", metavar="PATH",
+                           help="write the columns as CSV to PATH (- stdout)")
 
-    def tadd(name: str, help_: str) -> argparse.ArgumentParser:
-        return tsub.add_parser(name, parents=[common, tcommon], help=help_, description=help_)
 
-    t = tadd("critical", "critical friction coefficients mu1 <= mu2 at (eps, beta0)")
-    t.add_argument("--eps", type=float, required=True)
-    t.add_argument("--beta0", type=float, required=True)
-    t = tadd("asymptote", "phase and asymptotic R/T at (eps, mu, beta0)")
-    t.add_argument("--eps", type=float, required=True)
-    t.add_argument("--mu", type=float, required=True, help="friction, or inf")
-    t.add_argument("--beta0", type=float, required=True)
-    t.add_argument("--R0", type=float, help="initial R/T (default 0)")
-    t = tadd("curve", "T(tau) and R(tau) on a log grid")
-    t.add_argument("--eps", type=float, required=True)
-    t.add_argument("--mu", type=float, required=True, help="friction, or inf")
-    t.add_argument("--beta0", type=float, required=True)
-    t.add_argument("--R0", type=float, help="initial R/T (default 0)")
-    t.add_argument("--beta-min", type=float, help="roughness floor (needs --theory consistent)")
-    t.add_argument("--tau-min", type=float)
-    t.add_argument("--tau-max", type=float)
-    t.add_argument("--n", type=int, help="points (default 100)")
-    t.add_argument("--csv", metavar="PATH", help="write tau,T,R as CSV to PATH (- stdout)")
-    t = tadd("phase-diagram", "mu1(eps) and mu2(eps) at fixed beta0")
-    t.add_argument("--beta0", type=float, required=True)
-    t.add_argument("--eps-min", type=float)
-    t.add_argument("--eps-max", type=float)
-    t.add_argument("--eps-points", type=int)
-    t.add_argument("--csv", metavar="PATH", help="write eps,mu1,mu2 as CSV to PATH (- stdout)")
+def build_parser() -> argparse.ArgumentParser:
+    common = _common_parser()
+    parser = argparse.ArgumentParser(
+        prog="roughgas", parents=[common], epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Submit sweeps of the rough-sphere cooling simulation to a roughgas "
+                    "server, follow them, fetch results, plot them against the HCS theory, "
+                    "and query the theory.")
+    parser.add_argument("--version", action="version", version=f"roughgas {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    def add(name: str, help_: str, **kw: Any) -> argparse.ArgumentParser:
+        return sub.add_parser(name, parents=[common], help=help_, description=help_, **kw)
+
+    add("health", "show the server's status (versions, workers, queue)")
+    _add_submit(add)
+    _add_lookups(add)
+    _add_theory(add, common)
     return parser
 
 
