@@ -33,6 +33,7 @@ from .models import (ALLOWED, AsymptoteOut, AsymptoteQuery, CriticalOut, Critica
                      SweepOut, SweepPage, SweepRequest, TheoryCurveOut)
 from .settings import Settings, get_settings
 from .storage import JOB_STATES, JobRecord, SQLiteStorage, Storage, SweepRecord
+from .ui import router as ui_router
 
 State = Literal["queued", "running", "done", "failed", "cancelled"]
 JobId = Annotated[int, Path(ge=1, le=2**63 - 1, description="job id")]
@@ -412,6 +413,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
         return {"theory": p.theory, "beta0": p.beta0, "eps": d.eps.tolist(),
                 "mu1": d.mu1.tolist(), "mu2": d.mu2.tolist()}
 
+    app.include_router(ui_router)  # the dashboard under /ui/, and / redirecting there
     return app
 
 
