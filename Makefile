@@ -26,7 +26,7 @@ CTESTS     := $(patsubst tests/kernel/%.c,$(BUILD)/tests/%,$(CTEST_SRC))
 SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: reproduce reproduce-quick docker help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean
+.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-python check bench validate clean
 .DELETE_ON_ERROR:
 
 help:
@@ -48,6 +48,17 @@ $(GSL_HDR):
 	  echo "installing libgsl-dev"; \
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libgsl-dev) >/dev/null; \
 	else echo "GSL headers missing: install libgsl-dev (or gsl-devel) and run make again" >&2; exit 1; fi
+
+# the dashboard's browser tests (tests/ui) drive Debian's chromium through its chromium-driver;
+# installed when root, as GSL is.  Without them those tests are skipped and say why.
+CHROMEDRIVER := /usr/bin/chromedriver
+browser: $(CHROMEDRIVER)
+$(CHROMEDRIVER):
+	@if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "installing chromium chromium-driver (the dashboard's browser tests)"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver) >/dev/null \
+	    || echo "chromium could not be installed: the browser tests of tests/ui will be skipped" >&2; \
+	else echo "chromium-driver missing: install chromium and chromium-driver to run the browser tests of tests/ui" >&2; fi
 
 # .venv/.deps: the third-party packages; .venv/.service and .venv/.client: the project's own
 # packages, installed editable.  The binding embeds the kernel's static archive, so it is rebuilt
@@ -133,7 +144,7 @@ test: test-kernel test-python
 test-kernel: $(CTESTS)
 	@bash tests/kernel/run-all.sh $(CTESTS)
 
-test-python: venv
+test-python: venv browser
 	$(VPY) -m pytest tests -q -m "not slow"
 
 check: $(SANTESTS)

@@ -1,0 +1,55 @@
+"""The new-sweep form's fields (roughgas_service/ui/form.py) are read from the OpenAPI document:
+one per property of the body of POST /sweeps, with the input kind, the default as typed and the
+allowed range taken from the schema, so that a parameter added to the model becomes a field.
+No browser needed.  (No ``from __future__ import annotations``: the routes below are built
+from a model passed in, so their annotations must be evaluated where they are written.)"""
+from typing import Annotated, Literal
+
+from fastapi import FastAPI
+from pydantic import Field
+
+from roughgas_service.models import SweepRequest
+from roughgas_service.ui.form import sweep_form_fields
+
+
+def openapi_of(model: type) -> dict:
+    app = FastAPI()
+
+    @app.post("/sweeps")
+    def create(request: model):  # type: ignore[valid-type]
+        return {}
+
+    return app.openapi()
+
+
+def test_a_field_for_every_property_of_the_sweep_request():
+    fields = sweep_form_fields(openapi_of(SweepRequest))
+    assert [f.name for f in fields] == list(SweepRequest.model_fields)
+    by = {f.name: f for f in fields}
+    assert (by["eps"].kind, by["eps"].value, by["eps"].hint) == \
+        ("list", "0.97", "comma-separated, each in [0, 1]")
+    assert by["mu"].hint == "comma-separated, each in [0, inf) or inf"
+    assert by["beta0"].hint == "comma-separated, each in (-1, 1]"
+    assert by["histogram_taus"].value == ""
+    assert (by["n_particles"].kind, by["n_particles"].value) == ("integer", "3250")
+    assert by["n_particles"].hint.startswith("integer in [2, ")
+    assert (by["volume_fraction"].kind, by["volume_fraction"].hint) == ("number", "(0, 0.524]")
+    assert by["t_c"].value == "1e-5" and by["tau_max"].value == "10000"
+    assert by["priority"].hint == "integer in [-1000, 1000]"
+    assert (by["tc_mode"].kind, by["tc_mode"].choices, by["tc_mode"].value) == \
+        ("choice", ("smooth", "rough"), "smooth")
+    assert by["force"].kind == "boolean" and by["force"].checked is False
+    assert (by["label"].kind, by["label"].value, by["label"].hint) == \
+        ("text", "", "at most 200 characters")
+
+
+def test_a_parameter_added_to_the_model_becomes_a_field():
+    class WithMethod(SweepRequest):
+        method: Annotated[list[Literal["edmd", "dsmc"]],
+                          Field(description="simulation method")] = ["edmd"]
+
+    fields = sweep_form_fields(openapi_of(WithMethod))
+    assert [f.name for f in fields][-1] == "method"
+    method = fields[-1]
+    assert (method.kind, method.value) == ("list", "edmd")
+    assert method.hint == "simulation method (comma-separated, each edmd or dsmc)"
