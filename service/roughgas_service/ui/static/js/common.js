@@ -9,7 +9,7 @@ export const registry = (window.roughgas ??= { plots: {} });
 const TOKEN_KEY = "roughgas.token";
 
 // The API token lives in sessionStorage (this tab only) and goes out as a Bearer header.
-export const token = {
+const token = {
   get: () => sessionStorage.getItem(TOKEN_KEY) || "",
   set: (value) => value ? sessionStorage.setItem(TOKEN_KEY, value)
                         : sessionStorage.removeItem(TOKEN_KEY),
@@ -23,7 +23,7 @@ function initTokenField() {
 
 // An answer of the API that is not 2xx: ``detail`` is its body's detail (for 422 a list of
 // {field, msg, allowed}).
-export class ApiError extends Error {
+class ApiError extends Error {
   constructor(status, detail, what) {
     super(`${what}: ${status} ${detailText(detail)}`);
     this.status = status;
@@ -84,7 +84,7 @@ export function showError(err) {
   banner.hidden = false;
 }
 
-export function clearError() {
+function clearError() {
   document.getElementById("error").hidden = true;
 }
 

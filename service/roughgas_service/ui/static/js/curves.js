@@ -17,7 +17,7 @@ const QUANTITIES = [
 ];
 
 // mean and mean +- 1 standard error over replicas, sample by sample; nulls are skipped
-export function replicaStats(rows) {
+function replicaStats(rows) {
   const mean = [], lo = [], hi = [];
   for (let i = 0; i < rows[0].length; i++) {
     const v = rows.map((r) => r[i]).filter(Number.isFinite);

@@ -2,10 +2,10 @@
 // theories and the histograms of ln|w| (and |v|) at the requested taus.
 import {
   ACTIVE, MEASURED, api, badge, cancelButton, el, fillPairs, fmt, fmtDuration, fmtInt,
-  fmtPercent, fmtTime, fmtValue, link, poll,
+  fmtPercent, fmtTime, fmtValue, link, poll, registry,
 } from "./common.js";
 import { THEORIES, pointFigures } from "./curves.js";
-import { figure, legend, positive, registry } from "./plots.js";
+import { figure, legend, positive } from "./plots.js";
 
 const jobId = document.body.dataset.jobId;
 const PALETTE = ["#440154", "#3b528b", "#21918c", "#5ec962", "#c8a800", "#e35932", "#9c179e"];

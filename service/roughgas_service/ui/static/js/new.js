@@ -8,7 +8,7 @@ const formError = document.getElementById("form-error");
 const status = document.getElementById("form-status");
 
 // "1e4" -> 10000, "inf" -> "inf": a token that is not a finite number goes as a string
-const token = (text) => (text !== "" && Number.isFinite(Number(text)) ? Number(text) : text);
+const typed = (text) => (text !== "" && Number.isFinite(Number(text)) ? Number(text) : text);
 
 // the request body: a field left empty is left out (the API's default), except a list,
 // which is sent empty (the API says whether it may be)
@@ -19,9 +19,9 @@ function body() {
     const control = field.querySelector("input, select");
     if (kind === "boolean") out[name] = control.checked;
     else if (kind === "choice") out[name] = control.value;
-    else if (kind === "list") out[name] = control.value.split(/[\s,;]+/).filter(Boolean).map(token);
+    else if (kind === "list") out[name] = control.value.split(/[\s,;]+/).filter(Boolean).map(typed);
     else if (control.value.trim() !== "") {
-      out[name] = kind === "text" ? control.value : token(control.value.trim());
+      out[name] = kind === "text" ? control.value : typed(control.value.trim());
     }
   }
   return out;

@@ -4,9 +4,9 @@
 // ?theory=paper|consistent.
 import {
   MEASURED, allPages, api, el, fmt, groupPoints, jobLinks, mapLimited, measuredOf, showError,
-  summaries,
+  registry, summaries,
 } from "./common.js";
-import { HIDDEN, dropPlots, figure, legend, registry } from "./plots.js";
+import { HIDDEN, dropPlots, figure, legend } from "./plots.js";
 
 const input = Object.fromEntries(["sweep", "beta0", "q", "theory"].map((k) => [
   k, document.getElementById(k)]));

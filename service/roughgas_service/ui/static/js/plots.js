@@ -4,8 +4,6 @@
 // window.roughgas.plots[name]: the browser tests count its series and points there.
 import { el, fmt, registry } from "./common.js";
 
-export { registry };
-
 // distinct colours and dash styles (the dashes survive printing in black and white)
 export const STYLE = {
   simulation: { stroke: "#222222", width: 2 },
@@ -33,7 +31,7 @@ const scale = (a) => defined({ distr: a.log ? 3 : 1, log: a.log ? 10 : undefined
 export const HIDDEN = { stroke: "rgba(0, 0, 0, 0)", width: 0, readout: false,
                         points: { show: false } };
 
-export const plotHeight = () => (window.innerWidth < 600 ? 210 : 250);
+const plotHeight = () => (window.innerWidth < 600 ? 210 : 250);
 
 // values for a log axis: positive and finite, or null (a gap)
 export const positive = (values) => values.map((v) => (Number.isFinite(v) && v > 0 ? v : null));

@@ -3,10 +3,11 @@
 // Polls while the sweep is active; the figures are redrawn when another job has finished.
 import {
   ACTIVE, MEASURED, allPages, api, badge, cancelButton, el, fmtPercent, fmtTime, gridAxes,
-  groupPoints, jobLinks, link, mapLimited, paramText, poll, specText, summaries, varyingAxes,
+  groupPoints, jobLinks, link, mapLimited, paramText, poll, registry, specText, summaries,
+  varyingAxes,
 } from "./common.js";
 import { THEORIES, pointFigures } from "./curves.js";
-import { dropPlots, registry } from "./plots.js";
+import { dropPlots } from "./plots.js";
 
 const sweepId = document.body.dataset.sweepId;
 const theorySelect = document.getElementById("theory");

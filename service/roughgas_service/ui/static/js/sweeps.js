@@ -1,9 +1,8 @@
 // The sweeps: state, live progress (polled, no reload), grid and settings, created time, and a
 // cancel button for the active ones.
 import {
-  ACTIVE, api, badge, cancelButton, el, fmtPercent, fmtTime, link, poll, specText,
+  ACTIVE, api, badge, cancelButton, el, fmtPercent, fmtTime, link, poll, registry, specText,
 } from "./common.js";
-import { registry } from "./plots.js";
 
 const LIMIT = 100;
 
