@@ -34,6 +34,7 @@ from .models import (ALLOWED, AsymptoteOut, AsymptoteQuery, CriticalOut, Critica
 from .jobs import JOB_STATES, job_progress
 from .settings import Settings, get_settings
 from .storage import Catalog, JobRecord, SQLiteStorage, SweepRecord
+from .ui import router as ui_router
 
 State = Literal["queued", "running", "done", "failed", "cancelled"]
 JobId = Annotated[int, Path(ge=1, le=2**63 - 1, description="job id")]
@@ -405,6 +406,7 @@ def create_app(settings: Settings | None = None, storage: Catalog | None = None)
         return {"theory": p.theory, "beta0": p.beta0, "eps": d.eps.tolist(),
                 "mu1": d.mu1.tolist(), "mu2": d.mu2.tolist()}
 
+    app.include_router(ui_router)  # the dashboard under /ui/, and / redirecting there
     return app
 
 
