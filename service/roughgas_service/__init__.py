@@ -2,7 +2,9 @@
 
 Layers (each imports only those before it): ``binding`` (cffi over libroughgas), ``theory`` (HCS
 theory, pure), ``analysis`` (summary statistics, pure), ``settings``, ``storage`` (all SQL),
-``models`` (pydantic request/response models), ``worker`` (``roughgas-worker``), ``api`` (FastAPI
-routes) and ``server`` (``roughgas-server``: uvicorn plus supervised workers).
+``models`` (pydantic request/response models), ``runner`` (one job's run through the kernel),
+``worker`` (``roughgas-worker``), ``executors`` (``roughgas-dispatcher``: the jobs on a Dask
+cluster), ``api`` (FastAPI routes) and ``server`` (``roughgas-server``: uvicorn plus supervised
+workers or a dispatcher).
 """
 __version__ = "0.1.0"

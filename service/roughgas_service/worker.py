@@ -34,7 +34,6 @@ from concurrent.futures import ThreadPoolExecutor
 from .binding import KernelError, kernel_version
 from .jobs import decode_params
 from .runner import Stopped, execute
-from .server import stop_on_signals
 from .settings import Settings, get_settings
 from .storage import JobQueue, JobRecord, JobResult, SQLiteStorage
 
@@ -196,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         settings = settings.model_copy(update=overrides)
     storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
     worker = Worker(storage, settings, args.id)
+    from .server import stop_on_signals  # the layer above: it starts this process
     stop_on_signals(worker)
     log.info("worker %s on %s (kernel %s, lease %gs)", worker.id, settings.db,
              worker.kernel_version, settings.lease_s)

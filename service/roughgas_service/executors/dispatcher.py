@@ -52,7 +52,6 @@ from typing import Any
 
 from ..binding import KernelError, kernel_version
 from ..errors import InputError
-from ..server import stop_on_signals
 from ..settings import Settings
 from ..storage import JobQueue, JobRecord, SQLiteStorage, StorageUnavailable
 from ..storage.job_queue import MAX_ATTEMPTS
@@ -442,6 +441,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
     dispatcher = Dispatcher(storage, settings, source)
+    from ..server import stop_on_signals  # the layer above: it starts this process
     stop_on_signals(dispatcher)
     log.info("dispatcher %s on %s: Dask cluster %s, kernel %s, lease %gs", dispatcher.id,
              settings.db, source.name, dispatcher.kernel_version, settings.lease_s)
