@@ -7,8 +7,9 @@
    (a roughgas-server with ROUGHGAS_EXECUTOR=dask and --dask-cluster local: a LocalCluster of 2
    one-thread worker processes) against a roughgas-server with 2 local workers, alternately, R
    times (default 3) with a new seed each time (the same seed on both): jobs per second from
-   the POST to the last job done, medians, and the median of the R ratios (Dask / local).
-   Target: ratio >= 0.95.
+   the POST to the last job done, medians, and the median of the R ratios (Dask / local); and
+   each executor's utilization of its 2 workers (the jobs' run times over 2 x the wall time),
+   which load from elsewhere on the machine skews less than the rates.  Target: ratio >= 0.95.
 2. ``dask_dispatch_overhead``: with one job in flight (1 Dask worker, in_flight_factor 1, so no
    task waits for a thread), per job: (task start on the Dask worker - claim) + (commit - task
    end).  The claim and the commit are the job's ``started_at`` and ``finished_at`` (written by
@@ -66,8 +67,12 @@ def paper_sweep(tau_max: float, seed: int) -> dict:
 
 
 def throughput(folder: str, tau_max: float, repeats: int) -> dict:
+    """Jobs per second of each executor, and its workers' utilization: the jobs' own run time
+    (summary run.wall_s, summed) over 2 workers x the sweep's wall time, which other load on
+    the machine stretches alike and which dispatch gaps lower."""
     servers = {"dask": dask_server(folder, 2), "local": Server(2, folder)}
     rates: dict[str, list[float]] = {"dask": [], "local": []}
+    busy: dict[str, list[float]] = {"dask": [], "local": []}
     try:
         clients = {k: httpx.Client(base_url=s.url, timeout=120) for k, s in servers.items()}
         for c in clients.values():
@@ -75,8 +80,10 @@ def throughput(folder: str, tau_max: float, repeats: int) -> dict:
         for r in range(repeats):
             for kind in ("dask", "local") if r % 2 == 0 else ("local", "dask"):
                 t0 = time.perf_counter()
-                sweep(clients[kind], paper_sweep(tau_max, seed=r + 1))
-                rates[kind].append(JOBS / (time.perf_counter() - t0))
+                jobs = sweep(clients[kind], paper_sweep(tau_max, seed=r + 1))
+                wall = time.perf_counter() - t0
+                rates[kind].append(JOBS / wall)
+                busy[kind].append(sum(j["summary"]["run"]["wall_s"] for j in jobs) / (2 * wall))
     finally:
         for s in servers.values():
             s.close()
@@ -86,7 +93,12 @@ def throughput(folder: str, tau_max: float, repeats: int) -> dict:
             "jobs_per_s_dask": round(statistics.median(rates["dask"]), 4),
             "jobs_per_s_local": round(statistics.median(rates["local"]), 4),
             "ratio": round(statistics.median(ratios), 3),
-            "ratios": [round(x, 3) for x in ratios], "target": "ratio >= 0.95"}
+            "ratios": [round(x, 3) for x in ratios],
+            "utilization_dask": round(statistics.median(busy["dask"]), 3),
+            "utilization_local": round(statistics.median(busy["local"]), 3),
+            "utilization_ratio": round(statistics.median(busy["dask"]) /
+                                       statistics.median(busy["local"]), 3),
+            "target": "ratio >= 0.95"}
 
 
 def dispatch_overhead(folder: str, tau_max: float) -> dict:
