@@ -24,9 +24,10 @@ SAN_OBJ    := $(patsubst kernel/src/%.c,$(BUILD)/san/%.o,$(KERNEL_SRC))
 CTEST_SRC  := $(wildcard tests/kernel/test_*.c)
 CTESTS     := $(patsubst tests/kernel/%.c,$(BUILD)/tests/%,$(CTEST_SRC))
 SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
+CTEST_HDR  := $(wildcard tests/kernel/*.h)
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: reproduce reproduce-quick docker help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean
+.PHONY: reproduce reproduce-quick docker help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean fuzz fuzz-kernel fuzz-quick
 .DELETE_ON_ERROR:
 
 help:
@@ -34,6 +35,7 @@ help:
 	@echo "make run-kernel  the kernel alone: the soda-lime glass case, T and R against tau"
 	@echo "make test      build everything and run the kernel's and the Python tests"
 	@echo "make check     the kernel's C tests under AddressSanitizer and UBSan"
+	@echo "make fuzz      the fuzzers for FUZZ_SECONDS (600) each; make fuzz-kernel: the kernel's alone"
 	@echo "make bench     benchmarks (kernel, theory, service), one JSON line per workload"
 	@echo "make validate  slow physics validations (more seeds, the paper's N, later times)"
 	@echo "make reproduce the paper's figures end to end: docs/REPRODUCTION.md (about 5 min)"
@@ -95,7 +97,7 @@ $(BUILD)/libroughgas.a: $(KERNEL_OBJ)
 	@echo "  AR      $@"
 	@rm -f $@ && ar rcs $@ $^
 
-$(BUILD)/tests/%: tests/kernel/%.c tests/kernel/harness.h $(BUILD)/libroughgas.a
+$(BUILD)/tests/%: tests/kernel/%.c $(CTEST_HDR) $(BUILD)/libroughgas.a
 	@mkdir -p $(@D)
 	@echo "  CC      $@"
 	@$(CC) $(CFLAGS_KERNEL) -Itests/kernel $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
@@ -105,7 +107,7 @@ $(BUILD)/san/%.o: kernel/src/%.c $(KERNEL_HDR) | $(GSL_HDR)
 	@echo "  CC san  $<"
 	@$(CC) $(WARN) $(SAN) -fPIC -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -c $< -o $@
 
-$(BUILD)/san-tests/%: tests/kernel/%.c tests/kernel/harness.h $(SAN_OBJ)
+$(BUILD)/san-tests/%: tests/kernel/%.c $(CTEST_HDR) $(SAN_OBJ)
 	@mkdir -p $(@D)
 	@echo "  CC san  $@"
 	@$(CC) $(WARN) $(SAN) -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -Itests/kernel \
@@ -128,7 +130,7 @@ run: venv
 run-kernel: $(BUILD)/rg-run
 	$(BUILD)/rg-run
 
-test: test-kernel test-python
+test: test-kernel fuzz-quick test-python
 
 test-kernel: $(CTESTS)
 	@bash tests/kernel/run-all.sh $(CTESTS)
@@ -137,8 +139,55 @@ test-python: venv
 	$(VPY) -m pytest tests -q -m "not slow"
 
 check: $(SANTESTS)
-	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  RG_TEST_QUICK=1 bash tests/kernel/run-all.sh $(SANTESTS)
+	@$(SAN_ENV) RG_TEST_QUICK=1 bash tests/kernel/run-all.sh $(SANTESTS)
+
+# --- fuzzing --------------------------------------------------------------------------------
+SAN_ENV := ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1
+
+# the kernel fuzz (tests/kernel/fuzz.h), bounded and deterministic (400 cases, a few seconds),
+# under ASan and UBSan with a time limit: part of make test
+fuzz-quick: $(BUILD)/san-tests/test_fuzz
+	@$(SAN_ENV) timeout 300 $<
+
+# make fuzz runs every fuzzer for FUZZ_SECONDS; other fuzzers add themselves as prerequisites
+FUZZ_SECONDS ?= 600
+fuzz: fuzz-kernel
+
+# The kernel fuzz for FUZZ_SECONDS: libFuzzer (clang -fsanitize=fuzzer, with ASan and UBSan,
+# corpus in build/fuzz/corpus) when clang can build it (clang and libclang-rt-dev are installed
+# through apt-get when missing and we are root), otherwise test_fuzz's random run under the
+# sanitizers for as long.  A crash leaves its input in build/fuzz/ (crash-*).
+FUZZ_CC      := clang
+FUZZ_FLAGS   := $(WARN) -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined \
+                -fno-sanitize-recover=all -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src
+FUZZ_OBJ     := $(patsubst kernel/src/%.c,$(BUILD)/fuzz/obj/%.o,$(KERNEL_SRC))
+FUZZ_PROBE   := echo 'int LLVMFuzzerTestOneInput(const char *d, long n) { return (int)(d[0] + n); }' \
+                | $(FUZZ_CC) -fsanitize=fuzzer -x c - -o /dev/null 2>/dev/null
+
+fuzz-kernel: $(BUILD)/san-tests/test_fuzz
+	@if ! command -v $(FUZZ_CC) >/dev/null && [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "installing clang libclang-rt-dev (libFuzzer)"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq clang libclang-rt-dev) >/dev/null; \
+	fi
+	@if $(FUZZ_PROBE); then \
+	  $(MAKE) --no-print-directory $(BUILD)/fuzz/fuzz_kernel && mkdir -p $(BUILD)/fuzz/corpus && \
+	  echo "fuzz-kernel: libFuzzer for $(FUZZ_SECONDS) s" && cd $(BUILD)/fuzz && $(SAN_ENV) \
+	    ./fuzz_kernel -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 \
+	      -print_final_stats=1 corpus; \
+	else \
+	  echo "fuzz-kernel: no libFuzzer ($(FUZZ_CC) -fsanitize=fuzzer), a random run of $(FUZZ_SECONDS) s"; \
+	  $(SAN_ENV) RG_FUZZ_CASES=1e15 RG_FUZZ_SECONDS=$(FUZZ_SECONDS) RG_FUZZ_SEED=$$(date +%s) \
+	    $(BUILD)/san-tests/test_fuzz; \
+	fi
+
+$(BUILD)/fuzz/obj/%.o: kernel/src/%.c $(KERNEL_HDR) | $(GSL_HDR)
+	@mkdir -p $(@D)
+	@echo "  CC fuzz $<"
+	@$(FUZZ_CC) $(FUZZ_FLAGS) -fsanitize=fuzzer-no-link -c $< -o $@
+
+$(BUILD)/fuzz/fuzz_kernel: tests/kernel/fuzz_kernel.c $(CTEST_HDR) $(FUZZ_OBJ)
+	@echo "  CC fuzz $@"
+	@$(FUZZ_CC) $(FUZZ_FLAGS) -fsanitize=fuzzer -Itests/kernel $< -o $@ $(FUZZ_OBJ) $(LIBS)
 
 bench: $(BUILD)/rg-bench venv
 	$(BUILD)/rg-bench
