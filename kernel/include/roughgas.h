@@ -46,7 +46,7 @@ extern "C" {
 #define RG_NODISCARD [[nodiscard]]
 #elif defined(__GNUC__) || defined(__clang__)
 #define RG_NODISCARD __attribute__((warn_unused_result))
-#elif defined(_MSC_VER)
+#elif defined(_MSC_VER) && defined(_Check_return_) /* <sal.h> */
 #define RG_NODISCARD _Check_return_
 #else
 #define RG_NODISCARD

@@ -1,7 +1,7 @@
 /*
  * init.c -- preparation as in the paper's section 3.2: spheres on a regular lattice, Maxwell-
  * Boltzmann velocities with zero total momentum rescaled to T_tr = 1 exactly, no rotation.
- * (Equilibration, which follows, is run by sim.c through the event loop.)
+ * (Equilibration, which follows, is rg_equilibrate's: sim.c, through the event loop.)
  */
 #include <math.h>
 #include <stdlib.h>

@@ -149,6 +149,25 @@ def _integer(name: str, value: Any) -> int:
     return iv
 
 
+def _real(name: str, value: Any) -> float:
+    """value as a double for the kernel to check: an integer too large for one is +-inf (which
+    the kernel refuses, except mu = inf, the limit such a mu approaches); KernelParamError with
+    the kernel's range for what is no number at all."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
+    except (TypeError, ValueError):
+        p = ffi.new("rg_params *")
+        lib.rg_params_default(p)
+        setattr(p, name, math.nan)  # the kernel states the field's range
+        msg = ffi.new("char[]", _MSG_LEN)
+        lib.rg_params_check(p, msg, _MSG_LEN)
+        allowed = param_error(ffi.string(msg).decode()).allowed
+        raise KernelParamError(lib.RG_ERR_PARAM, f"{name}: must be in {allowed} (a number), "
+                               f"got {value!r}", name, allowed) from None
+
+
 def _fill_params(kwargs: dict[str, Any]):
     unknown = set(kwargs) - set(PARAM_FIELDS)
     if unknown:
@@ -170,7 +189,7 @@ def _fill_params(kwargs: dict[str, Any]):
         elif name in INTEGER_FIELDS:
             setattr(p, name, _integer(name, value))
         else:
-            setattr(p, name, float(value))
+            setattr(p, name, _real(name, value))
     return p
 
 

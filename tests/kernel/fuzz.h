@@ -13,7 +13,7 @@
  *     "<field>: must be in <allowed>..." with a known field;
  *   - every budgeted call returns within its budget (events <= max_events, collisions <=
  *     max_collisions, stop consistent with the return code) and within fuzz_call_limit_s() of
- *     wall time; the return codes are the documented ones;
+ *     wall time (a hang detector); the return codes are the documented ones;
  *   - observables and state stay finite (T, R >= 0, positions in [0, L)) after every call;
  *   - rg_collide returns finite velocities for finite moderate inputs.
  * Under ASan and UBSan (make check, make fuzz-kernel) any memory error, leak or undefined
@@ -108,11 +108,16 @@ static double fuzz_double(fuzz_input *in, const double *edges, size_t n_edges, d
     (p).n_particles, (p).volume_fraction, (p).q, (p).eps, (p).mu, (p).beta0, (p).beta_min,      \
         (p).cohesion, (p).t_c, (p).tc_mode, (p).equilibration, (unsigned long long)(p).seed
 
-/* Wall time allowed to one call (RG_FUZZ_CALL_S, default 2 s): a hang detector. */
+/*
+ * Wall time allowed to one call (RG_FUZZ_CALL_S, default 10 s): a hang detector.  A call is
+ * bounded by its events, at most 20000 here; an event of a dense small box costs up to about
+ * 7 us (the scan then covers much of the box), and ASan with UBSan make that some 20 times
+ * slower on a loaded machine: 3 s measured for one call.
+ */
 static double fuzz_call_limit_s(void)
 {
     const char *s = getenv("RG_FUZZ_CALL_S");
-    return s != NULL ? atof(s) : 2.0;
+    return s != NULL ? atof(s) : 10.0;
 }
 
 static double fuzz_now(void)

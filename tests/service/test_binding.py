@@ -68,6 +68,18 @@ def test_param_errors_are_input_errors_with_field_and_range():
         assert (clone.field, clone.allowed, clone.message) == (field, allowed, info.value.message)
 
 
+def test_numbers_beyond_a_double():
+    """An integer too large for a double is +-inf: the mu -> inf limit for mu, out of range (with
+    the kernel's message) for every other field; a non-number names its field."""
+    check_params(mu=10**310)
+    with pytest.raises(KernelParamError) as info:
+        check_params(eps=10**310)
+    assert info.value.field == "eps" and info.value.allowed == "[0, 1]"
+    with pytest.raises(KernelParamError) as info:
+        check_params(q="abc")
+    assert info.value.field == "q" and info.value.allowed == "[0.001, 2/3]"
+
+
 def test_volume_fraction_message_names_the_range():
     with pytest.raises(KernelParamError, match=r"volume_fraction: must be in \[") as info:
         Simulation(n_particles=8, volume_fraction=0.3)

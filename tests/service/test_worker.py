@@ -100,12 +100,13 @@ def _long_job(store):
     return w, job
 
 
-def test_cancellation_stops_within_one_chunk(store):
-    w, job = _long_job(store)
+def _cancel_when(store, w, job, ready) -> tuple[str, float]:
+    """Run the claimed job and cancel it from another thread once ready() is true: its end
+    state and the seconds from the cancel to run_job's return."""
     marks = {}
 
     def cancel():
-        wait_for(lambda: store.get_job(job.id).progress_tau > 1.0, 60, what="progress")
+        wait_for(ready, 60, what="the moment to cancel")
         marks["cancel"] = time.monotonic()
         store.cancel_job(job.id)
 
@@ -114,8 +115,23 @@ def test_cancellation_stops_within_one_chunk(store):
     state = w.run_job(job)
     stopped = time.monotonic()
     t.join()
+    return state, stopped - marks["cancel"]
+
+
+def _spy_renewals(store, monkeypatch) -> list[tuple[float, float]]:
+    """(time, progress tau) of every lease renewal from now on."""
+    renewals: list[tuple[float, float]] = []
+    renew = store.renew
+    monkeypatch.setattr(store, "renew", lambda *a: renewals.append((time.monotonic(), a[3])) or
+                        renew(*a))
+    return renewals
+
+
+def test_cancellation_stops_within_one_chunk(store):
+    w, job = _long_job(store)
+    state, took = _cancel_when(store, w, job, lambda: store.get_job(job.id).progress_tau > 1.0)
     assert state == "cancelled"
-    assert stopped - marks["cancel"] < w.settings.chunk_s + 0.5
+    assert took < w.settings.chunk_s + 0.5
     j = store.get_job(job.id)
     assert j.state == "cancelled" and j.progress_tau < LONG["tau_max"]
     assert store.get_curve(job.id) is None
@@ -125,10 +141,7 @@ def test_equilibration_runs_in_chunks_that_renew_the_lease(store, monkeypatch):
     """Equilibration is chunked like the run (no helper thread): the lease is renewed with
     progress 0 again and again before tau = 0, never more than a lease apart."""
     submit(store, **dict(SMALL, n_particles=2000, equilibration=300.0, tau_max=1.0))
-    renewals = []
-    renew = store.renew
-    monkeypatch.setattr(store, "renew", lambda *a: renewals.append((time.monotonic(), a[3])) or
-                        renew(*a))
+    renewals = _spy_renewals(store, monkeypatch)
     state, _ = run_one(store, Settings(lease_s=2.0, chunk_s=0.02))
     assert state == "done"
     before_tau0 = [t for t, tau in renewals if tau == 0.0]
@@ -146,22 +159,10 @@ def test_cancel_during_equilibration_stops_within_two_seconds(store, monkeypatch
     submit(store, **BIG)
     w = Worker(store, Settings(lease_s=10.0), "w")
     job = store.claim(w.id, 10.0, w.kernel_version)
-    renewals, marks = [], {}
-    renew = store.renew
-    monkeypatch.setattr(store, "renew", lambda *a: renewals.append(a[3]) or renew(*a))
-
-    def cancel():
-        wait_for(lambda: len(renewals) >= 3, 60, what="equilibration chunks")
-        marks["cancel"] = time.monotonic()
-        store.cancel_job(job.id)
-
-    t = threading.Thread(target=cancel)
-    t.start()
-    state = w.run_job(job)
-    stopped = time.monotonic()
-    t.join()
-    assert state == "cancelled" and set(renewals) == {0.0}  # never left the equilibration
-    assert stopped - marks["cancel"] < 2.0 + w.settings.chunk_s
+    renewals = _spy_renewals(store, monkeypatch)
+    state, took = _cancel_when(store, w, job, lambda: len(renewals) >= 3)
+    assert state == "cancelled" and {tau for _, tau in renewals} == {0.0}  # still equilibrating
+    assert took < 2.0 + w.settings.chunk_s
     assert store.get_job(job.id).state == "cancelled"
 
 
