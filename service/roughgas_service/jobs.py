@@ -17,16 +17,35 @@ while it runs (tau reached, tau_max its end), 1 when done and 0 otherwise.  A sw
 is the mean over its jobs, a finished job (done, failed or cancelled) counting 1.  A sweep's
 state follows from its job counts and its cancelled flag (``sweep_state``; storage keeps the SQL
 form it filters by in step with it, and a test checks both on every combination).
+
+Sweep identity.  ``sweep_identity(spec, seed)`` is the SHA-256 of the canonical spec (the request
+as stored, sets of times sorted) without ``force`` and ``priority``, and of the seed.  ``force`` is
+an instruction (make new jobs), not content; ``priority`` is a scheduling setting that the latest
+post of a sweep may change.  The label is part of it: a sweep posted under another label is
+another sweep (its jobs are reused all the same).  Storage returns the existing sweep to a post of
+the same identity that would hold exactly its jobs (``Catalog.create_sweep``).
+
+Search.  ``JobFilters`` (``ParamFilter`` on any job parameter, states, sweep, kernel versions)
+and ``JobSort`` say what ``Catalog.find_jobs`` returns; ``job_filters`` and ``job_sort`` build
+them from a flat query (``eps=0.9``, ``mu_min=0.1``, ``sort=-finished_at``).  A parameter added
+after jobs were first stored (``method``) is absent from their rows: a filter or a sort on it
+carries the ``default`` that the absence means, and storage compares such rows as if they had it.
+
+Health.  ``service_status``: "degraded" when jobs wait and no worker is alive.
 """
 from __future__ import annotations
 
 import hashlib
 import json
 import math
+import re
+from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Iterator, Mapping
 
 import numpy as np
+
+from .errors import InputError
 
 
 #: the states of a job, in lifecycle order (queued -> running -> done | failed | cancelled)
@@ -81,14 +100,23 @@ def canonical_json(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
+def _sha256(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def param_hash(params: dict[str, Any]) -> str:
-    return hashlib.sha256(canonical_json(canonical_params(params)).encode()).hexdigest()
+    return _sha256(canonical_json(canonical_params(params)))
 
 
 def job_identity(params: dict[str, Any], seed: int, kernel_version: str) -> str:
     """SHA-256 of the canonical parameters, the seed and the kernel version."""
-    doc = {"params": canonical_params(params), "seed": int(seed), "kernel": str(kernel_version)}
-    return hashlib.sha256(canonical_json(doc).encode()).hexdigest()
+    return _identity(canonical_params(params), seed, kernel_version)
+
+
+def _identity(canonical: dict[str, Any], seed: int, kernel_version: str) -> str:
+    """job_identity of parameters already canonical."""
+    return _sha256(canonical_json({"params": canonical, "seed": int(seed),
+                                   "kernel": str(kernel_version)}))
 
 
 def replica_seed(sweep_seed: int, replica: int) -> int:
@@ -118,6 +146,28 @@ class JobSpec:
     @property
     def identity(self) -> str:
         return job_identity(self.params, self.seed, self.kernel_version)
+
+    def stored(self) -> tuple[str, str, str]:
+        """What storage keeps of the job: (its canonical parameters as JSON, param_hash,
+        identity), canonicalising once (a sweep of 10k jobs spends most of its posting here)."""
+        canonical = canonical_params(self.params)
+        text = canonical_json(canonical)
+        return text, _sha256(text), _identity(canonical, self.seed, self.kernel_version)
+
+
+# ------------------------------------------------------------------------- sweep identity
+#: request fields outside a sweep's identity (the module docstring)
+SWEEP_IDENTITY_EXCLUDES = ("force", "priority", "seed")
+
+
+def sweep_identity(spec: Mapping[str, Any], seed: int) -> str:
+    """SHA-256 of the canonical JSON of the spec without SWEEP_IDENTITY_EXCLUDES (the sets of
+    times in TIME_SETS sorted and deduplicated, as job identity has them) and of the seed."""
+    content = {k: v for k, v in spec.items() if k not in SWEEP_IDENTITY_EXCLUDES}
+    for k in TIME_SETS:
+        if isinstance(content.get(k), (list, tuple)):
+            content[k] = sorted({float(x) + 0.0 for x in content[k]})
+    return _sha256(canonical_json({"spec": canonical_value(content), "seed": int(seed)}))
 
 
 # ------------------------------------------------------------------------- progress and state
@@ -163,6 +213,195 @@ def sweep_state(counts: Mapping[str, int], cancelled: bool) -> str:
     return "cancelled"
 
 
+# ------------------------------------------------------------------------- search
+#: the job columns a search may sort by, besides any parameter
+JOB_SORT_COLUMNS = ("id", "created_at", "started_at", "finished_at")
+#: the filters of a flat query that are not parameters (``job_filters``)
+JOB_FILTER_KEYS = ("state", "sweep", "kernel_version")
+_PLAIN_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
+
+
+def param_path(name: str) -> str:
+    """The JSON path of parameter ``name`` in a job's stored parameters ("$.eps"); ValueError
+    unless ``name`` is a plain identifier (ASCII letters, digits and underscores, not starting
+    with a digit, at most 64 characters), so that no name reaches into nested values or SQL."""
+    if not isinstance(name, str) or not _PLAIN_IDENTIFIER.fullmatch(name):
+        raise ValueError(f"a parameter name must be a plain identifier, got {name!r}")
+    return "$." + name
+
+
+def canonical_param(name: str, value: Any) -> Any:
+    """``value`` of parameter ``name`` as canonical_params stores it (eps=1 -> 1.0, inf -> "inf",
+    a set of times sorted)."""
+    return canonical_params({name: value})[name]
+
+
+def _bound(name: str, x: Any) -> float | None:
+    """A range bound as a float: numbers, or "inf"/"-inf"; NaN and anything else refused."""
+    if x is None:
+        return None
+    if isinstance(x, str) and x in ("inf", "-inf"):
+        return math.inf if x == "inf" else -math.inf
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) \
+            or math.isnan(x):
+        raise ValueError(f"a range bound on {name} must be a number or \"inf\", got {x!r}")
+    return float(x)
+
+
+@dataclass(frozen=True)
+class ParamFilter:
+    """A condition on job parameter ``name``: equal to one of ``values`` (compared as job
+    identity compares them, canonical_param: eps=1 finds eps 1.0, mu=math.inf or "inf" finds
+    "inf"), and within [``minimum``, ``maximum``] (numbers only; the string "inf" above every
+    number, "-inf" below).  Jobs stored without the parameter have ``default`` instead (None:
+    they never match)."""
+    name: str
+    values: tuple[Any, ...] = ()
+    minimum: float | None = None
+    maximum: float | None = None
+    default: Any = None
+
+    def __post_init__(self) -> None:
+        param_path(self.name)
+        values = self.values
+        if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+            raise ValueError(f"values of the filter on {self.name} must be a sequence")
+        object.__setattr__(self, "values", tuple(canonical_param(self.name, v) for v in values))
+        object.__setattr__(self, "minimum", _bound(self.name, self.minimum))
+        object.__setattr__(self, "maximum", _bound(self.name, self.maximum))
+        if self.default is not None:
+            object.__setattr__(self, "default", canonical_param(self.name, self.default))
+        if not self.values and self.minimum is None and self.maximum is None:
+            raise ValueError(f"the filter on {self.name} has no condition")
+
+
+@dataclass(frozen=True)
+class JobSort:
+    """The order of a search: by ``key`` (a column of JOB_SORT_COLUMNS or a parameter's name;
+    numbers in numeric order, "inf" above them, strings after), then by id, ascending unless
+    ``descending``; jobs without a value (not finished, or without the parameter and no
+    ``default``) last in either direction."""
+    key: str = "id"
+    descending: bool = False
+    default: Any = None
+
+    def __post_init__(self) -> None:
+        if not self.by_column:
+            param_path(self.key)
+            if self.default is not None:
+                object.__setattr__(self, "default", canonical_param(self.key, self.default))
+
+    @property
+    def by_column(self) -> bool:
+        return self.key in JOB_SORT_COLUMNS
+
+
+@dataclass(frozen=True)
+class JobFilters:
+    """What a search keeps: jobs meeting every ParamFilter, in one of ``states`` (any when
+    empty), held by sweep ``sweep_id`` (when given), of one of ``kernel_versions`` (any when
+    empty)."""
+    params: tuple[ParamFilter, ...] = ()
+    states: tuple[str, ...] = ()
+    sweep_id: int | None = None
+    kernel_versions: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", tuple(self.params))
+        object.__setattr__(self, "states", _states(self.states))
+        object.__setattr__(self, "sweep_id", _sweep_id(self.sweep_id))
+        object.__setattr__(self, "kernel_versions", _as_tuple(self.kernel_versions))
+
+
+def _as_tuple(v: Any) -> tuple[Any, ...]:
+    return tuple(v) if isinstance(v, (list, tuple)) else (v,)
+
+
+def _states(v: Any) -> tuple[str, ...]:
+    states = _as_tuple(v)
+    bad = [s for s in states if s not in JOB_STATES]
+    if bad:
+        raise ValueError(f"unknown job state {bad[0]!r}; one of {', '.join(JOB_STATES)}")
+    return states
+
+
+def _sweep_id(v: Any) -> int | None:
+    if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer))):
+        raise ValueError(f"a sweep id must be an integer, got {v!r}")
+    return None if v is None else int(v)
+
+
+def _query_param(key: str, params: Mapping[str, Any]) -> tuple[str, str] | None:
+    """(parameter, "values" | "minimum" | "maximum") of a flat query key, None if unknown.  A
+    parameter's own name wins over a range suffix (beta_min is the parameter beta_min)."""
+    if key in params:
+        return key, "values"
+    for suffix, part in (("_min", "minimum"), ("_max", "maximum")):
+        if key.endswith(suffix) and key[:-len(suffix)] in params:
+            return key[:-len(suffix)], part
+    return None
+
+
+def job_filters(query: Mapping[str, Any], params: Mapping[str, Any]) -> JobFilters:
+    """JobFilters of a flat query (GET /jobs without limit, offset and sort): ``<parameter>`` a
+    value or a list (any of them), ``<parameter>_min`` and ``<parameter>_max`` numbers (or
+    "inf"), ``state`` a state or a list, ``sweep`` a sweep id, ``kernel_version`` a version or a
+    list.  ``params`` maps every parameter a filter may name to the value its absence means in
+    jobs stored before it existed (None for a parameter every job has).  InputError naming the
+    keys that are none of these, or the key of a bad value."""
+    unknown = [k for k in query if k not in JOB_FILTER_KEYS and _query_param(k, params) is None]
+    if unknown:
+        raise InputError(unknown[0], f"unknown filter{'s' if len(unknown) > 1 else ''} "
+                         f"{', '.join(unknown)}", allowed="a job parameter, <parameter>_min, "
+                         f"<parameter>_max, {', '.join(JOB_FILTER_KEYS)}")
+    parts: dict[str, dict[str, Any]] = {}
+    for key, value in query.items():
+        if key in JOB_FILTER_KEYS:
+            continue
+        name, part = _query_param(key, params)  # type: ignore[misc]
+        with _named(key):
+            parts.setdefault(name, {})[part] = (
+                tuple(canonical_param(name, v) for v in _as_tuple(value)) if part == "values"
+                else _bound(name, value))
+    filters = tuple(ParamFilter(name, default=params[name], **p) for name, p in parts.items())
+    with _named("state"):
+        states = _states(query.get("state", ()))
+    with _named("sweep"):
+        sweep_id = _sweep_id(query.get("sweep"))
+    return JobFilters(params=filters, states=states, sweep_id=sweep_id,
+                      kernel_versions=_as_tuple(query.get("kernel_version", ())))
+
+
+@contextmanager
+def _named(key: str) -> Iterator[None]:
+    """ValueError and TypeError of the block as InputError of ``key``."""
+    try:
+        yield
+    except (ValueError, TypeError) as exc:
+        raise InputError(key, str(exc)) from None
+
+
+def job_sort(text: str, params: Mapping[str, Any]) -> JobSort:
+    """JobSort of ``sort=KEY`` (ascending) or ``sort=-KEY`` (descending), KEY a column of
+    JOB_SORT_COLUMNS or a parameter of ``params`` (as in job_filters); InputError otherwise."""
+    key, descending = (text[1:], True) if text.startswith("-") else (text, False)
+    if key not in JOB_SORT_COLUMNS and key not in params:
+        raise InputError("sort", f"cannot sort by {key!r}", allowed=f"[-]KEY, KEY one of "
+                         f"{', '.join(JOB_SORT_COLUMNS)} or a job parameter")
+    return JobSort(key, descending, None if key in JOB_SORT_COLUMNS else params[key])
+
+
+# ------------------------------------------------------------------------- health
+def service_status(counts: Mapping[str, int], workers_alive: int) -> str:
+    """"degraded" when jobs wait (queued, or running: a dead worker's lease is requeued only by
+    a live worker) and no worker is alive; "ok" otherwise.  ``counts``: jobs by state."""
+    waiting = counts.get("queued", 0) + counts.get("running", 0)
+    return "degraded" if waiting > 0 and workers_alive == 0 else "ok"
+
+
 __all__ = ["JobSpec", "canonical_value", "canonical_params", "canonical_json", "param_hash",
            "job_identity", "replica_seed", "decode_params", "job_progress", "sweep_progress",
-           "sweep_state", "JOB_STATES", "FINISHED", "TIME_SETS", "FLOAT_PARAMS"]
+           "sweep_state", "sweep_identity", "service_status", "param_path", "canonical_param",
+           "ParamFilter", "JobFilters", "JobSort", "job_filters", "job_sort", "JOB_STATES",
+           "FINISHED", "TIME_SETS", "FLOAT_PARAMS", "SWEEP_IDENTITY_EXCLUDES",
+           "JOB_SORT_COLUMNS", "JOB_FILTER_KEYS"]

@@ -1,16 +1,20 @@
-"""jobs: canonical parameters, the identity hash, replica seeds, JobSpec, and the rules of
-progress and state (no SQL, no I/O)."""
+"""jobs: canonical parameters, the identity hash, replica seeds, JobSpec, the rules of progress
+and state, sweep identity, search filters and the health rule (no SQL, no I/O)."""
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 
 import numpy as np
 import pytest
 
-from roughgas_service.jobs import (JOB_STATES, JobSpec, canonical_params, canonical_value,
-                                   decode_params, job_identity, job_progress, param_hash,
-                                   replica_seed, sweep_progress, sweep_state)
+from roughgas_service.errors import InputError
+from roughgas_service.jobs import (JOB_STATES, JobFilters, JobSort, JobSpec, ParamFilter,
+                                   canonical_params, canonical_value, decode_params, job_filters,
+                                   job_identity, job_progress, job_sort, param_hash, param_path,
+                                   replica_seed, service_status, sweep_identity, sweep_progress,
+                                   sweep_state)
 
 P = {"n_particles": 300, "volume_fraction": 0.101, "q": 0.4, "eps": 0.9, "mu": 0.1,
      "beta0": 0.5, "beta_min": -1.0, "cohesion": 0.0, "t_c": 1e-5, "tc_mode": "smooth",
@@ -93,3 +97,116 @@ def test_jobs_module_has_no_sql():
     import roughgas_service.jobs as jobs
     text = open(jobs.__file__).read()
     assert "sqlite" not in text.lower() and "SELECT" not in text
+
+
+# ------------------------------------------------------------------------- sweep identity
+SPEC = {"label": "a", "eps": [0.9, 0.95], "mu": [0.1, "inf"], "replicas": 2, "seed": 7,
+        "priority": 0, "force": False, "histogram_taus": [5.0, 1.0], "n_particles": 300}
+
+
+def test_sweep_identity_is_the_spec_without_force_and_priority_and_the_seed():
+    base = sweep_identity(SPEC, 7)
+    assert base == sweep_identity(dict(SPEC, priority=9, force=True), 7)  # not content
+    assert base == sweep_identity(dict(SPEC, histogram_taus=[1, 5.0, 5.0]), 7)  # a set of times
+    assert base == sweep_identity(dict(reversed(list(SPEC.items()))), 7)  # key order
+    assert base == sweep_identity(dict(SPEC, mu=[0.1, math.inf]), 7)  # inf as stored
+    assert base != sweep_identity(SPEC, 8)  # the seed
+    assert base != sweep_identity(dict(SPEC, label="b"), 7)  # the label names another sweep
+    assert base != sweep_identity(dict(SPEC, eps=[0.95, 0.9]), 7)  # grid order: positions
+    assert base != sweep_identity(dict(SPEC, replicas=3), 7)
+    assert len(base) == 64 and int(base, 16) >= 0
+
+
+# ------------------------------------------------------------------------- search filters
+@pytest.mark.parametrize("name", ["eps'); DROP TABLE jobs; --", "a.b", "a[0]", "$.eps", "1eps",
+                                  "", "eps ", "é", "x" * 65, 3])
+def test_param_path_refuses_anything_but_a_plain_identifier(name):
+    with pytest.raises(ValueError, match="plain identifier"):
+        param_path(name)
+    with pytest.raises(ValueError, match="plain identifier"):
+        ParamFilter(name, values=(1.0,))
+    with pytest.raises(ValueError, match="plain identifier"):
+        JobSort(name)
+
+
+def test_param_filters_are_canonical():
+    f = ParamFilter("eps", values=[1, 0.9], minimum=0, maximum="inf", default=1)
+    assert f.values == (1.0, 0.9) and all(isinstance(v, float) for v in f.values)
+    assert (f.minimum, f.maximum, f.default) == (0.0, math.inf, 1.0)
+    assert ParamFilter("mu", values=[math.inf, "inf", 0.5]).values == ("inf", "inf", 0.5)
+    assert ParamFilter("histogram_taus", values=[[5, 1]]).values == ([1.0, 5.0],)
+    assert ParamFilter("method", values=["edmd"], default="edmd").default == "edmd"
+    assert param_path("beta_min") == "$.beta_min"
+    for bad in ({"minimum": math.nan}, {"maximum": "big"}, {"minimum": True}, {"values": "0.9"},
+                {"values": [math.nan]}, {}):
+        with pytest.raises(ValueError):
+            ParamFilter("eps", **bad)
+    with pytest.raises(ValueError, match="unknown job state 'finished'"):
+        JobFilters(states=("done", "finished"))
+    with pytest.raises(ValueError, match="sweep id"):
+        JobFilters(sweep_id="3")
+    assert JobFilters(states="done", kernel_versions="0.2.0").states == ("done",)
+    assert JobSort("finished_at").by_column and not JobSort("eps").by_column
+
+
+#: parameters and the value their absence means (None: every job has it); "shape" is made up
+KNOWN = {"eps": None, "mu": None, "beta_min": None, "tau_max": None, "tc_mode": None,
+         "shape": "sphere"}
+
+
+def test_job_filters_of_a_flat_query():
+    f = job_filters({"eps": 0.9, "mu_min": 0.1, "mu_max": "inf", "state": ["done", "queued"],
+                     "sweep": 3, "kernel_version": "0.2.0", "shape": "sphere"}, KNOWN)
+    by_name = {p.name: p for p in f.params}
+    assert by_name["eps"] == ParamFilter("eps", values=(0.9,))
+    assert by_name["mu"] == ParamFilter("mu", minimum=0.1, maximum=math.inf)
+    assert by_name["shape"] == ParamFilter("shape", values=("sphere",), default="sphere")
+    assert (f.states, f.sweep_id, f.kernel_versions) == (("done", "queued"), 3, ("0.2.0",))
+    # a parameter's own name wins over a range suffix: beta_min is exact, beta_min_min a range
+    f = job_filters({"beta_min": -1.0, "beta_min_max": 0.0, "tau_max_min": 10}, KNOWN)
+    assert {(p.name, p.values, p.minimum, p.maximum) for p in f.params} == {
+        ("beta_min", (-1.0,), None, 0.0), ("tau_max", (), 10.0, None)}
+    assert job_filters({}, KNOWN) == JobFilters()
+
+
+def test_job_filters_name_what_is_wrong():
+    with pytest.raises(InputError) as info:
+        job_filters({"eps": 0.9, "epsilon": 1, "tau_maximum": 3, "beta_max": 0.1}, KNOWN)
+    assert info.value.field == "epsilon"
+    assert "unknown filters epsilon, tau_maximum, beta_max" in info.value.message
+    assert "<parameter>_min" in info.value.allowed
+    for query, field in (({"mu_min": "lots"}, "mu_min"), ({"eps": math.nan}, "eps"),
+                         ({"state": "finished"}, "state"), ({"sweep": "x"}, "sweep")):
+        with pytest.raises(InputError) as info:
+            job_filters(query, KNOWN)
+        assert info.value.field == field, query
+
+
+def test_job_sort_of_a_flat_query():
+    assert job_sort("id", KNOWN) == JobSort("id")
+    assert job_sort("-finished_at", KNOWN) == JobSort("finished_at", descending=True)
+    assert job_sort("-shape", KNOWN) == JobSort("shape", descending=True, default="sphere")
+    for bad in ("energy", "-", "--eps", "params"):
+        with pytest.raises(InputError) as info:
+            job_sort(bad, KNOWN)
+        assert info.value.field == "sort"
+
+
+# ------------------------------------------------------------------------- health
+@pytest.mark.parametrize("counts, workers, status", [
+    ({"queued": 2}, 0, "degraded"),
+    ({"running": 1}, 0, "degraded"),  # nobody left to hold the lease or requeue the job
+    ({"queued": 2}, 1, "ok"),
+    ({"done": 5, "failed": 1}, 0, "ok"),  # nothing waits
+    ({}, 0, "ok"),
+])
+def test_service_status(counts, workers, status):
+    assert service_status(counts, workers) == status
+
+
+def test_the_stored_form_of_a_job_spec_is_its_identity_and_hash():
+    spec = JobSpec(params=dict(P, eps=1, mu=math.inf, histogram_taus=[5, 1]), seed=3,
+                   kernel_version="0.1.0")
+    text, phash, identity = spec.stored()
+    assert json.loads(text) == canonical_params(spec.params)
+    assert phash == param_hash(spec.params) and identity == spec.identity
