@@ -20,7 +20,8 @@ import pytest
 
 from roughgas_service import storage as st
 from roughgas_service.binding import kernel_version
-from roughgas_service.jobs import JOB_STATES, JobSpec, job_identity, sweep_state
+from roughgas_service.jobs import (JOB_STATES, JobFilters, JobSpec, ParamFilter, job_identity,
+                                   sweep_identity, sweep_state)
 from roughgas_service.models import SweepRequest
 from roughgas_service.settings import Settings
 from roughgas_service.storage import (Catalog, Histogram, JobQueue, JobResult, Snapshot,
@@ -53,7 +54,7 @@ def test_protocol_wal_and_busy_timeout(db, tmp_path):
     conn = db._conn()
     assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     assert conn.execute("PRAGMA busy_timeout").fetchone()[0] == 10_000
-    assert db.schema_version == st.SCHEMA_VERSION == 2
+    assert db.schema_version == st.SCHEMA_VERSION == 3
     assert (tmp_path / "sub" / "rg.db").exists()
 
 
@@ -73,14 +74,14 @@ def test_migrates_a_version_1_database(tmp_path):
     conn.close()
 
     s = SQLiteStorage(path)
-    assert s.schema_version == 2
+    assert s.schema_version == 3
     job = s.get_job(1)
     assert job.priority == 7 and job.state == "queued" and job.sweep_ids == [1]  # backfilled
     assert s.get_snapshots(1) == [] and s.workers_alive(10) == []
     assert s.claim("w", 5.0).id == 1
-    assert s._conn().execute("PRAGMA user_version").fetchone()[0] == 2  # both steps recorded
+    assert s._conn().execute("PRAGMA user_version").fetchone()[0] == 3  # every step recorded
     s.close()
-    assert SQLiteStorage(path).schema_version == 2  # idempotent
+    assert SQLiteStorage(path).schema_version == 3  # idempotent
 
 
 def test_newer_schema_is_refused(tmp_path):
@@ -305,8 +306,8 @@ def test_a_database_written_before_the_split_keeps_its_jobs(tmp_path):
         path, "SELECT sweep_id, position, job_id FROM sweep_jobs") if s == sid)] for sid in (1, 2)}
 
     s = SQLiteStorage(path)  # migrates: the version moves to PRAGMA user_version
-    assert s.schema_version == 2
-    assert raw_rows(path, "PRAGMA user_version") == [(2,)]
+    assert s.schema_version == 3
+    assert raw_rows(path, "PRAGMA user_version") == [(3,)]
     assert raw_rows(path, "SELECT name FROM sqlite_master WHERE name = 'schema_version'") == []
     for jid, (identity, state, params, seed, kversion) in old_jobs.items():
         job = s.get_job(jid)
@@ -340,7 +341,37 @@ def test_a_database_written_before_the_split_keeps_its_jobs(tmp_path):
     assert a.job_ids[:3] == [1, 2, 3] and a.job_ids[3] > 7 and (a.new, a.reused) == (1, 3)
     assert b.job_ids[:3] == [a.job_ids[3], 5, 6] and b.job_ids[3] > a.job_ids[3]
     assert (b.new, b.reused) == (1, 3)
+
+    # schema 3: the migration gave each old sweep the identity its request has when posted now;
+    # they held a failed or cancelled job, so the posts above made new sweeps, returned from now on
+    old_identities = dict(raw_rows(path, "SELECT id, identity FROM sweeps WHERE id <= 2"))
+    assert old_identities == {1: a.sweep.identity, 2: b.sweep.identity}
+    assert not a.existing and not b.existing and (a.sweep.id, b.sweep.id) == (3, 4)
+    for sweep_id, created in ((1, a), (2, b)):
+        req = SweepRequest(**s.get_sweep(sweep_id).spec)
+        third = s.create_sweep(req.model_dump(mode="json"), req.seed, req.priority,
+                               req.expand(Settings(), kversion), force=req.force)
+        assert third.existing and (third.sweep.id, third.job_ids) == (created.sweep.id,
+                                                                      created.job_ids)
+    # the old jobs lack a parameter added since ("shape", made up): found by its default
+    shape = JobFilters(params=(ParamFilter("shape", ("sphere",), default="sphere"),))
+    assert s.find_jobs(shape)[1] == 9 and s.find_jobs(JobFilters(sweep_id=1))[1] == 4
     s.close()
+
+
+def test_a_database_before_schema_3_opened_read_only_is_read_as_it_is(tmp_path):
+    path = tmp_path / "old.db"
+    shutil.copy(PRE_SPLIT, path)
+    before = path.read_bytes()
+    s = SQLiteStorage(path, read_only=True)
+    sweeps, total = s.list_sweeps()
+    assert total == 2 and [x.identity for x in sweeps] == [sweep_identity(x.spec, x.seed)
+                                                             for x in sweeps]
+    inf = s.find_jobs(JobFilters(params=(ParamFilter("mu", minimum="inf"),)))[0]
+    assert [j.id for j in inf] == [2, 4, 5, 6, 7]  # A's jobs at mu = inf (2, 4) and B's (4-7)
+    assert s.health(3600.0).jobs == s.queue_depth() and s.get_sweep(1).state == "failed"
+    s.close()
+    assert path.read_bytes() == before
 
 
 def test_a_legacy_version_table_at_version_1_is_migrated(tmp_path):
@@ -352,7 +383,7 @@ def test_a_legacy_version_table_at_version_1_is_migrated(tmp_path):
     conn.execute("INSERT INTO schema_version VALUES (1, 0)")
     conn.close()
     s = SQLiteStorage(path)
-    assert s.schema_version == 2 and raw_rows(path, "PRAGMA user_version") == [(2,)]
+    assert s.schema_version == 3 and raw_rows(path, "PRAGMA user_version") == [(3,)]
     assert "priority" in [r[1] for r in raw_rows(path, "PRAGMA table_info(jobs)")]  # step 2 ran
     assert raw_rows(path, "SELECT name FROM sqlite_master WHERE name = 'schema_version'") == []
     s.close()
@@ -509,7 +540,7 @@ def test_a_read_only_database_reads_and_refuses_every_write(tmp_path):
     s.close()
     sizes = table_sizes(path)
     ro = SQLiteStorage(path, read_only=True)
-    assert ro.schema_version == 2 and ro.get_job(job.id).lease_owner == "w"
+    assert ro.schema_version == 3 and ro.get_job(job.id).lease_owner == "w"
     assert_unavailable(write_calls(ro, job.id, created.job_ids[1], created.sweep.id),
                        "read-only", path)
     assert table_sizes(path) == sizes
@@ -541,4 +572,160 @@ def test_a_lock_held_beyond_the_busy_timeout_is_storage_unavailable(tmp_path):
     other.close()
     s.heartbeat("w")
     assert [w.id for w in s.workers_alive(10.0)] == ["w"]
+    s.close()
+
+
+# ------------------------------------------------------------------------- a sweep posted again
+TINY = {"n_particles": 32, "tau_min": 0.1, "tau_max": 2.0, "samples": 4, "equilibration": 1.0}
+BODY = dict(TINY, label="again", eps=[0.9, 0.95], mu=[0.1, "inf"], seed=5, replicas=2)
+
+
+def post(s: SQLiteStorage, **body) -> st.SweepCreated:
+    """What POST /sweeps does with a body."""
+    req = SweepRequest(**body)
+    return s.create_sweep(req.model_dump(mode="json"), req.seed, req.priority,
+                          req.expand(Settings(), "0.1.0"), force=req.force)
+
+
+def test_posting_a_sweep_again_returns_it(db):
+    a = post(db, **BODY)
+    assert not a.existing and (a.new, a.reused) == (8, 0)
+    b = post(db, **BODY)
+    assert b.existing and b.sweep.id == a.sweep.id and b.job_ids == a.job_ids
+    assert (b.new, b.reused) == (0, 8) and b.sweep.identity == a.sweep.identity
+    assert db.list_sweeps()[1] == 1 and db.get_job(a.job_ids[0]).sweep_ids == [a.sweep.id]
+    assert post(db, **dict(BODY, histogram_taus=[])).existing  # the default, written out
+    # another label or seed is another sweep (the jobs of the same identity are reused)
+    other = post(db, **dict(BODY, label="other"))
+    assert not other.existing and other.sweep.id != a.sweep.id and other.reused == 8
+    assert not post(db, **dict(BODY, seed=6)).existing
+    # force makes new jobs and a new sweep; posting again then returns the newest
+    forced = post(db, **dict(BODY, force=True))
+    assert not forced.existing and forced.new == 8 and not set(forced.job_ids) & set(a.job_ids)
+    assert forced.sweep.identity == a.sweep.identity
+    again = post(db, **BODY)
+    assert again.existing and again.sweep.id == forced.sweep.id
+    assert db.list_sweeps()[1] == 4
+
+
+def test_a_repost_with_another_priority_reprioritises_the_sweep(db):
+    a = post(db, **BODY)
+    shared = post(db, **dict(TINY, label="shared", eps=[0.9], mu=[0.1], seed=5, replicas=2,
+                             priority=7))
+    assert shared.reused == 2 and shared.job_ids == a.job_ids[:2]
+    up = post(db, **dict(BODY, priority=5))
+    assert up.existing and up.sweep.id == a.sweep.id and up.sweep.priority == 5
+    assert up.sweep.spec["priority"] == 5  # the spec as last posted
+    assert [db.get_job(j).priority for j in a.job_ids] == [7, 7] + [5] * 6
+    down = post(db, **dict(BODY, priority=-3))
+    assert down.existing and down.sweep.priority == -3
+    assert [db.get_job(j).priority for j in a.job_ids] == [7, 7] + [-3] * 6  # shared: 7
+    low = db.create_sweep({"label": "low"}, 1, -1, [JobSpec(dict(P), 1, "0.1.0", -1)]).job_ids[0]
+    order = [db.claim("w", 30.0).id for _ in range(4)]
+    assert order == a.job_ids[:2] + [low, a.job_ids[2]]
+
+
+def test_a_sweep_that_failed_or_was_cancelled_is_posted_anew(db):
+    a = post(db, **BODY)
+    failed = db.claim("w", 30.0)
+    db.fail(failed.id, "w", "boom")
+    b = post(db, **BODY)  # the failed job is not reused: a new sweep reruns it
+    assert not b.existing and (b.new, b.reused) == (1, 7)
+    assert b.job_ids[1:] == a.job_ids[1:] and b.job_ids[0] not in a.job_ids
+    assert post(db, **BODY).sweep.id == b.sweep.id  # that one is returned from now on
+    first = db.cancel_sweep(a.sweep.id)  # all its unfinished jobs are b's too: they go on
+    assert (first.changed, first.jobs_cancelled, first.state) == (True, 0, "cancelled")
+    second = db.cancel_sweep(b.sweep.id)
+    assert (second.changed, second.jobs_cancelled) == (True, 8)
+    c = post(db, **BODY)
+    assert not c.existing and c.new == 8 and c.sweep.state == "queued"
+
+
+def test_a_grid_that_repeats_a_job_holds_it_twice_and_is_found_again(db):
+    first = db.create_sweep({"label": "twice"}, 1, 0, [spec(0), spec(1), spec(0)])
+    assert (first.new, first.reused) == (2, 1) and first.job_ids[0] == first.job_ids[2]
+    again = db.create_sweep({"label": "twice"}, 1, 0, [spec(0), spec(1), spec(0)])
+    assert again.existing and again.job_ids == first.job_ids
+    forced = db.create_sweep({"label": "twice"}, 1, 0, [spec(0), spec(1), spec(0)], force=True)
+    assert forced.new == 3 and len(set(forced.job_ids)) == 3
+
+
+# ------------------------------------------------------------------------- cancelling a sweep
+def test_cancelling_a_finished_sweep_changes_nothing_and_says_so(db):
+    done = db.create_sweep({"label": "done"}, 1, 0, [spec(0), spec(1)])
+    failed = db.create_sweep({"label": "failed"}, 1, 0, [spec(2)])
+    for _ in range(2):
+        job = db.claim("w", 30.0)
+        assert db.complete(job.id, "w", JobResult(curves={"tau": np.zeros(2)}))
+    db.fail(db.claim("w", 30.0).id, "w", "boom")
+    for created, state in ((done, "done"), (failed, "failed")):
+        before = table_sizes(db.path), raw_rows(db.path, "SELECT * FROM sweeps"), \
+            raw_rows(db.path, "SELECT * FROM jobs")
+        out = db.cancel_sweep(created.sweep.id)
+        assert isinstance(out, st.SweepRecord) and out.id == created.sweep.id
+        assert (out.changed, out.jobs_cancelled, out.state, out.cancelled) == (False, 0, state,
+                                                                               False)
+        assert (table_sizes(db.path), raw_rows(db.path, "SELECT * FROM sweeps"),
+                raw_rows(db.path, "SELECT * FROM jobs")) == before
+
+
+def test_cancelling_a_sweep_counts_the_jobs_it_cancelled(db):
+    a = db.create_sweep({"label": "a"}, 1, 0, [spec(0), spec(1), spec(2), spec(3)])
+    b = db.create_sweep({"label": "b"}, 1, 0, [spec(3)])  # shares a's last job
+    job = db.claim("w", 30.0)
+    db.complete(job.id, "w", JobResult(curves={"tau": np.zeros(2)}))  # a's first job done
+    db.claim("w", 30.0)  # its second runs
+    out = db.cancel_sweep(a.sweep.id)
+    assert out.changed and out.jobs_cancelled == 2 and out.state == "cancelled"
+    assert [db.get_job(j).state for j in a.job_ids] == ["done", "cancelled", "cancelled",
+                                                        "queued"]
+    again = db.cancel_sweep(a.sweep.id)  # already cancelled: nothing more
+    assert (again.changed, again.jobs_cancelled, again.state) == (False, 0, "cancelled")
+    last = db.cancel_sweep(b.sweep.id)
+    assert (last.changed, last.jobs_cancelled) == (True, 1)
+    assert db.cancel_sweep(999) is None
+
+
+# ------------------------------------------------------------------------- health
+def test_health_says_degraded_when_jobs_wait_and_no_worker_lives(db):
+    h = db.health(10.0)
+    assert (h.status, h.workers) == ("ok", []) and h.jobs == dict.fromkeys(JOB_STATES, 0)
+    ids = db.create_sweep({}, 1, 0, [spec(0), spec(1)]).job_ids
+    h = db.health(10.0)
+    assert h.status == "degraded" and h.jobs["queued"] == 2 and h.jobs == db.queue_depth()
+    db.heartbeat("w1")
+    h = db.health(10.0)
+    assert h.status == "ok" and [w.id for w in h.workers] == ["w1"]
+    assert db.health(-1.0).status == "degraded"  # w1 not seen within the window
+    job = db.claim("w1", 30.0)
+    db.remove_worker("w1")
+    db.cancel_job(ids[1])
+    h = db.health(10.0)
+    assert h.status == "degraded" and h.jobs["running"] == 1  # its worker is gone
+    db.heartbeat("w2")
+    assert db.complete(job.id, "w1", JobResult(curves={"tau": np.zeros(2)}))
+    db.remove_worker("w2")
+    h = db.health(10.0)
+    assert h.status == "ok" and h.jobs["done"] == h.jobs["cancelled"] == 1  # nothing waits
+
+
+# ------------------------------------------------------------------------- schema version 3
+def test_migrating_to_version_3_computes_the_identity_of_every_stored_sweep(tmp_path):
+    path = tmp_path / "v2.db"
+    conn = sqlite3.connect(path, isolation_level=None)
+    assert schema.migrate(conn, target=2) == 2
+    specs = [(SweepRequest(**dict(BODY, seed=s)).model_dump(mode="json"), s) for s in (5, 6)]
+    for body, seed in specs:
+        conn.execute("INSERT INTO sweeps (created_at, spec, seed, priority, cancelled, n_jobs) "
+                     "VALUES (0, ?, ?, 0, 0, 8)", (json.dumps(body), seed))
+    conn.close()
+    s = SQLiteStorage(path)
+    assert s.schema_version == 3
+    assert raw_rows(path, "SELECT identity FROM sweeps ORDER BY id") == [
+        (sweep_identity(body, seed),) for body, seed in specs]
+    assert ("sweeps_identity",) in raw_rows(path, "SELECT name FROM sqlite_master WHERE "
+                                                  "type = 'index'")
+    plan = " ".join(r[3] for r in raw_rows(path, "EXPLAIN QUERY PLAN SELECT id FROM sweeps "
+                                                 "WHERE identity = 'x'"))
+    assert "INDEX sweeps_identity" in plan
     s.close()

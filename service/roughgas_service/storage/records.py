@@ -62,14 +62,26 @@ class SweepRecord:
     counts: dict[str, int]        # jobs by state (every state of jobs.JOB_STATES)
     state: str                    # jobs.sweep_state of counts and cancelled
     progress: float               # jobs.sweep_progress
+    identity: str                 # jobs.sweep_identity of spec and seed
 
 
 @dataclass
 class SweepCreated:
     sweep: SweepRecord
-    new: int
-    reused: int
+    new: int                      # jobs created
+    reused: int                   # jobs reused (all of them when existing)
     job_ids: list[int]
+    existing: bool = False        # the sweep was there already (the API answers 200, not 201)
+
+
+@dataclass
+class SweepCancelled(SweepRecord):
+    """The sweep after ``Catalog.cancel_sweep``, and what the call did: ``changed`` False when
+    the sweep had finished (its state done, failed or cancelled) and nothing changed; else it is
+    now cancelled and ``jobs_cancelled`` of its jobs were (the others are finished or still held
+    by another sweep)."""
+    changed: bool = False
+    jobs_cancelled: int = 0
 
 
 @dataclass
@@ -106,5 +118,14 @@ class WorkerRecord:
     job_id: int | None
 
 
+@dataclass
+class ServiceHealth:
+    """What /health needs, read at one instant (``Catalog.health``)."""
+    status: str                   # jobs.service_status: "ok" or "degraded"
+    jobs: dict[str, int]          # jobs by state (every state of jobs.JOB_STATES)
+    workers: list[WorkerRecord]   # the live workers, by id
+
+
 __all__ = ["LeaseStatus", "StorageUnavailable", "JobRecord", "SweepRecord", "SweepCreated",
-           "Histogram", "Snapshot", "JobResult", "WorkerRecord"]
+           "SweepCancelled", "Histogram", "Snapshot", "JobResult", "WorkerRecord",
+           "ServiceHealth"]

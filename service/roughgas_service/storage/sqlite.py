@@ -24,16 +24,18 @@ import threading
 import time
 from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterator, NamedTuple, Sequence
 
 import numpy as np
 
-from ..jobs import (JOB_STATES, JobSpec, canonical_json, canonical_params, canonical_value,
-                    job_identity, job_progress, param_hash, sweep_progress, sweep_state)
+from ..jobs import (FINISHED, JOB_STATES, JobFilters, JobSort, JobSpec, canonical_json,
+                    canonical_value, job_progress, service_status, sweep_identity,
+                    sweep_progress, sweep_state)
 from .job_queue import MAX_ATTEMPTS
-from .records import (Histogram, JobRecord, JobResult, LeaseStatus, Snapshot, StorageUnavailable,
-                      SweepCreated, SweepRecord, WorkerRecord)
+from .records import (Histogram, JobRecord, JobResult, LeaseStatus, ServiceHealth, Snapshot,
+                      StorageUnavailable, SweepCancelled, SweepCreated, SweepRecord, WorkerRecord)
 from .schema import migrate, schema_version
+from .search import order_clause, where_clause
 
 #: rows of workers unseen this long are deleted (about 20 leases and 300 heartbeats by default)
 WORKER_EXPIRY_S = 600.0
@@ -89,6 +91,18 @@ def _job(row: sqlite3.Row) -> JobRecord:
         error=row["error"], summary=json.loads(row["summary"]) if row["summary"] else None,
         created_at=row["created_at"], started_at=row["started_at"],
         finished_at=row["finished_at"], updated_at=row["updated_at"])
+
+
+class _NewJob(NamedTuple):
+    """A job spec with what storing it takes (JobSpec.stored)."""
+    spec: JobSpec
+    params_json: str
+    param_hash: str
+    identity: str
+
+    @classmethod
+    def of(cls, spec: JobSpec) -> "_NewJob":
+        return cls(spec, *spec.stored())
 
 
 #: a sweep's state in SQL over the columns of _SWEEP_SELECT: the form of jobs.sweep_state that
@@ -216,44 +230,95 @@ class SQLiteStorage:
     # -- sweeps -------------------------------------------------------------------------
     def create_sweep(self, spec: dict[str, Any], seed: int, priority: int,
                      jobs: Sequence[JobSpec], force: bool = False) -> SweepCreated:
-        now = time.time()
-        prepared = []
-        for j in jobs:
-            params = canonical_params(j.params)
-            prepared.append((j, params, canonical_json(params), param_hash(params),
-                             job_identity(params, j.seed, j.kernel_version)))
-        new = reused = 0
-        job_ids: list[int] = []
+        prepared = [_NewJob.of(j) for j in jobs]
+        identity = sweep_identity(spec, seed)
+        spec_json = canonical_json(canonical_value(spec))
         with self._write() as c:
-            cur = c.execute("INSERT INTO sweeps (created_at, spec, seed, priority, cancelled, "
-                            "n_jobs) VALUES (?, ?, ?, ?, 0, ?)",
-                            (now, canonical_json(canonical_value(spec)), int(seed), int(priority),
-                             len(prepared)))
-            sweep_id = cur.lastrowid
-            for pos, (j, params, params_json, phash, ident) in enumerate(prepared):
-                row = None
-                if not force:
-                    row = c.execute("SELECT id, priority FROM jobs WHERE identity = ? AND state "
-                                    "IN ('queued', 'running', 'done') ORDER BY id DESC LIMIT 1",
-                                    (ident,)).fetchone()
-                if row is not None:
-                    job_id = row["id"]
-                    if j.priority > row["priority"]:
-                        c.execute("UPDATE jobs SET priority = ? WHERE id = ?", (j.priority, job_id))
-                    reused += 1
-                else:
-                    job_id = c.execute(
-                        "INSERT INTO jobs (identity, param_hash, params, seed, kernel_version, "
-                        "state, attempts, priority, created_at, updated_at) "
-                        "VALUES (?, ?, ?, ?, ?, 'queued', 0, ?, ?, ?)",
-                        (ident, phash, params_json, int(j.seed), j.kernel_version,
-                         int(j.priority), now, now)).lastrowid
-                    new += 1
-                c.execute("INSERT INTO sweep_jobs (sweep_id, position, job_id, reused) "
-                          "VALUES (?, ?, ?, ?)", (sweep_id, pos, job_id, int(row is not None)))
-                job_ids.append(job_id)
+            found = [None if force else self._reusable_job(c, j.identity) for j in prepared]
+            existing = None if force else self._same_sweep(c, identity, found)
+            if existing is not None:
+                self._reprioritise(c, existing, spec_json, priority)
+                return SweepCreated(sweep=self._one_sweep(c, existing), new=0, reused=len(found),
+                                    job_ids=[row["id"] for row in found], existing=True)
+            sweep_id = c.execute("INSERT INTO sweeps (created_at, spec, seed, priority, cancelled, "
+                                 "n_jobs, identity) VALUES (?, ?, ?, ?, 0, ?, ?)",
+                                 (time.time(), spec_json, int(seed), int(priority),
+                                  len(prepared), identity)).lastrowid
+            job_ids, new = self._fill_sweep(c, sweep_id, prepared, found, force)
             sweep = self._one_sweep(c, sweep_id)
-        return SweepCreated(sweep=sweep, new=new, reused=reused, job_ids=job_ids)
+        return SweepCreated(sweep=sweep, new=new, reused=len(job_ids) - new, job_ids=job_ids)
+
+    def _fill_sweep(self, c: sqlite3.Connection, sweep_id: int, prepared: list["_NewJob"],
+                    found: list, force: bool) -> tuple[list[int], int]:
+        """Place the jobs of a new sweep in order, reusing those found (and, unless force, a job
+        this call created for an identity the grid repeats); their ids and the number created."""
+        now = time.time()
+        made: dict[str, int] = {}
+        job_ids: list[int] = []
+        new = 0
+        for pos, (job, row) in enumerate(zip(prepared, found)):
+            if row is None and not force and job.identity in made:
+                row = {"id": made[job.identity], "priority": job.spec.priority}
+            job_id = self._place_job(c, job, row, now)
+            if row is None:
+                made[job.identity], new = job_id, new + 1
+            c.execute("INSERT INTO sweep_jobs (sweep_id, position, job_id, reused) "
+                      "VALUES (?, ?, ?, ?)", (sweep_id, pos, job_id, int(row is not None)))
+            job_ids.append(job_id)
+        return job_ids, new
+
+    @staticmethod
+    def _reusable_job(c: sqlite3.Connection, identity: str) -> sqlite3.Row | None:
+        """The newest queued, running or done job of this identity (id, priority)."""
+        return c.execute("SELECT id, priority FROM jobs WHERE identity = ? AND state IN "
+                         "('queued', 'running', 'done') ORDER BY id DESC LIMIT 1",
+                         (identity,)).fetchone()
+
+    @staticmethod
+    def _place_job(c: sqlite3.Connection, job: "_NewJob", reused: Any, now: float) -> int:
+        """The id of the job at one position of a new sweep: the reused one (raised to the
+        job's priority if that is higher) or a new queued job."""
+        if reused is not None:
+            if job.spec.priority > reused["priority"]:
+                c.execute("UPDATE jobs SET priority = ? WHERE id = ?",
+                          (job.spec.priority, reused["id"]))
+            return int(reused["id"])
+        return int(c.execute(
+            "INSERT INTO jobs (identity, param_hash, params, seed, kernel_version, state, "
+            "attempts, priority, created_at, updated_at) VALUES (?, ?, ?, ?, ?, 'queued', 0, ?, "
+            "?, ?)", (job.identity, job.param_hash, job.params_json, int(job.spec.seed),
+                      job.spec.kernel_version, int(job.spec.priority), now, now)).lastrowid)
+
+    @staticmethod
+    def _same_sweep(c: sqlite3.Connection, identity: str, found: list) -> int | None:
+        """The newest sweep, not cancelled, of this identity that holds exactly the jobs found
+        (every position reused, in order); None if some position needs a new job or no sweep
+        holds these."""
+        if any(row is None for row in found):
+            return None
+        ids = [row["id"] for row in found]
+        for (sweep_id,) in c.execute("SELECT id FROM sweeps WHERE identity = ? AND cancelled = 0 "
+                                     "AND n_jobs = ? ORDER BY id DESC",
+                                     (identity, len(ids))).fetchall():
+            held = [r[0] for r in c.execute("SELECT job_id FROM sweep_jobs WHERE sweep_id = ? "
+                                            "ORDER BY position", (sweep_id,))]
+            if held == ids:
+                return int(sweep_id)
+        return None
+
+    @staticmethod
+    def _reprioritise(c: sqlite3.Connection, sweep_id: int, spec_json: str,
+                      priority: int) -> None:
+        """A sweep posted again with another priority takes it (and the spec as posted); each
+        of its unfinished jobs gets the highest priority of the sweeps, not cancelled, that
+        hold it."""
+        if c.execute("UPDATE sweeps SET priority = ?, spec = ? WHERE id = ? AND priority != ?",
+                     (int(priority), spec_json, sweep_id, int(priority))).rowcount == 0:
+            return
+        c.execute("UPDATE jobs SET priority = (SELECT MAX(s.priority) FROM sweep_jobs sj JOIN "
+                  "sweeps s ON s.id = sj.sweep_id WHERE sj.job_id = jobs.id AND s.cancelled = 0) "
+                  "WHERE state IN ('queued', 'running') AND id IN (SELECT job_id FROM sweep_jobs "
+                  "WHERE sweep_id = ?)", (sweep_id,))
 
     def _one_sweep(self, c: sqlite3.Connection, sweep_id: int) -> SweepRecord | None:
         rows = self._sweep_records(c, c.execute(_ONE_SWEEP_SELECT + "WHERE id = :sweep_id",
@@ -281,12 +346,14 @@ class SQLiteStorage:
         out = []
         for r in rows:
             counts = {state: r[f"n_{state}"] for state in JOB_STATES}
+            spec = json.loads(r["spec"])
+            # a database opened read-only below schema 3 has no identity column: computed so
+            identity = r["identity"] if "identity" in r.keys() else sweep_identity(spec, r["seed"])
             out.append(SweepRecord(
-                id=r["id"], created_at=r["created_at"], spec=json.loads(r["spec"]),
-                seed=r["seed"], priority=r["priority"], cancelled=bool(r["cancelled"]),
-                n_jobs=r["n_jobs"], counts=counts,
-                state=sweep_state(counts, bool(r["cancelled"])),
-                progress=sweep_progress(counts, running[r["id"]])))
+                id=r["id"], created_at=r["created_at"], spec=spec, seed=r["seed"],
+                priority=r["priority"], cancelled=bool(r["cancelled"]), n_jobs=r["n_jobs"],
+                counts=counts, state=sweep_state(counts, bool(r["cancelled"])),
+                progress=sweep_progress(counts, running[r["id"]]), identity=identity))
         return out
 
     def get_sweep(self, sweep_id: int) -> SweepRecord | None:
@@ -302,23 +369,28 @@ class SQLiteStorage:
                                  "ORDER BY id LIMIT ? OFFSET ?")
         return items, int(total)
 
-    def cancel_sweep(self, sweep_id: int) -> SweepRecord | None:
+    def cancel_sweep(self, sweep_id: int) -> SweepCancelled | None:
         """Mark the sweep cancelled and cancel its queued and running jobs, except those that
-        another sweep, not cancelled, also points to (they go on for that sweep)."""
+        another sweep, not cancelled, also points to (they go on for that sweep); a finished
+        sweep is left as it is."""
         now = time.time()
         with self._write() as c:
-            if c.execute("UPDATE sweeps SET cancelled = 1 WHERE id = ?",
-                         (int(sweep_id),)).rowcount == 0:
+            before = self._one_sweep(c, sweep_id)
+            if before is None:
                 return None
-            c.execute(
+            if before.state in FINISHED:
+                return SweepCancelled(**vars(before), changed=False, jobs_cancelled=0)
+            c.execute("UPDATE sweeps SET cancelled = 1 WHERE id = ?", (int(sweep_id),))
+            n = c.execute(
                 "UPDATE jobs SET state = 'cancelled', finished_at = ?, updated_at = ?, "
                 "error = COALESCE(error, 'cancelled with sweep ' || ?) "
                 "WHERE state IN ('queued', 'running') "
                 "AND id IN (SELECT job_id FROM sweep_jobs WHERE sweep_id = ?) "
                 "AND NOT EXISTS (SELECT 1 FROM sweep_jobs o JOIN sweeps s ON s.id = o.sweep_id "
                 "WHERE o.job_id = jobs.id AND o.sweep_id != ? AND s.cancelled = 0)",
-                (now, now, int(sweep_id), int(sweep_id), int(sweep_id)))
-            return self._one_sweep(c, sweep_id)
+                (now, now, int(sweep_id), int(sweep_id), int(sweep_id))).rowcount
+            return SweepCancelled(**vars(self._one_sweep(c, sweep_id)), changed=True,
+                                  jobs_cancelled=n)
 
     def list_sweep_jobs(self, sweep_id: int, state: str | None = None, limit: int = 50,
                         offset: int = 0) -> tuple[list[JobRecord], int]:
@@ -333,13 +405,37 @@ class SQLiteStorage:
             rows = c.execute(f"SELECT {cols} FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id "
                              f"WHERE {cond} ORDER BY sj.position LIMIT ? OFFSET ?",
                              args + [int(limit), int(offset)]).fetchall()
-            jobs = [_job(r) for r in rows]
-            if jobs:
-                by_id = {j.id: j for j in jobs}
-                marks = ",".join("?" * len(by_id))
-                for r in c.execute(f"SELECT DISTINCT job_id, sweep_id FROM sweep_jobs WHERE "
-                                   f"job_id IN ({marks}) ORDER BY sweep_id", list(by_id)):
-                    by_id[r[0]].sweep_ids.append(r[1])
+            jobs = self._with_sweep_ids(c, [_job(r) for r in rows])
+        return jobs, int(total)
+
+    @staticmethod
+    def _with_sweep_ids(c: sqlite3.Connection, jobs: list[JobRecord]) -> list[JobRecord]:
+        """The jobs, each with the ids of the sweeps holding it."""
+        by_id = {j.id: j for j in jobs}
+        if by_id:
+            marks = ",".join("?" * len(by_id))
+            for r in c.execute(f"SELECT DISTINCT job_id, sweep_id FROM sweep_jobs WHERE "
+                               f"job_id IN ({marks}) ORDER BY sweep_id", list(by_id)):
+                by_id[r[0]].sweep_ids.append(r[1])
+        return jobs
+
+    def find_jobs(self, filters: JobFilters | None = None, sort: JobSort | None = None,
+                  limit: int = 50, offset: int = 0) -> tuple[list[JobRecord], int]:
+        args: dict[str, Any] = {}
+        where = where_clause(filters or JobFilters(), args)
+        order = order_clause(sort or JobSort(), args)
+        with self._read() as c:
+            # the page's ids first: sorting ids alone is about 5 times faster than whole rows
+            ids = [r[0] for r in c.execute(f"SELECT id FROM jobs WHERE {where} ORDER BY {order} "
+                                           f"LIMIT :limit OFFSET :offset",
+                                           dict(args, limit=int(limit), offset=int(offset)))]
+            if len(ids) < limit and (ids or offset == 0):  # the last page: no count needed
+                total = int(offset) + len(ids)
+            else:
+                total = c.execute(f"SELECT COUNT(*) FROM jobs WHERE {where}", args).fetchone()[0]
+            by_id = {r["id"]: _job(r) for r in c.execute(
+                f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id IN ({','.join('?' * len(ids))})", ids)}
+            jobs = self._with_sweep_ids(c, [by_id[i] for i in ids])
         return jobs, int(total)
 
     # -- jobs ---------------------------------------------------------------------------
@@ -543,17 +639,34 @@ class SQLiteStorage:
     def workers_alive(self, within_s: float) -> list[WorkerRecord]:
         cutoff = time.time() - within_s
         with self._read() as c:
-            rows = c.execute("SELECT id, pid, host, started_at, last_seen, job_id FROM workers "
-                             "WHERE last_seen >= ? ORDER BY id", (cutoff,)).fetchall()
+            return self._workers(c, cutoff)
+
+    @staticmethod
+    def _workers(c: sqlite3.Connection, cutoff: float) -> list[WorkerRecord]:
+        rows = c.execute("SELECT id, pid, host, started_at, last_seen, job_id FROM workers "
+                         "WHERE last_seen >= ? ORDER BY id", (cutoff,)).fetchall()
         return [WorkerRecord(r["id"], r["pid"], r["host"], r["started_at"], r["last_seen"],
                              r["job_id"]) for r in rows]
 
     def queue_depth(self) -> dict[str, int]:
         with self._read() as c:
-            rows = c.execute("SELECT state, COUNT(*) AS n FROM jobs GROUP BY state").fetchall()
-        out = {s: 0 for s in JOB_STATES}
-        out.update({r["state"]: r["n"] for r in rows})
-        return out
+            return self._queue_depth(c)
+
+    @staticmethod
+    def _queue_depth(c: sqlite3.Connection) -> dict[str, int]:
+        """Jobs by state: one indexed count a state (4 times faster than GROUP BY state, which
+        reads the whole index: 3 ms instead of 13 ms with 100k jobs)."""
+        counts = c.execute("SELECT " + ", ".join(["(SELECT COUNT(*) FROM jobs WHERE state = ?)"]
+                                                 * len(JOB_STATES)), JOB_STATES).fetchone()
+        return dict(zip(JOB_STATES, map(int, counts)))
+
+    def health(self, within_s: float) -> ServiceHealth:
+        cutoff = time.time() - within_s
+        with self._read() as c:
+            jobs = self._queue_depth(c)
+            workers = self._workers(c, cutoff)
+        return ServiceHealth(status=service_status(jobs, len(workers)), jobs=jobs,
+                             workers=workers)
 
 
 __all__ = ["SQLiteStorage", "WORKER_EXPIRY_S"]
