@@ -12,9 +12,11 @@ Ranges and sorting compare numbers: the strings "inf" and "-inf" become SQLite's
 (9e999), so mu = "inf" lies above every number; any other string never satisfies a range and
 sorts after the numbers.
 
-No index serves a parameter (json_extract over a bound path is not indexable): a search reads
-every job the state, sweep and kernel filters leave, about 0.1 s for 100k jobs (see the storage
-tests' report in the issue).
+No index serves a parameter (json_extract over a bound path is not indexable): a filter on
+parameters reads every job the other filters leave.  Measured with 100k jobs on a loaded 2-core
+machine: an exact value 50-200 ms, a range 140-300 ms (a page, and a count unless the page is
+the last); with a sweep filter only its jobs are read (10k jobs: 20-60 ms).  Jobs in a state by
+finish time come from the index (state, finished_at) in under 3 ms (90 ms without it).
 """
 from __future__ import annotations
 
