@@ -35,7 +35,7 @@ def db_counts(server) -> dict[str, int]:
 
 def test_health(server, client):
     h = client.get("/health").json()
-    assert h["status"] == "ok" and h["kernel_version"] == kernel_version() and h["schema_version"] == 2
+    assert h["status"] == "ok" and h["kernel_version"] == kernel_version() and h["schema_version"] == 3
     assert h["workers_alive"] == 2 and len(h["workers"]) == 2
     assert set(h["jobs"]) == {"queued", "running", "done", "failed", "cancelled"}
     assert client.get("/openapi.json").status_code == 200
@@ -118,12 +118,12 @@ def test_dedup_same_sweep_twice_runs_each_job_once(client):
     b = post_sweep(client, body)
     assert a["jobs_new"] == 4 and b["jobs_new"] == 0 and b["jobs_reused"] == 4
     assert a["job_ids"] == b["job_ids"]
+    assert b["sweep"]["id"] == a["sweep"]["id"]  # the same sweep (issue 14)
     wait_sweep(client, a["sweep"]["id"])
     assert wait_sweep(client, b["sweep"]["id"])["counts"]["done"] == 4
     for jid in a["job_ids"]:
         j = client.get(f"/jobs/{jid}").json()
-        assert j["attempts"] == 0 and sorted(j["sweep_ids"]) == [a["sweep"]["id"],
-                                                                 b["sweep"]["id"]]
+        assert j["attempts"] == 0 and j["sweep_ids"] == [a["sweep"]["id"]]
     seeds = {client.get(f"/jobs/{jid}").json()["seed"] for jid in a["job_ids"]}
     assert len(seeds) == 2  # two replicas, the same two seeds at both grid points
     c = post_sweep(client, dict(body, force=True))
