@@ -1,6 +1,7 @@
 """Request models: bounds, mu as number or "inf", cross-field rules, caps, expansion."""
 from __future__ import annotations
 
+import hashlib
 import math
 
 import pytest
@@ -8,7 +9,7 @@ from pydantic import ValidationError
 
 from roughgas_service.models import ALLOWED, CurveQuery, FieldProblem, SweepRequest
 from roughgas_service.settings import Settings
-from roughgas_service.jobs import replica_seed
+from roughgas_service.jobs import canonical_json, canonical_params, replica_seed
 
 
 def fields_of(exc: ValidationError) -> set[str]:
@@ -107,3 +108,44 @@ def test_theory_curve_query():
         CurveQuery(tau_min=10, tau_max=1)
     with pytest.raises(ValidationError):
         CurveQuery(mu="nan")
+
+
+#: requests and the identities of the jobs they expand into, computed with the code of commit
+#: fd6ff50 (before the sweep parameters were derived from the model's fields): a regression pin,
+#: so that stored jobs keep their identities.  Each entry: the request, the number of jobs, the
+#: SHA-256 of their identities joined by newlines in expansion order, and the canonical JSON of
+#: the first job's parameters (what to compare when the digest differs).
+IDENTITY_PINS = [
+    ({}, 1, "3e4cab7939af12bde8c2494d5a3db5bd7954caa33c21f204450569779e698222",
+     '{"beta0":0.44,"beta_min":-1.0,"cohesion":0.0,"eps":0.97,"equilibration":200.0,'
+     '"histogram_bins":50,"histogram_taus":[],"mu":0.092,"n_particles":3250,"q":0.4,'
+     '"samples":100,"snapshot_taus":[],"t_c":1e-05,"tau_max":10000.0,"tau_min":0.01,'
+     '"tc_mode":"smooth","volume_fraction":0.101}'),
+    ({"eps": [0.9, 1], "mu": [0.2, "inf", 0], "beta0": 0.5, "replicas": 2, "seed": 7,
+      "n_particles": 300, "tau_max": 50.0, "samples": 24}, 12,
+     "723017e327edf2825f30fb7692ceba5f3f03aa4c5ba4904642d8fc96d111ca27",
+     '{"beta0":0.5,"beta_min":-1.0,"cohesion":0.0,"eps":0.9,"equilibration":200.0,'
+     '"histogram_bins":50,"histogram_taus":[],"mu":0.2,"n_particles":300,"q":0.4,'
+     '"samples":24,"snapshot_taus":[],"t_c":1e-05,"tau_max":50.0,"tau_min":0.01,'
+     '"tc_mode":"smooth","volume_fraction":0.101}'),
+    ({"eps": [0.7], "mu": [0.1], "beta0": [0.44, -0.5], "beta_min": [-1, -0.6],
+      "cohesion": [0, 0.5], "histogram_taus": [10, 1, 10.0, 0.5], "snapshot_taus": [5],
+      "tc_mode": "rough", "t_c": 0, "q": 1, "volume_fraction": 0.05, "equilibration": 0,
+      "priority": 3, "label": "x", "force": True, "seed": 2**63 - 1, "histogram_bins": 10,
+      "tau_min": 1, "tau_max": 1000}, 8,
+     "aeee741d4362d8717f62f39f54684178d77b255438da76fc21dfe294ccbcd50f",
+     '{"beta0":0.44,"beta_min":-1.0,"cohesion":0.0,"eps":0.7,"equilibration":0.0,'
+     '"histogram_bins":10,"histogram_taus":[0.5,1.0,10.0],"mu":0.1,"n_particles":3250,'
+     '"q":1.0,"samples":100,"snapshot_taus":[5.0],"t_c":0.0,"tau_max":1000.0,"tau_min":1.0,'
+     '"tc_mode":"rough","volume_fraction":0.05}'),
+]
+
+
+@pytest.mark.parametrize("body, n_jobs, digest, first", IDENTITY_PINS)
+def test_job_identities_are_pinned(body, n_jobs, digest, first):
+    """The jobs a request expands into keep their identities (and their order) byte for byte:
+    the same request finds the jobs an older version of the service stored."""
+    specs = SweepRequest(**body).expand(Settings(), "0.1.0")
+    assert canonical_json(canonical_params(specs[0].params)) == first
+    assert len(specs) == n_jobs
+    assert hashlib.sha256("\n".join(s.identity for s in specs).encode()).hexdigest() == digest
