@@ -9,6 +9,8 @@ Equation names are the paper's ``\\label``s (``../shared/paper/herbst-huthmann-z
   factor (1 + cos^2 g0 + 2 r cos^2 g0)/(1 + r cos^2 g0) of the translational eta0^2 term is 1.
   Only this variant accepts a roughness floor ``beta_min > -1`` (by quadrature, ``theory_average``).
 
+Bad arguments raise ``errors.InputError`` (a ValueError) naming the parameter and its range.
+
 Reduced units (NOTES.md): T = T_tr/T_tr(0), R = T_rot/T_tr(0), tau = nu sqrt(T_tr(0)) t, nu = 1,
 T(0) = 1; r = R/(q T) and k = R/T.  Notation: zeta0 = |cot gamma0|, so gamma0 = pi/2 + arctan(zeta0),
 and phi(z) = arctan(z)/z with phi(0) = 1.  The printed arctan term is rewritten without the 0/0 of
@@ -27,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from roughgas_service.errors import InputError, interval, number_text
 from roughgas_service.theory_average import gaussian_rates
 from roughgas_service.theory_ratio import find_zeros, sup_of
 
@@ -39,17 +42,14 @@ _ATOL = 1e-12
 
 
 # ----------------------------------------------------------------------------- validation
-def _fmt(value: float) -> str:
-    return "inf" if value == math.inf else f"{value:g}"
-
-
 def _real(name: str, value: object) -> float:
     try:
         out = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+        raise InputError(name, f"{name} must be a real number, got {value!r}",
+                         "a real number") from None
     if math.isnan(out):
-        raise ValueError(f"{name} must be a real number, got nan")
+        raise InputError(name, f"{name} must be a real number, got nan", "a real number")
     return out
 
 
@@ -62,17 +62,18 @@ def _in(
     lo_open: bool = False,
     hi_open: bool = False,
 ) -> float:
-    """Validate value in [lo, hi] (open ends on request); the message names the parameter."""
+    """Validate value in [lo, hi] (open ends on request); InputError naming the parameter."""
     v = _real(name, value)
     if not ((lo < v) if lo_open else (lo <= v)) or not ((v < hi) if hi_open else (v <= hi)):
-        interval = f"{'(' if lo_open else '['}{_fmt(lo)}, {_fmt(hi)}{')' if hi_open else ']'}"
-        raise ValueError(f"{name} must be in {interval}, got {_fmt(v)}")
+        allowed = interval(lo, hi, lo_open, hi_open)
+        raise InputError(name, f"{name} must be in {allowed}, got {number_text(v)}", allowed)
     return v
 
 
 def _theory(theory: object) -> Theory:
     if theory not in THEORIES:
-        raise ValueError(f"theory must be one of {THEORIES}, got {theory!r}")
+        raise InputError("theory", f"theory must be one of {THEORIES}, got {theory!r}",
+                         " or ".join(f'"{t}"' for t in THEORIES))
     return theory  # type: ignore[return-value]
 
 
@@ -137,9 +138,11 @@ def _model(
     b0 = _in("beta0", beta0, -1.0, 1.0)
     bmin = _real("beta_min", beta_min)
     if not -1.0 <= bmin <= b0:
-        raise ValueError(f"beta_min must be in [-1, beta0] = [-1, {_fmt(b0)}], got {_fmt(bmin)}")
+        raise InputError("beta_min", f"beta_min must be in [-1, beta0] = "
+                         f"{interval(-1.0, b0)}, got {number_text(bmin)}", interval(-1.0, b0))
     if bmin > -1.0 and th != "consistent":
-        raise ValueError(f"beta_min > -1 requires theory='consistent', got theory={th!r}")
+        raise InputError("beta_min", f"beta_min > -1 requires theory='consistent', got "
+                         f"theory={th!r}", "-1 unless theory='consistent'")
     return _Model(
         eps=_in("eps", eps, 0.0, 1.0),
         mu=_in("mu", mu, 0.0, math.inf),
@@ -206,7 +209,8 @@ def beta(
     m = _model(eps, mu, beta0, q, "consistent", beta_min)  # the floor itself is theory-free
     g = np.asarray(gamma, dtype=float)
     if not np.all((g >= math.pi / 2) & (g <= math.pi)):
-        raise ValueError(f"gamma must be in [pi/2, pi], got values in [{g.min():g}, {g.max():g}]")
+        raise InputError("gamma", f"gamma must be in [pi/2, pi], got values in [{g.min():g}, "
+                         f"{g.max():g}]", "[pi/2, pi]")
     zeta = np.maximum(0.0, -np.cos(g) / np.sin(g))
     return _out(_beta_of_zeta(zeta, m), gamma)
 
@@ -261,9 +265,9 @@ def rhs(
     t = np.asarray(T, dtype=float)
     rr = np.asarray(R, dtype=float)
     if not np.all(np.isfinite(t) & (t > 0)):
-        raise ValueError("T must be in (0, inf)")
+        raise InputError("T", "T must be in (0, inf)", "(0, inf)")
     if not np.all(np.isfinite(rr) & (rr >= 0)):
-        raise ValueError("R must be in [0, inf)")
+        raise InputError("R", "R must be in [0, inf)", "[0, inf)")
     a, b = _rates(rr / t, m)
     scale = t**1.5
     return _pair(-scale * a, scale * b, T, R)
@@ -282,18 +286,21 @@ class Curve:
         yield self.R
 
 
+_TAU_GRID = "a non-decreasing 1-d array of finite values >= 0"
+
+
 def _tau_grid(tau: ArrayLike | None, n: int, tau_min: float, tau_max: float) -> Array:
     if tau is None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-            raise ValueError(f"n must be an integer >= 2, got {n!r}")
+            raise InputError("n", f"n must be an integer >= 2, got {n!r}", "integer >= 2")
         lo = _in("tau_min", tau_min, 0.0, math.inf, lo_open=True, hi_open=True)
         hi = _in("tau_max", tau_max, lo, math.inf, lo_open=True, hi_open=True)
         return np.logspace(math.log10(lo), math.log10(hi), n)
     grid = np.array(tau, dtype=float, ndmin=1)
     if grid.ndim != 1 or not np.all(np.isfinite(grid) & (grid >= 0)):
-        raise ValueError("tau must be a 1-d array of finite values >= 0")
+        raise InputError("tau", "tau must be a 1-d array of finite values >= 0", _TAU_GRID)
     if np.any(np.diff(grid) < 0):
-        raise ValueError("tau must be non-decreasing")
+        raise InputError("tau", "tau must be non-decreasing", _TAU_GRID)
     return grid
 
 
@@ -371,7 +378,7 @@ def _f_of_u(u: Array | float, m: _Model) -> Array:
 def _x_arg(x: ArrayLike) -> Array:
     arr = np.asarray(x, dtype=float)
     if not np.all(np.isfinite(arr) & (arr > 1.0)):
-        raise ValueError("x must be finite and > 1")
+        raise InputError("x", "x must be finite and > 1", "(1, inf)")
     return arr
 
 
@@ -546,7 +553,8 @@ def phase_diagram(
     """mu1 and mu2 over eps (default: 100 equally spaced values in the open interval (0, 1))."""
     grid = np.linspace(0.0, 1.0, 102)[1:-1] if eps is None else np.array(eps, float, ndmin=1)
     if grid.ndim != 1 or not np.all((grid >= 0.0) & (grid <= 1.0)):
-        raise ValueError("eps must be a 1-d array of values in [0, 1]")
+        raise InputError("eps", "eps must be a 1-d array of values in [0, 1]",
+                         "each value in [0, 1]")
     one = [mu1(eps=e, beta0=beta0, q=q, theory=theory) for e in grid]
     two = [mu2(eps=e, theory=theory) for e in grid]
     return PhaseDiagram(eps=grid, mu1=np.array(one), mu2=np.array(two))

@@ -14,6 +14,7 @@ from scipy.integrate import solve_ivp
 
 from roughgas_service import theory as th
 from roughgas_service.binding import collide_many
+from roughgas_service.errors import InputError
 from roughgas_service.theory_average import gaussian_rates
 
 Q = 0.4
@@ -465,3 +466,13 @@ def test_input_validation(fun: Callable[..., object], kwargs: dict, name: str) -
     """Every bad parameter raises ValueError whose message starts with the parameter's name."""
     with pytest.raises(ValueError, match=rf"^{name} "):
         fun(**kwargs)
+
+
+@pytest.mark.parametrize("fun,kwargs,name", BAD)
+def test_input_errors_name_the_field_and_what_is_allowed(
+        fun: Callable[..., object], kwargs: dict, name: str) -> None:
+    """The theory's checks raise the service's one error type: the field and the allowed
+    range travel with it (the API answers them as they are)."""
+    with pytest.raises(InputError) as info:
+        fun(**kwargs)
+    assert info.value.field == name and info.value.allowed
