@@ -1,6 +1,11 @@
 """Summary statistics of a simulated cooling curve, and the theory beside it.  Pure functions of
-numpy arrays (no I/O); the worker calls ``summarize`` when a job ends and the API calls
-``theory_curves`` to put both theories on a job's tau grid.
+numpy arrays (no I/O).
+
+What a job records (``CURVE_FIELDS``) and the theory beside it are defined here once: the worker
+computes both theories on the job's sample grid (``cached_theory_curves``), summarises the run
+against them (``summarize``) and stores them beside its curve (``theory_columns``); the API
+serves the stored ones (``stored_theory``), never a recomputation, so that the curve and the
+summary's deviations come from the same arrays.
 
 Late-time exponents.  ``late_exponent(tau, y)`` is the least-squares slope of ln y against ln tau
 over the last decade of the run, tau in [tau_end / 10, tau_end] (at least 3 samples with y > 0,
@@ -37,6 +42,11 @@ import numpy as np
 from . import theory as th
 
 THEORIES = ("paper", "consistent")
+#: the cumulative collision counters a job records (binding.Observables' fields of these names)
+COUNT_FIELDS = ("collisions", "sliding", "sticking", "floored", "tc_elastic")
+#: the columns a job records at each sample time, in order: tau, then the observables of the same
+#: names (binding.Observables); the worker writes them, storage keeps them, the API serves them
+CURVE_FIELDS = ("tau", "T", "R", "collisions_per_particle", *COUNT_FIELDS)
 CONSTANT_RATIO_TOL = 0.25
 SURVIVING_MIN = 0.5
 COOLING_MIN = -0.5
@@ -167,6 +177,35 @@ def cached_theory_curves(params: Mapping[str, Any],
     return _theory_curves_of(point, np.ascontiguousarray(tau, dtype=float).tobytes())
 
 
+def theory_column(theory: str, quantity: str) -> str:
+    """The name under which a theory's T or R is stored beside a job's curve."""
+    return f"theory.{theory}.{quantity}"
+
+
+def theory_columns(theory: Mapping[str, dict[str, Any]]) -> dict[str, np.ndarray]:
+    """The columns to store beside a job's curve for ``theory_curves``' result (the theories
+    that have curves; an inapplicable one leaves its reason in the summary)."""
+    return {theory_column(name, k): np.asarray(entry[k], dtype=np.float64)
+            for name, entry in theory.items() for k in ("T", "R") if k in entry}
+
+
+def stored_theory(curve: Mapping[str, np.ndarray],
+                  summary: Mapping[str, Any] | None) -> dict[str, dict[str, Any]]:
+    """Both theories beside a stored curve: {"T", "R"} from the columns the worker stored, or
+    {"error": reason}: the summary's reason (the theory does not model these parameters, or the
+    analysis failed), else that the job has none stored."""
+    summary = summary or {}
+    out: dict[str, dict[str, Any]] = {}
+    for name in THEORIES:
+        T, R = (curve.get(theory_column(name, k)) for k in ("T", "R"))
+        if T is not None and R is not None:
+            out[name] = {"T": T, "R": R}
+            continue
+        reason = summary.get("theory", {}).get(name, {}).get("error") or summary.get("error")
+        out[name] = {"error": reason or "no theory curve was stored with this job"}
+    return out
+
+
 def _finite(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -183,8 +222,7 @@ def _last(a: np.ndarray) -> float | None:
 
 def summarize(curves: Mapping[str, np.ndarray], params: Mapping[str, Any],
               theory: Mapping[str, dict[str, Any]] | None = None) -> dict[str, Any]:
-    """The summary of a finished job from its recorded curves (keys tau, T, R,
-    collisions_per_particle, collisions, sliding, sticking, floored, tc_elastic) and its
+    """The summary of a finished job from its recorded curves (keys CURVE_FIELDS) and its
     parameters (eps, mu, beta0, q, beta_min, cohesion, tau_min); ``theory`` is
     ``theory_curves(params, tau)`` when the caller has it already."""
     tau, T, R = (np.asarray(curves[k], dtype=float) for k in ("tau", "T", "R"))
@@ -195,8 +233,7 @@ def summarize(curves: Mapping[str, np.ndarray], params: Mapping[str, Any],
         "final": {"tau": float(tau[-1]), "T": float(T[-1]), "R": float(R[-1]),
                   "R_over_T": float(R[-1] / T[-1]) if T[-1] > 0 else None,
                   "collisions_per_particle": float(curves["collisions_per_particle"][-1])},
-        "counts": {k: int(curves[k][-1]) for k in ("collisions", "sliding", "sticking",
-                                                     "floored", "tc_elastic") if k in curves},
+        "counts": {k: int(curves[k][-1]) for k in COUNT_FIELDS if k in curves},
         "exponents": {"T": a_T, "R": a_R, "window": [end / 10.0, end]},
         "measured": measured,
         "theory": {},

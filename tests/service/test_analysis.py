@@ -93,3 +93,29 @@ def test_cached_theory_curves_equal_the_computed_ones_and_are_reused():
     assert analysis._theory_curves_of.cache_info().hits == before.hits + 1
     other = analysis.cached_theory_curves(params, tau[:3])
     assert other is not cached and len(other["paper"]["T"]) == 3
+
+
+def test_the_theory_beside_a_stored_curve_is_the_stored_one():
+    """stored_theory reads back exactly what theory_columns stored beside a curve; a theory
+    without a stored curve carries the summary's reason (inapplicable, or the analysis failed)."""
+    params = {"eps": 0.9, "mu": 0.3, "beta0": 0.5, "q": 0.4, "beta_min": -1.0,
+              "cohesion": 0.0, "tau_min": 0.01}
+    curves = _curves(*theory.curve(eps=0.9, mu=0.3, beta0=0.5, tau=TAU))
+    computed = analysis.theory_curves(params, TAU)
+    stored = dict(curves, **analysis.theory_columns(computed))
+    assert set(stored) - set(curves) == {"theory.paper.T", "theory.paper.R",
+                                         "theory.consistent.T", "theory.consistent.R"}
+    back = analysis.stored_theory(stored, analysis.summarize(curves, params, computed))
+    for name in analysis.THEORIES:
+        np.testing.assert_array_equal(back[name]["T"], computed[name]["T"])
+        np.testing.assert_array_equal(back[name]["R"], computed[name]["R"])
+    cohesive = dict(params, cohesion=0.5)
+    computed = analysis.theory_curves(cohesive, TAU)
+    stored = dict(curves, **analysis.theory_columns(computed))
+    back = analysis.stored_theory(stored, analysis.summarize(curves, cohesive, computed))
+    assert "cohesion" in back["paper"]["error"] and "cohesion" in back["consistent"]["error"]
+    failed = analysis.stored_theory(curves, {"error": "summary failed: OverflowError: x"})
+    assert all(failed[n] == {"error": "summary failed: OverflowError: x"}
+               for n in analysis.THEORIES)
+    assert "no theory curve" in analysis.stored_theory(curves, None)["paper"]["error"]
+    assert tuple(curves) == analysis.CURVE_FIELDS
