@@ -20,6 +20,10 @@ from typing import Any
 
 import numpy as np
 
+# from the sweep parameters' declarations: FLOAT_PARAMS are floats even when written as integers
+# (eps=1 and eps=1.0 are one point), TIME_SETS sets of times (order and repeats do not matter)
+from .params import FLOAT_PARAMS, TIME_SETS
+
 
 def canonical_value(v: Any, nan_ok: bool = False) -> Any:
     """JSON-ready value: infinities as "inf"/"-inf"; NaN an error (parameters) or None
@@ -42,13 +46,6 @@ def canonical_value(v: Any, nan_ok: bool = False) -> Any:
     if isinstance(v, dict):
         return {str(k): canonical_value(x, nan_ok) for k, x in v.items()}
     raise TypeError(f"cannot canonicalise {type(v).__name__}")
-
-
-#: parameters whose value is a set of times: order and repeats do not matter
-TIME_SETS = ("histogram_taus", "snapshot_taus")
-#: parameters that are floats even when written as integers (eps=1 and eps=1.0 are one point)
-FLOAT_PARAMS = ("volume_fraction", "q", "eps", "mu", "beta0", "beta_min", "cohesion", "t_c",
-                "equilibration", "tau_min", "tau_max")
 
 
 def canonical_params(params: dict[str, Any]) -> dict[str, Any]:

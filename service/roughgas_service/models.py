@@ -1,222 +1,104 @@
-"""pydantic v2 models of the HTTP API: requests with bounds on every field, and responses.
+"""pydantic v2 models of the HTTP API: the sweep request, responses and query strings.
 
-Every bounded field is declared through ``_num``/``_int`` so that its allowed range is written
-once and recorded in ``ALLOWED`` (field name -> text such as "[0, 1]"), which the API's 422
-handler puts beside pydantic's message.  Numbers are strict (a JSON string or boolean where a
-number belongs is a type error); ``mu`` takes numbers >= 0 or the string "inf" (also accepted:
-JSON's Infinity), and is written back as "inf".  NaN is rejected everywhere.
+``SweepRequest`` is ``params.SweepParameters`` (where every sweep field is declared, once) with
+the configurable caps (jobs per sweep, n_particles, tau_max, samples, snapshot size) and the
+kernel's own check of every grid point (``binding.check_params``: volume_fraction against
+n_particles, beta_min against beta0); ``expand`` turns a valid request into job specs.  Every
+problem is an ``InputError`` naming the field and what is allowed.
 
-``SweepRequest.expand`` turns a validated request into job specs: the cross product
-eps x mu x beta0 x beta_min x cohesion x replicas, after the configurable caps (jobs per sweep,
-n_particles, tau_max, snapshot size) and the kernel's own check of every point
-(``binding.check_params``: volume_fraction against n_particles, beta_min against beta0).
-Problems are raised as ``FieldProblem``s naming the field, which the API answers with 422.
+``ALLOWED`` (body fields) and ``QUERY_ALLOWED`` (query strings and path parameters) say, per
+field, what is accepted; they are derived from the fields' declarations (params.allowed_text)
+and the API puts them beside pydantic's own messages.  Non-finite floats in responses are
+written by one rule, ``json_float``.
 """
 from __future__ import annotations
 
-import itertools
+import functools
 import math
 from typing import Annotated, Any, Literal
 
+from fastapi import Path, Query
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PlainSerializer,
-                      WithJsonSchema, field_validator, model_validator)
+                      WithJsonSchema, create_model, field_validator, model_validator)
+from pydantic.fields import FieldInfo
 
 from . import binding
+from .analysis import CURVE_FIELDS
+from .errors import InputError, number_text
 from .jobs import JobSpec, replica_seed
+from .params import (ALLOWED, GRID_AXES, INF_WORDS, MU_SCHEMA, MU_TEXT, Allowed,
+                     SweepParameters, allowed_table, allowed_text, integer, kernel_kwargs,
+                     mu_out, mu_value, real)
 from .settings import Settings
 
-ALLOWED: dict[str, str] = {}
+
+def _cap(field: str, value: float, cap: float, env: str, allowed: str) -> InputError:
+    return InputError(field, f"{number_text(value)} exceeds the cap {number_text(cap)} "
+                      f"(ROUGHGAS_{env})", allowed)
 
 
-def _interval(lo, hi, lo_open=False, hi_open=False) -> str:
-    def f(x):
-        return "inf" if x == math.inf else f"{x:g}"
-    return f"{'(' if lo_open else '['}{f(lo)}, {f(hi)}{')' if hi_open else ']'}"
+def _check_point(point: dict[str, Any]) -> None:
+    """The kernel's own check of one grid point (rg_params_check)."""
+    try:
+        binding.check_params(**kernel_kwargs(point))
+    except binding.KernelParamError as exc:  # until the binding raises InputError itself
+        field, _, message = exc.message.partition(": ")
+        raise InputError(field if field in ALLOWED else "params", message) from None
 
 
-def _num(name: str, lo: float, hi: float, *, lo_open=False, hi_open=False, each=False,
-         allow_inf=False, note: str = ""):
-    text = ("each value in " if each else "") + _interval(lo, hi, lo_open, hi_open) + note
-    ALLOWED.setdefault(name, text)
-    bounds: dict[str, Any] = {"gt" if lo_open else "ge": lo}
-    if hi != math.inf:
-        bounds["lt" if hi_open else "le"] = hi
-    return Annotated[float, Field(strict=True, allow_inf_nan=allow_inf, **bounds)]
-
-
-def _int(name: str, lo: int, hi: int, note: str = ""):
-    ALLOWED.setdefault(name, f"integer in [{lo}, {hi}]{note}")
-    return Annotated[int, Field(strict=True, ge=lo, le=hi)]
-
-
-def _listify(v: Any) -> Any:
-    return [v] if not isinstance(v, (list, tuple)) else v
-
-
-def _mu_in(v: Any) -> Any:
-    if isinstance(v, str):
-        if v.strip().lower() in ("inf", "infinity", "+inf"):
-            return math.inf
-        raise ValueError(f"mu must be a number >= 0 or \"inf\", got {v!r}")
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"mu must be a number >= 0 or \"inf\", got {type(v).__name__}")
-    if math.isnan(v):
-        raise ValueError("mu must be a number >= 0 or \"inf\", got NaN")
-    if v < 0:
-        raise ValueError(f"mu must be a number >= 0 or \"inf\", got {v:g}")
-    return float(v)
-
-
-def _mu_out(v: float) -> float | str:
-    return "inf" if v == math.inf else v
-
-
-ALLOWED["mu"] = "each value a number in [0, inf) or \"inf\""
-Mu = Annotated[float, BeforeValidator(_mu_in),
-               PlainSerializer(_mu_out, return_type=Any, when_used="always"),
-               Field(json_schema_extra={"anyOf": [{"type": "number", "minimum": 0},
-                                                  {"const": "inf"}]})]
-
-
-def _float_out(v: float) -> float | str | None:
-    """Non-finite floats in responses: inf -> "inf", -inf -> "-inf", NaN -> null."""
-    if isinstance(v, float) and not math.isfinite(v):
-        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    return v
-
-
-#: a response float that may be non-finite: documented as number | "inf" | "-inf" | null
-SafeFloat = Annotated[float, PlainSerializer(_float_out, return_type=Any, when_used="json"),
-                      WithJsonSchema({"anyOf": [{"type": "number"},
-                                                {"enum": ["inf", "-inf"]},
-                                                {"type": "null"}]}, mode="serialization")]
-
-Eps = _num("eps", 0.0, 1.0, each=True)
-Beta0 = _num("beta0", -1.0, 1.0, lo_open=True, each=True)
-BetaMin = _num("beta_min", -1.0, 1.0, each=True, note=" and <= every beta0")
-Cohesion = _num("cohesion", 0.0, 1e6, each=True)
-Tau = _num("histogram_taus", 0.0, 1e12, each=True, note=" and <= tau_max")
-ALLOWED["snapshot_taus"] = ALLOWED["histogram_taus"]
-
-MAX_GRID = 10_000
-
-
-class FieldProblem(ValueError):
-    """A request problem found after pydantic validation: names the field, says what is allowed."""
-
-    def __init__(self, field: str, message: str, allowed: str | None = None, status: int = 422):
-        self.field, self.message, self.status = field, message, status
-        self.allowed = allowed if allowed is not None else ALLOWED.get(field)
-        super().__init__(f"{field}: {message}")
-
-
-class SweepRequest(BaseModel):
-    """POST /sweeps.  Grid fields take a list (or one value); the rest is common to all jobs."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    label: Annotated[str | None, Field(max_length=200)] = None
-    eps: Annotated[list[Eps], BeforeValidator(_listify),
-                   Field(min_length=1, max_length=MAX_GRID)] = [0.97]
-    mu: Annotated[list[Mu], BeforeValidator(_listify),
-                  Field(min_length=1, max_length=MAX_GRID)] = [0.092]
-    beta0: Annotated[list[Beta0], BeforeValidator(_listify),
-                     Field(min_length=1, max_length=MAX_GRID)] = [0.44]
-    beta_min: Annotated[list[BetaMin], BeforeValidator(_listify),
-                        Field(min_length=1, max_length=MAX_GRID)] = [-1.0]
-    cohesion: Annotated[list[Cohesion], BeforeValidator(_listify),
-                        Field(min_length=1, max_length=MAX_GRID)] = [0.0]
-    n_particles: _int("n_particles", 2, binding.MAX_PARTICLES,
-                      " and <= ROUGHGAS_MAX_N_PARTICLES") = 3250
-    volume_fraction: _num("volume_fraction", 0.0, math.pi / 6, lo_open=True,
-                          note=" and <= phi_max(n_particles)") = 0.101
-    q: _num("q", 0.0, 1.0, lo_open=True) = 0.4
-    tau_min: _num("tau_min", 0.0, 1e12, lo_open=True, note=" and < tau_max") = 0.01
-    tau_max: _num("tau_max", 0.0, 1e12, lo_open=True, note=" and <= ROUGHGAS_MAX_TAU_MAX") = 1e4
-    samples: _int("samples", 2, 100_000, " and <= ROUGHGAS_MAX_SAMPLES") = 100
-    histogram_taus: Annotated[list[Tau], Field(max_length=100)] = []
-    histogram_bins: _int("histogram_bins", 2, 10_000) = 50
-    snapshot_taus: Annotated[list[Tau], Field(max_length=20)] = []
-    t_c: _num("t_c", 0.0, 1e6) = 1e-5
-    tc_mode: Literal["smooth", "rough"] = "smooth"
-    equilibration: _num("equilibration", 0.0, 1e6) = 200.0
-    replicas: _int("replicas", 1, MAX_GRID) = 1
-    seed: _int("seed", 0, 2**63 - 1) = 1
-    priority: _int("priority", -1000, 1000) = 0
-    force: Annotated[bool, Field(strict=True)] = False
-
-    @model_validator(mode="after")
-    def _cross(self) -> "SweepRequest":
-        if not self.tau_min < self.tau_max:
-            raise ValueError(f"tau_min: must be < tau_max = {self.tau_max:g}, got {self.tau_min:g}")
-        for name in ("histogram_taus", "snapshot_taus"):
-            bad = [t for t in getattr(self, name) if t > self.tau_max]
-            if bad:
-                raise ValueError(f"{name}: every value must be <= tau_max = {self.tau_max:g}, "
-                                 f"got {bad[0]:g}")
-        if max(self.beta_min) > min(self.beta0):
-            raise ValueError(f"beta_min: every value must be in [-1, beta0] for every beta0 of "
-                             f"the grid; got beta_min {max(self.beta_min):g} > beta0 "
-                             f"{min(self.beta0):g}")
-        return self
-
-    # -- expansion ----------------------------------------------------------------------
-    def n_jobs(self) -> int:
-        return (len(self.eps) * len(self.mu) * len(self.beta0) * len(self.beta_min)
-                * len(self.cohesion) * self.replicas)
+class SweepRequest(SweepParameters):
+    """POST /sweeps.  Grid axes take a list (or one value); the grid is their cross product,
+    times ``replicas``; the other settings are common to all jobs."""
 
     def check_caps(self, settings: Settings) -> None:
-        n = self.n_jobs()
-        if n > settings.max_jobs_per_sweep:
-            raise FieldProblem(
-                "replicas", f"too many jobs: len(eps) x len(mu) x len(beta0) x len(beta_min) x "
-                f"len(cohesion) x replicas = {n} > {settings.max_jobs_per_sweep} "
-                "(ROUGHGAS_MAX_JOBS_PER_SWEEP)", allowed=f"at most {settings.max_jobs_per_sweep} "
-                "jobs per sweep", status=422)
+        """InputError if the request exceeds a configured cap (ROUGHGAS_MAX_*)."""
+        n, most = self.n_jobs(), settings.max_jobs_per_sweep
+        if n > most:
+            grid = " x ".join(f"len({a})" for a in GRID_AXES)
+            raise InputError("replicas", f"too many jobs: {grid} x replicas = {n} > {most} "
+                             "(ROUGHGAS_MAX_JOBS_PER_SWEEP)", f"at most {most} jobs per sweep")
         if self.n_particles > settings.max_n_particles:
-            raise FieldProblem("n_particles", f"{self.n_particles} exceeds the cap "
-                               f"{settings.max_n_particles} (ROUGHGAS_MAX_N_PARTICLES)",
-                               allowed=f"integer in [2, {settings.max_n_particles}]")
+            raise _cap("n_particles", self.n_particles, settings.max_n_particles,
+                       "MAX_N_PARTICLES", f"integer in [2, {settings.max_n_particles}]")
         if self.tau_max > settings.max_tau_max:
-            raise FieldProblem("tau_max", f"{self.tau_max:g} exceeds the cap "
-                               f"{settings.max_tau_max:g} (ROUGHGAS_MAX_TAU_MAX)",
-                               allowed=f"(0, {settings.max_tau_max:g}]")
+            raise _cap("tau_max", self.tau_max, settings.max_tau_max, "MAX_TAU_MAX",
+                       f"(0, {settings.max_tau_max:g}]")
         if self.samples > settings.max_samples:
-            raise FieldProblem("samples", f"{self.samples} exceeds the cap {settings.max_samples}"
-                               " (ROUGHGAS_MAX_SAMPLES)",
-                               allowed=f"integer in [2, {settings.max_samples}]")
+            raise _cap("samples", self.samples, settings.max_samples, "MAX_SAMPLES",
+                       f"integer in [2, {settings.max_samples}]")
         values = self.n_particles * len(set(self.snapshot_taus))
-        if values > settings.max_snapshot_values:
-            raise FieldProblem("snapshot_taus", f"n_particles x len(snapshot_taus) = {values} "
-                               f"exceeds the cap {settings.max_snapshot_values} "
-                               "(ROUGHGAS_MAX_SNAPSHOT_VALUES)")
-
-    def points(self) -> list[dict[str, Any]]:
-        """The grid points as job parameters (without the seed), in a fixed order."""
-        common = {"n_particles": self.n_particles, "volume_fraction": self.volume_fraction,
-                  "q": self.q, "t_c": self.t_c, "tc_mode": self.tc_mode,
-                  "equilibration": self.equilibration, "tau_min": self.tau_min,
-                  "tau_max": self.tau_max, "samples": self.samples,
-                  "histogram_taus": self.histogram_taus, "histogram_bins": self.histogram_bins,
-                  "snapshot_taus": self.snapshot_taus}
-        return [dict(common, eps=e, mu=m, beta0=b, beta_min=bm, cohesion=c)
-                for e, m, b, bm, c in itertools.product(self.eps, self.mu, self.beta0,
-                                                        self.beta_min, self.cohesion)]
+        most = settings.max_snapshot_values
+        if values > most:
+            raise InputError("snapshot_taus", f"n_particles x len(snapshot_taus) = {values} "
+                             f"exceeds the cap {most} (ROUGHGAS_MAX_SNAPSHOT_VALUES)",
+                             f"n_particles x len(snapshot_taus) <= {most}")
 
     def expand(self, settings: Settings, kernel_version: str) -> list[JobSpec]:
         """Job specs for every grid point and replica (replica seeds: jobs.replica_seed),
-        after the caps and the kernel's parameter check; FieldProblem if anything is out."""
+        after the caps and the kernel's parameter check; InputError if anything is out."""
         self.check_caps(settings)
         points = self.points()
         for p in points:
-            try:
-                binding.check_params(**{k: p[k] for k in binding.PARAM_FIELDS if k in p})
-            except binding.KernelParamError as exc:
-                field = exc.message.split(":", 1)[0].strip()
-                raise FieldProblem(field if field in ALLOWED else "params", exc.message) from None
+            _check_point(p)
         seeds = [replica_seed(self.seed, r) for r in range(self.replicas)]
         return [JobSpec(params=p, seed=s, kernel_version=kernel_version, priority=self.priority)
                 for p in points for s in seeds]
+
+
+# ------------------------------------------------------------------------- JSON floats
+def json_float(v: float) -> float | str | None:
+    """A float as the API writes it: finite as it is, inf -> "inf", -inf -> "-inf", NaN -> null."""
+    if not isinstance(v, float) or math.isfinite(v):
+        return v
+    return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+
+
+#: a response float that may be non-finite: documented as number | "inf" | "-inf" | null
+SafeFloat = Annotated[float, PlainSerializer(json_float, return_type=Any, when_used="json"),
+                      WithJsonSchema({"anyOf": [{"type": "number"},
+                                                {"enum": ["inf", "-inf"]},
+                                                {"type": "null"}]}, mode="serialization")]
+JobState = Literal["queued", "running", "done", "failed", "cancelled"]
 
 
 # ------------------------------------------------------------------------- responses
@@ -231,7 +113,7 @@ class StateCounts(BaseModel):
 class SweepOut(BaseModel):
     id: int
     label: str | None = None
-    state: Literal["queued", "running", "done", "failed", "cancelled"]
+    state: JobState
     n_jobs: int
     counts: StateCounts
     progress: SafeFloat = Field(description="fraction done: finished jobs plus the log-time "
@@ -269,7 +151,7 @@ class Progress(BaseModel):
 class JobOut(BaseModel):
     id: int
     identity: str
-    state: Literal["queued", "running", "done", "failed", "cancelled"]
+    state: JobState
     params: dict[str, Any]
     seed: int
     kernel_version: str
@@ -294,15 +176,10 @@ class TheoryPair(BaseModel):
     error: str | None = None
 
 
-class SimulationCurve(BaseModel):
-    T: list[SafeFloat]
-    R: list[SafeFloat]
-    collisions_per_particle: list[SafeFloat]
-    collisions: list[SafeFloat]
-    sliding: list[SafeFloat]
-    sticking: list[SafeFloat]
-    floored: list[SafeFloat]
-    tc_elastic: list[SafeFloat]
+#: the columns of a job's curve after tau (analysis.CURVE_FIELDS, the one list of them)
+SimulationCurve = create_model(
+    "SimulationCurve", __doc__="A job's recorded curve on its tau grid.",
+    **{name: (list[SafeFloat], ...) for name in CURVE_FIELDS[1:]})
 
 
 class CurveOut(BaseModel):
@@ -358,84 +235,109 @@ class HealthOut(BaseModel):
 
 # ------------------------------------------------------------------------- theory queries
 TheoryName = Literal["paper", "consistent"]
+_SWEEP = SweepParameters.model_fields
+#: numbers from a query string (text, so not strict)
+qreal, qint = functools.partial(real, strict=False), functools.partial(integer, strict=False)
+
+
+def _like(name: str, kind: Any) -> Any:
+    """A query field meaning what the sweep field ``name`` means (its description), as one
+    value of ``kind``."""
+    return Annotated[kind, Field(description=_SWEEP[name].description)]
+
+
+def _default(name: str) -> Any:
+    """The sweep field's default (its first value for a grid axis): the paper's case."""
+    default = _SWEEP[name].default
+    return default[0] if isinstance(default, list) else default
+
+
+def _mu_query(v: Any) -> Any:
+    """mu from a query string: a number, or "inf"."""
+    if isinstance(v, str) and v.strip().lower() not in INF_WORDS:
+        try:
+            v = float(v)
+        except ValueError:
+            raise InputError("mu", f'mu must be a number >= 0 or "inf", got {v!r}') from None
+    return mu_value(v)
+
+
+MuQuery = Annotated[float, BeforeValidator(_mu_query),
+                    PlainSerializer(mu_out, return_type=Any, when_used="always"),
+                    WithJsonSchema({**MU_SCHEMA, "default": _default("mu")}),
+                    Allowed(text=MU_TEXT)]
 
 
 class _TheoryQuery(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    theory: TheoryName = "paper"
-    q: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.4
-
-
-def _mu_query(v: Any) -> Any:
-    if isinstance(v, str) and v.strip().lower() not in ("inf", "infinity", "+inf"):
-        try:
-            v = float(v)
-        except ValueError:
-            raise ValueError(f"mu must be a number >= 0 or \"inf\", got {v!r}") from None
-    return _mu_in(v)
-
-
-MuQuery = Annotated[float, BeforeValidator(_mu_query),
-                    PlainSerializer(_mu_out, return_type=Any, when_used="always"),
-                    WithJsonSchema({"anyOf": [{"type": "number", "minimum": 0},
-                                              {"const": "inf"}], "default": 0.092})]
-Finite = dict(allow_inf_nan=False)
-for _n, _t in (("theory", "\"paper\" or \"consistent\""), ("R0", "[0, inf)"),
-               ("n", "integer in [2, 10000]"), ("eps_points", "integer in [2, 1000]")):
-    ALLOWED.setdefault(_n, _t)
+    theory: Annotated[TheoryName, Field(description="the variant of the HCS theory")] = "paper"
+    q: _like("q", qreal(0.0, 1.0, lo_open=True)) = _default("q")
 
 
 class CriticalQuery(_TheoryQuery):
-    eps: Annotated[float, Field(ge=0.0, le=1.0, **Finite)] = 0.97
-    beta0: Annotated[float, Field(gt=-1.0, le=1.0, **Finite)] = 0.44
+    eps: _like("eps", qreal(0.0, 1.0)) = _default("eps")
+    beta0: _like("beta0", qreal(-1.0, 1.0, lo_open=True)) = _default("beta0")
 
 
 class AsymptoteQuery(CriticalQuery):
-    mu: MuQuery = 0.092
-    R0: Annotated[float, Field(ge=0.0, **Finite)] = 0.0
+    mu: _like("mu", MuQuery) = _default("mu")
+    R0: Annotated[qreal(0.0, math.inf), Field(description="R(0)/T(0), the initial ratio")
+                  ] = 0.0
 
 
 class CurveQuery(AsymptoteQuery):
-    beta_min: Annotated[float, Field(ge=-1.0, le=1.0, **Finite)] = -1.0
-    tau_min: Annotated[float, Field(gt=0.0, le=1e12, **Finite)] = 0.01
-    tau_max: Annotated[float, Field(gt=0.0, le=1e12, **Finite)] = 1e4
-    n: Annotated[int, Field(ge=2, le=10_000)] = 100
+    beta_min: _like("beta_min", qreal(-1.0, 1.0)) = _default("beta_min")
+    tau_min: _like("tau_min", qreal(0.0, 1e12, lo_open=True)) = _default("tau_min")
+    tau_max: _like("tau_max", qreal(0.0, 1e12, lo_open=True)) = _default("tau_max")
+    n: Annotated[qint(2, 10_000), Field(description="number of log-spaced times")] = 100
 
     @model_validator(mode="after")
     def _cross(self) -> "CurveQuery":
         if not self.tau_min < self.tau_max:
-            raise ValueError(f"tau_min: must be < tau_max = {self.tau_max:g}, got {self.tau_min:g}")
+            raise InputError("tau_min", f"must be < tau_max = {self.tau_max:g}, got "
+                             f"{self.tau_min:g}", f"(0, {self.tau_max:g})")
         if self.beta_min > self.beta0:
-            raise ValueError(f"beta_min: must be in [-1, beta0] = [-1, {self.beta0:g}], "
-                             f"got {self.beta_min:g}")
+            raise InputError("beta_min", f"must be in [-1, beta0] = [-1, {self.beta0:g}], "
+                             f"got {self.beta_min:g}", f"[-1, {self.beta0:g}]")
         if self.beta_min > -1.0 and self.theory != "consistent":
-            raise ValueError("beta_min: a roughness floor > -1 needs theory=consistent")
+            raise InputError("beta_min", "a roughness floor > -1 needs theory=consistent",
+                             "-1 unless theory=consistent")
         return self
 
 
 class PhaseDiagramQuery(_TheoryQuery):
-    beta0: Annotated[float, Field(gt=-1.0, le=1.0, **Finite)] = 0.5
-    eps_min: Annotated[float, Field(ge=0.0, le=1.0, **Finite)] = 0.01
-    eps_max: Annotated[float, Field(ge=0.0, le=1.0, **Finite)] = 0.99
-    eps_points: Annotated[int, Field(ge=2, le=1000)] = 50
+    beta0: _like("beta0", qreal(-1.0, 1.0, lo_open=True)) = 0.5
+    eps_min: Annotated[qreal(0.0, 1.0), Field(description="smallest eps")] = 0.01
+    eps_max: Annotated[qreal(0.0, 1.0), Allowed(note=" and >= eps_min"),
+                       Field(description="largest eps")] = 0.99
+    eps_points: Annotated[qint(2, 1000), Field(description="number of eps values")] = 50
 
     @field_validator("eps_max")
     @classmethod
     def _order(cls, v: float, info) -> float:
         lo = info.data.get("eps_min")
         if lo is not None and v < lo:
-            raise ValueError(f"eps_max must be >= eps_min = {lo:g}")
+            raise InputError("eps_max", f"must be >= eps_min = {lo:g}, got {v:g}",
+                             f"[{lo:g}, 1]")
         return v
 
 
-for _n, _t in (("eps_min", "[0, 1]"), ("eps_max", "[eps_min, 1]"),
-               ("tc_mode", "\"smooth\" or \"rough\""), ("force", "true or false"),
-               ("label", "a string of at most 200 characters or null"),
-               ("limit", "integer in [1, 500]"), ("offset", "integer >= 0"),
-               ("state", "one of queued, running, done, failed, cancelled"),
-               ("format", "\"json\" or \"csv\""), ("body", "a JSON object"),
-               ("job_id", "integer >= 1"), ("sweep_id", "integer >= 1")):
-    ALLOWED.setdefault(_n, _t)
+# ------------------------------------------------------------------------- listings, ids
+class ListQuery(BaseModel):
+    """The query string of a listing: a state to keep, and a page."""
+    state: Annotated[JobState | None, Field(description="only items in this state")] = None
+    limit: Annotated[qint(1, 500), Field(description="page size")] = 50
+    offset: Annotated[qint(0, 2**62), Field(description="items to skip")] = 0
+
+
+CurveFormat = Annotated[Literal["json", "csv"], Query(description="json or csv")]
+JobId = Annotated[int, Path(ge=1, le=2**63 - 1, description="job id")]
+SweepId = Annotated[int, Path(ge=1, le=2**63 - 1, description="sweep id")]
+
+#: what each query-string and path parameter accepts, as text
+QUERY_ALLOWED = {**allowed_table(CurveQuery, PhaseDiagramQuery, ListQuery),
+                 **{name: allowed_text(FieldInfo.from_annotation(kind)) for name, kind in
+                    (("format", CurveFormat), ("job_id", JobId), ("sweep_id", SweepId))}}
 
 
 class TheoryCurveOut(BaseModel):

@@ -172,6 +172,31 @@ def test_unknown_ids_are_404(client):
     assert client.get("/jobs/abc").status_code == 422
 
 
+PROBLEM_KEYS = {"field", "loc", "msg", "type", "allowed"}
+
+
+def test_404_bodies_have_the_shape_of_422_bodies(client):
+    """One error shape: an unknown id (or a path no route serves) answers a list of problems
+    naming the field, as bad input does."""
+    for path, field in (("/jobs/999999", "job_id"), ("/sweeps/999999/jobs", "sweep_id"),
+                        ("/jobs/999999/curve", "job_id"), ("/no/such/route", "path")):
+        r = client.get(path)
+        assert r.status_code == 404, path
+        (problem,) = r.json()["detail"]
+        assert set(problem) == PROBLEM_KEYS and problem["field"] == field, (path, problem)
+        assert "999999 not found" in problem["msg"] or field == "path"
+    r = client.post("/sweeps/999999/cancel")
+    assert r.status_code == 404 and r.json()["detail"][0]["field"] == "sweep_id"
+    bad = client.get("/jobs/abc").json()["detail"]
+    assert set(bad[0]) == PROBLEM_KEYS and bad[0]["field"] == "job_id" and bad[0]["allowed"]
+
+
+def test_the_schema_documents_every_sweep_field(client):
+    props = client.get("/openapi.json").json()["components"]["schemas"]["SweepRequest"][
+        "properties"]
+    assert props and all(p.get("description") for p in props.values())
+
+
 BAD = [  # (body, field named in the answer, status)
     ({"eps": [1.5]}, "eps", 422), ({"eps": [-0.1]}, "eps", 422), ({"eps": ["x"]}, "eps", 422),
     ({"mu": [-1]}, "mu", 422), ({"mu": ["infinite"]}, "mu", 422),

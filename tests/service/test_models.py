@@ -7,7 +7,9 @@ import math
 import pytest
 from pydantic import ValidationError
 
-from roughgas_service.models import ALLOWED, CurveQuery, FieldProblem, SweepRequest
+from roughgas_service import binding, params
+from roughgas_service.errors import InputError
+from roughgas_service.models import ALLOWED, QUERY_ALLOWED, CurveQuery, SweepRequest
 from roughgas_service.settings import Settings
 from roughgas_service.jobs import canonical_json, canonical_params, replica_seed
 
@@ -94,7 +96,7 @@ def test_expand_grid_replicas_and_seeds():
     ({"n_particles": 8, "volume_fraction": 0.4}, {}, "volume_fraction"),
 ])
 def test_caps_and_kernel_check(body, settings, field):
-    with pytest.raises(FieldProblem) as info:
+    with pytest.raises(InputError) as info:
         SweepRequest(**body).expand(Settings(**settings), "0.1.0")
     assert info.value.field == field and field in str(info.value)
 
@@ -149,3 +151,42 @@ def test_job_identities_are_pinned(body, n_jobs, digest, first):
     assert canonical_json(canonical_params(specs[0].params)) == first
     assert len(specs) == n_jobs
     assert hashlib.sha256("\n".join(s.identity for s in specs).encode()).hexdigest() == digest
+
+
+def test_the_grid_and_the_job_parameters_derive_from_the_fields():
+    """GRID_AXES, JOB_PARAMS, KERNEL_PARAMS, FLOAT_PARAMS and TIME_SETS are read off the fields'
+    roles and types; the expansion, the job count and the kernel's keywords follow them."""
+    assert params.GRID_AXES == ("eps", "mu", "beta0", "beta_min", "cohesion")
+    sweep_only = {"label", "replicas", "seed", "priority", "force"}
+    assert set(params.JOB_PARAMS) == set(SweepRequest.model_fields) - sweep_only
+    assert set(params.KERNEL_PARAMS) | {"seed"} == set(binding.PARAM_FIELDS)
+    assert params.KERNEL_MAX_PARTICLES == binding.MAX_PARTICLES
+    assert set(params.TIME_SETS) == {"histogram_taus", "snapshot_taus"}
+    assert {"eps", "mu", "tau_max", "volume_fraction"} <= set(params.FLOAT_PARAMS)
+    assert not {"n_particles", "samples", "tc_mode", "histogram_taus"} & set(params.FLOAT_PARAMS)
+    r = SweepRequest(eps=[0.9, 0.8, 0.7], cohesion=[0.0, 0.1], replicas=2, n_particles=300)
+    points = r.points()
+    assert r.n_jobs() == 12 and len(points) == 6
+    assert all(set(p) == set(params.JOB_PARAMS) for p in points)
+    assert [(p["eps"], p["cohesion"]) for p in points[:3]] == [(0.9, 0.0), (0.9, 0.1), (0.8, 0.0)]
+    kw = params.kernel_kwargs(points[0], seed=5)
+    assert set(kw) == set(params.KERNEL_PARAMS) | {"seed"} and kw["seed"] == 5
+    with pytest.raises(InputError) as info:
+        SweepRequest(eps=[0.5] * 200, replicas=100).check_caps(Settings())
+    assert all(f"len({a})" in info.value.message for a in params.GRID_AXES)
+
+
+def test_every_field_is_documented_and_bounded_in_one_place():
+    """Each sweep field has a description (the schema at /docs shows it) and an allowed range
+    derived from its declaration; the theory queries share the sweep fields' descriptions."""
+    schema = SweepRequest.model_json_schema()["properties"]
+    assert set(ALLOWED) == set(schema)
+    for name, prop in schema.items():
+        assert prop.get("description"), name
+    assert ALLOWED["tc_mode"] == '"smooth" or "rough"' and ALLOWED["force"] == "true or false"
+    assert ALLOWED["tau_min"] == "(0, 1e+12] and < tau_max"
+    assert ALLOWED["seed"] == f"integer in [0, {2**63 - 1}]"
+    query = CurveQuery.model_json_schema()["properties"]
+    assert query["eps"]["description"] == schema["eps"]["description"]
+    assert query["eps"]["default"] == schema["eps"]["default"][0]
+    assert QUERY_ALLOWED["eps"] == "[0, 1]" and QUERY_ALLOWED["limit"] == "integer in [1, 500]"
