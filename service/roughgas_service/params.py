@@ -138,8 +138,8 @@ def axis(item: Any, description: str, note: str = "") -> Any:
 
 def setting(kind: Any, role: Param | None, description: str, note: str = "") -> Any:
     """A setting common to every job of the sweep (``role`` None: of the sweep only)."""
-    return Annotated[kind, *([role] if role else []), Field(description=description),
-                     Allowed(note=note)]
+    metadata = ([role] if role else []) + [Field(description=description), Allowed(note=note)]
+    return Annotated[(kind, *metadata)]
 
 
 Time = real(0.0, 1e12)
