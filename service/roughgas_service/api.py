@@ -19,10 +19,10 @@ from . import __version__
 from .routes import ROUTERS
 from .routes.problems import HANDLERS, BodyLimit, SafeJSONResponse
 from .settings import Settings, get_settings
-from .storage import JOB_STATES, SQLiteStorage, Storage
+from .storage import Catalog, SQLiteStorage
 
 
-def create_app(settings: Settings | None = None, storage: Storage | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None, storage: Catalog | None = None) -> FastAPI:
     """The app over ``storage`` (default: SQLite at ``settings.db``) with ``settings`` (default:
     get_settings()); routes read both from ``app.state`` (routes.deps)."""
     settings = settings or get_settings()
@@ -54,4 +54,4 @@ def __getattr__(name: str):
     raise AttributeError(name)
 
 
-__all__ = ["create_app", "SafeJSONResponse", "JOB_STATES"]
+__all__ = ["create_app", "SafeJSONResponse"]

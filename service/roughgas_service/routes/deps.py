@@ -1,4 +1,4 @@
-"""What every route may ask for: the storage and the settings of the app (``StorageDep``,
+"""What every route may ask for: the catalogue and the settings of the app (``StorageDep``,
 ``SettingsDep``), the bearer token of a mutating request (``Auth``), and the two answers for a
 record that is not there (``found``: 404) or not finished (``require_done``: 409)."""
 from __future__ import annotations
@@ -10,7 +10,7 @@ from fastapi import Depends, HTTPException, Request
 
 from ..errors import InputError
 from ..settings import Settings
-from ..storage import JobRecord, Storage
+from ..storage import Catalog, JobRecord
 
 Record = TypeVar("Record")
 
@@ -19,12 +19,12 @@ def app_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def app_storage(request: Request) -> Storage:
+def app_storage(request: Request) -> Catalog:
     return request.app.state.storage
 
 
 SettingsDep = Annotated[Settings, Depends(app_settings)]
-StorageDep = Annotated[Storage, Depends(app_storage)]
+StorageDep = Annotated[Catalog, Depends(app_storage)]
 
 
 def require_token(request: Request, settings: SettingsDep) -> None:

@@ -1,19 +1,10 @@
 """Storage records as response bodies (the shapes of models.JobOut, SweepOut and the pages)."""
 from __future__ import annotations
 
-import math
 from typing import Any, Callable
 
+from ..jobs import job_progress
 from ..storage import JobRecord, SweepRecord
-
-
-def _progress_fraction(job: JobRecord) -> float:
-    if job.state == "done":
-        return 1.0
-    if job.state != "running":
-        return 0.0
-    tau_max = float(job.params.get("tau_max", 1.0))
-    return min(1.0, math.log1p(max(job.progress_tau, 0.0)) / math.log1p(tau_max))
 
 
 def job_out(job: JobRecord) -> dict[str, Any]:
@@ -21,7 +12,8 @@ def job_out(job: JobRecord) -> dict[str, Any]:
             "seed": job.seed, "kernel_version": job.kernel_version, "attempts": job.attempts,
             "priority": job.priority,
             "progress": {"tau": job.progress_tau, "collisions": job.progress_collisions,
-                         "fraction": _progress_fraction(job)},
+                         "fraction": job_progress(job.state, job.progress_tau,
+                                                  job.params.get("tau_max"))},
             "error": job.error, "summary": job.summary, "created_at": job.created_at,
             "started_at": job.started_at, "finished_at": job.finished_at,
             "sweep_ids": job.sweep_ids}
