@@ -103,10 +103,10 @@ def on_input_error(request: Request, exc: InputError) -> SafeJSONResponse:
 
 
 async def on_http_error(request: Request, exc: StarletteHTTPException):
-    """A path no route serves is a 404 problem like an unknown id; other HTTP errors as
-    raised."""
+    """A path nothing is served at (no route, no static file) is a 404 problem like an unknown
+    id; other HTTP errors as raised."""
     if exc.status_code == 404 and not isinstance(exc.detail, list):
-        return problems(404, InputError("path", f"no such endpoint: {request.url.path}",
+        return problems(404, InputError("path", f"nothing is served at {request.url.path}",
                                         status=404).problem())
     return await http_exception_handler(request, exc)
 
