@@ -46,6 +46,9 @@ from typing import Any, Iterable, Iterator, Mapping
 import numpy as np
 
 from .errors import InputError
+# from the sweep parameters' declarations: FLOAT_PARAMS are floats even when written as integers
+# (eps=1 and eps=1.0 are one point), TIME_SETS sets of times (order and repeats do not matter)
+from .params import FLOAT_PARAMS, TIME_SETS
 
 
 #: the states of a job, in lifecycle order (queued -> running -> done | failed | cancelled)
@@ -75,13 +78,6 @@ def canonical_value(v: Any, nan_ok: bool = False) -> Any:
     if isinstance(v, dict):
         return {str(k): canonical_value(x, nan_ok) for k, x in v.items()}
     raise TypeError(f"cannot canonicalise {type(v).__name__}")
-
-
-#: parameters whose value is a set of times: order and repeats do not matter
-TIME_SETS = ("histogram_taus", "snapshot_taus")
-#: parameters that are floats even when written as integers (eps=1 and eps=1.0 are one point)
-FLOAT_PARAMS = ("volume_fraction", "q", "eps", "mu", "beta0", "beta_min", "cohesion", "t_c",
-                "equilibration", "tau_min", "tau_max")
 
 
 def canonical_params(params: dict[str, Any]) -> dict[str, Any]:
