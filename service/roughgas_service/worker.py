@@ -52,7 +52,7 @@ from . import analysis
 from .binding import PARAM_FIELDS, KernelError, Simulation, kernel_build, kernel_version
 from .jobs import decode_params
 from .settings import Settings, get_settings
-from .storage import Histogram, JobRecord, JobResult, SQLiteStorage, Snapshot, Storage
+from .storage import Histogram, JobQueue, JobRecord, JobResult, SQLiteStorage, Snapshot
 
 log = logging.getLogger("roughgas.worker")
 
@@ -131,7 +131,7 @@ class Recorded:
 class Worker:
     """Claims and runs jobs from ``storage`` until told to stop."""
 
-    def __init__(self, storage: Storage, settings: Settings | None = None,
+    def __init__(self, storage: JobQueue, settings: Settings | None = None,
                  worker_id: str | None = None, initial_budget: int = 50_000,
                  min_budget: int = 2_000):
         """``initial_budget`` and ``min_budget``: the event budget of a job's first kernel call,

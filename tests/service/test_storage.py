@@ -1,19 +1,36 @@
-"""SQLiteStorage: schema and migrations, dedup by identity, the queue (claim atomicity across
-processes, leases, attempts), cancellation, results."""
+"""SQLiteStorage: schema and migrations (a database written before the split into JobQueue and
+Catalog keeps its jobs), dedup by identity, the queue (claim atomicity across processes, leases,
+attempts), cancellation, results, the sweep state in SQL against its pure rule, expiring worker
+rows, and StorageUnavailable on a full disk, a read-only database and a held lock."""
 from __future__ import annotations
 
+import errno
+import itertools
 import json
 import math
 import multiprocessing as mp
+import shutil
 import sqlite3
+import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from roughgas_service import storage as st
-from roughgas_service.jobs import JobSpec
-from roughgas_service.storage import Histogram, JobResult, Snapshot, SQLiteStorage, Storage
+from roughgas_service.binding import kernel_version
+from roughgas_service.jobs import (JOB_STATES, JobFilters, JobSpec, ParamFilter, job_identity,
+                                   sweep_identity, sweep_state)
+from roughgas_service.models import SweepRequest
+from roughgas_service.settings import Settings
+from roughgas_service.storage import (Catalog, Histogram, JobQueue, JobResult, Snapshot,
+                                      SQLiteStorage, StorageUnavailable)
+from roughgas_service.storage import schema
+from roughgas_service.storage.sqlite import SWEEP_STATE_SQL
+from roughgas_service.worker import Worker
+
+from support.interfaces import Only
 
 P = {"n_particles": 300, "volume_fraction": 0.101, "q": 0.4, "eps": 0.9, "mu": 0.1,
      "beta0": 0.5, "beta_min": -1.0, "cohesion": 0.0, "t_c": 1e-5, "tc_mode": "smooth",
@@ -33,18 +50,18 @@ def db(tmp_path):
 
 
 def test_protocol_wal_and_busy_timeout(db, tmp_path):
-    assert isinstance(db, Storage)
+    assert isinstance(db, JobQueue) and isinstance(db, Catalog)
     conn = db._conn()
     assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     assert conn.execute("PRAGMA busy_timeout").fetchone()[0] == 10_000
-    assert db.schema_version == st.SCHEMA_VERSION == 2
+    assert db.schema_version == st.SCHEMA_VERSION == 3
     assert (tmp_path / "sub" / "rg.db").exists()
 
 
 def test_migrates_a_version_1_database(tmp_path):
     path = tmp_path / "old.db"
     conn = sqlite3.connect(path, isolation_level=None)
-    assert st.migrate(conn, target=1) == 1
+    assert schema.migrate(conn, target=1) == 1
     now = time.time()
     conn.execute("INSERT INTO sweeps (created_at, spec, seed, priority, cancelled, n_jobs) "
                  "VALUES (?, '{}', 1, 7, 0, 1)", (now,))
@@ -57,20 +74,19 @@ def test_migrates_a_version_1_database(tmp_path):
     conn.close()
 
     s = SQLiteStorage(path)
-    assert s.schema_version == 2
+    assert s.schema_version == 3
     job = s.get_job(1)
     assert job.priority == 7 and job.state == "queued" and job.sweep_ids == [1]  # backfilled
     assert s.get_snapshots(1) == [] and s.workers_alive(10) == []
     assert s.claim("w", 5.0).id == 1
-    versions = [r[0] for r in s._conn().execute("SELECT version FROM schema_version ORDER BY 1")]
-    assert versions == [1, 2]
+    assert s._conn().execute("PRAGMA user_version").fetchone()[0] == 3  # every step recorded
     s.close()
-    assert SQLiteStorage(path).schema_version == 2  # idempotent
+    assert SQLiteStorage(path).schema_version == 3  # idempotent
 
 
 def test_newer_schema_is_refused(tmp_path):
     s = SQLiteStorage(tmp_path / "x.db")
-    s._conn().execute("INSERT INTO schema_version VALUES (99, 0)")
+    s._conn().execute("PRAGMA user_version = 99")
     s.close()
     with pytest.raises(RuntimeError, match="newer"):
         SQLiteStorage(tmp_path / "x.db")
@@ -90,7 +106,7 @@ def test_dedup_force_and_reuse_rules(db):
     # the newest non-failed, non-cancelled job with the identity is reused
     d = db.create_sweep({}, 1, 0, [spec(0)])
     assert d.reused == 1 and d.job_ids == [a.job_ids[0]]
-    assert db.counts()["jobs"] == 4
+    assert sum(db.queue_depth().values()) == 4
 
 
 def test_sweep_state_counts_and_pagination(db):
@@ -258,3 +274,458 @@ def test_workers_heartbeat(db):
     assert db.workers_alive(-1.0) == []
     db.remove_worker("w1")
     assert db.workers_alive(10.0) == []
+
+
+# ------------------------------------------------------------------------- a database from before
+PRE_SPLIT = Path(__file__).parent / "data" / "roughgas-pre-split.db"  # tests/service/data/README.md
+
+
+def raw_rows(path, sql: str) -> list[tuple]:
+    """Rows read with sqlite3 itself, not through the code under test."""
+    conn = sqlite3.connect(path)
+    try:
+        return conn.execute(sql).fetchall()
+    finally:
+        conn.close()
+
+
+def table_sizes(path) -> dict[str, int]:
+    return {t: raw_rows(path, f"SELECT COUNT(*) FROM {t}")[0][0]
+            for t in ("sweeps", "jobs", "sweep_jobs", "curves", "histograms", "snapshots",
+                      "workers")}
+
+
+def test_a_database_written_before_the_split_keeps_its_jobs(tmp_path):
+    path = tmp_path / "old.db"
+    shutil.copy(PRE_SPLIT, path)
+    assert raw_rows(path, "SELECT MAX(version) FROM schema_version") == [(2,)]
+    old_jobs = {r[0]: r[1:] for r in raw_rows(
+        path, "SELECT id, identity, state, params, seed, kernel_version FROM jobs")}
+    old_curves = {(r[0], r[1]): r[2] for r in raw_rows(path, "SELECT job_id, name, data FROM curves")}
+    old_sweep_jobs = {sid: [j for _, j in sorted((p, j) for s, p, j in raw_rows(
+        path, "SELECT sweep_id, position, job_id FROM sweep_jobs") if s == sid)] for sid in (1, 2)}
+
+    s = SQLiteStorage(path)  # migrates: the version moves to PRAGMA user_version
+    assert s.schema_version == 3
+    assert raw_rows(path, "PRAGMA user_version") == [(3,)]
+    assert raw_rows(path, "SELECT name FROM sqlite_master WHERE name = 'schema_version'") == []
+    for jid, (identity, state, params, seed, kversion) in old_jobs.items():
+        job = s.get_job(jid)
+        assert (job.identity, job.state) == (identity, state)
+        assert job_identity(json.loads(params), seed, kversion) == identity  # the rule is unchanged
+
+    # the results as stored
+    for jid in (1, 2, 3):
+        curve = s.get_curve(jid)
+        assert {name for j, name in old_curves if j == jid} == set(curve)
+        for name, a in curve.items():
+            assert a.tobytes() == old_curves[jid, name]
+        assert [(h.tau, h.quantity) for h in s.get_histograms(jid)] == [(1.0, "ln_w"), (1.0, "v")]
+        assert all(h.counts.sum() + h.excluded == 32 for h in s.get_histograms(jid))
+        (snap,) = s.get_snapshots(jid)
+        assert snap.tau == 2.0 and snap.v.shape == snap.w.shape == (32, 3)
+        assert s.get_job(jid).summary["final"]["T"] == curve["T"][-1]
+    assert [s.get_sweep(i).state for i in (1, 2)] == ["failed", "running"]
+
+    # the same two sweeps posted again: every queued or done job is reused with its id; the
+    # failed job (4) and the cancelled one (7) are not, and get new jobs of the same identity
+    kversion = old_jobs[1][4]
+    again = {}
+    for sweep_id in (1, 2):
+        req = SweepRequest(**s.get_sweep(sweep_id).spec)
+        again[sweep_id] = s.create_sweep(req.model_dump(mode="json"), req.seed, req.priority,
+                                         req.expand(Settings(), kversion), force=req.force)
+        identities = [s.get_job(j).identity for j in again[sweep_id].job_ids]
+        assert identities == [old_jobs[j][0] for j in old_sweep_jobs[sweep_id]]
+    a, b = again[1], again[2]
+    assert a.job_ids[:3] == [1, 2, 3] and a.job_ids[3] > 7 and (a.new, a.reused) == (1, 3)
+    assert b.job_ids[:3] == [a.job_ids[3], 5, 6] and b.job_ids[3] > a.job_ids[3]
+    assert (b.new, b.reused) == (1, 3)
+
+    # schema 3: the migration gave each old sweep the identity its request has when posted now;
+    # they held a failed or cancelled job, so the posts above made new sweeps, returned from now on
+    old_identities = dict(raw_rows(path, "SELECT id, identity FROM sweeps WHERE id <= 2"))
+    assert old_identities == {1: a.sweep.identity, 2: b.sweep.identity}
+    assert not a.existing and not b.existing and (a.sweep.id, b.sweep.id) == (3, 4)
+    for sweep_id, created in ((1, a), (2, b)):
+        req = SweepRequest(**s.get_sweep(sweep_id).spec)
+        third = s.create_sweep(req.model_dump(mode="json"), req.seed, req.priority,
+                               req.expand(Settings(), kversion), force=req.force)
+        assert third.existing and (third.sweep.id, third.job_ids) == (created.sweep.id,
+                                                                      created.job_ids)
+    # the old jobs lack a parameter added since ("shape", made up): found by its default
+    shape = JobFilters(params=(ParamFilter("shape", ("sphere",), default="sphere"),))
+    assert s.find_jobs(shape)[1] == 9 and s.find_jobs(JobFilters(sweep_id=1))[1] == 4
+    s.close()
+
+
+def test_a_database_before_schema_3_opened_read_only_is_read_as_it_is(tmp_path):
+    path = tmp_path / "old.db"
+    shutil.copy(PRE_SPLIT, path)
+    before = path.read_bytes()
+    s = SQLiteStorage(path, read_only=True)
+    sweeps, total = s.list_sweeps()
+    assert total == 2 and [x.identity for x in sweeps] == [sweep_identity(x.spec, x.seed)
+                                                             for x in sweeps]
+    inf = s.find_jobs(JobFilters(params=(ParamFilter("mu", minimum="inf"),)))[0]
+    assert [j.id for j in inf] == [2, 4, 5, 6, 7]  # A's jobs at mu = inf (2, 4) and B's (4-7)
+    assert s.health(3600.0).jobs == s.queue_depth() and s.get_sweep(1).state == "failed"
+    s.close()
+    assert path.read_bytes() == before
+
+
+def test_a_legacy_version_table_at_version_1_is_migrated(tmp_path):
+    path = tmp_path / "v1.db"
+    conn = sqlite3.connect(path, isolation_level=None)
+    schema.migrate(conn, target=1)
+    conn.execute("PRAGMA user_version = 0")  # as the code before user_version left it
+    conn.execute("CREATE TABLE schema_version (version INTEGER NOT NULL, applied_at REAL NOT NULL)")
+    conn.execute("INSERT INTO schema_version VALUES (1, 0)")
+    conn.close()
+    s = SQLiteStorage(path)
+    assert s.schema_version == 3 and raw_rows(path, "PRAGMA user_version") == [(3,)]
+    assert "priority" in [r[1] for r in raw_rows(path, "PRAGMA table_info(jobs)")]  # step 2 ran
+    assert raw_rows(path, "SELECT name FROM sqlite_master WHERE name = 'schema_version'") == []
+    s.close()
+
+
+# ------------------------------------------------------------------------- the interfaces
+def test_the_worker_runs_a_job_through_the_job_queue_alone(db):
+    req = SweepRequest(n_particles=32, tau_min=0.1, tau_max=2.0, samples=4, equilibration=1.0,
+                       eps=[0.9], mu=[0.1])
+    (jid,) = db.create_sweep({}, 1, 0, req.expand(Settings(), kernel_version())).job_ids
+    queue = Only(db, JobQueue)
+    with pytest.raises(AttributeError, match="JobQueue"):
+        queue.get_job  # noqa: B018  (the view really hides the Catalog)
+    assert Worker(queue, Settings(lease_s=10.0), "w").run_forever(max_jobs=1) == 1
+    assert db.get_job(jid).state == "done" and db.get_curve(jid)["tau"][-1] == 2.0
+
+
+def test_sweep_state_in_sql_agrees_with_the_pure_rule(db):
+    """list_sweeps filters by SWEEP_STATE_SQL, the records show jobs.sweep_state: equal on every
+    combination of zero and non-zero counts (all the rule looks at), and with counts of 2."""
+    columns = ", ".join(f"? AS n_{state}" for state in JOB_STATES)
+    conn = db._conn()
+    cases = 0
+    for values in itertools.product(range(3), repeat=len(JOB_STATES)):
+        counts = dict(zip(JOB_STATES, values))
+        for cancelled in (0, 1):
+            (sql,) = conn.execute(
+                f"SELECT {SWEEP_STATE_SQL} FROM (SELECT {columns}, ? AS n_total, ? AS cancelled)",
+                (*values, sum(values), cancelled)).fetchone()
+            assert sql == sweep_state(counts, bool(cancelled)), (counts, cancelled)
+            cases += 1
+    assert cases == 2 * 3 ** 5
+
+
+def test_sweep_records_and_the_state_filter_agree(db):
+    sweeps = [db.create_sweep({}, 1, 0, [spec(10 * i), spec(10 * i + 1)]).sweep.id
+              for i in range(5)]
+    db.claim("w", 30.0)  # a job of sweep 0 runs
+    db.fail(db.claim("w", 30.0).id, "w", "boom")  # the other one fails: sweep 0 runs
+    job = db.claim("w", 30.0)  # sweep 1: one done, one failed
+    db.complete(job.id, "w", JobResult(curves={"tau": np.zeros(1)}))
+    db.fail(db.claim("w", 30.0).id, "w", "boom")
+    db.cancel_sweep(sweeps[2])
+    job = db.claim("w", 30.0)  # sweep 3: one done, one queued
+    db.complete(job.id, "w", JobResult(curves={"tau": np.zeros(1)}))
+    states = {s.id: s.state for s in db.list_sweeps()[0]}
+    assert states == dict(zip(sweeps, ["running", "failed", "cancelled", "running", "queued"]))
+    for state in JOB_STATES:
+        assert {s.id for s in db.list_sweeps(state=state)[0]} == \
+            {i for i, st_ in states.items() if st_ == state}
+
+
+# ------------------------------------------------------------------------- workers
+def test_rows_of_dead_workers_expire(tmp_path):
+    path = tmp_path / "w.db"
+    s = SQLiteStorage(path, worker_expiry_s=0.2)
+    s.heartbeat("dead", None)
+    time.sleep(0.3)
+    s.heartbeat("alive", None)  # every heartbeat deletes the rows unseen for worker_expiry_s
+    assert [w.id for w in s.workers_alive(3600.0)] == ["alive"]
+    assert raw_rows(path, "SELECT id FROM workers") == [("alive",)]
+    s.heartbeat("dead", 3)  # a worker deleted by mistake comes back at its next heartbeat
+    assert [(w.id, w.job_id) for w in s.workers_alive(3600.0)] == [("alive", None), ("dead", 3)]
+    assert st.sqlite.WORKER_EXPIRY_S >= 10 * Settings().lease_s  # the default: many leases
+    s.close()
+
+
+# ------------------------------------------------------------------------- an unusable store
+@pytest.fixture
+def small_disk(tmp_path):
+    """A real 1 MB file system (tmpfs), unmounted at the end."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    try:
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)],
+                           capture_output=True, text=True, timeout=30)
+    except FileNotFoundError:
+        pytest.skip("no mount command: the full-disk test mounts a 1 MB tmpfs")
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a 1 MB tmpfs (needs root with CAP_SYS_ADMIN): {r.stderr.strip()}")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], capture_output=True, timeout=30)
+
+
+def fill(folder: Path) -> Path:
+    """Write a file until the file system is full."""
+    filler = folder / "filler"
+    with open(filler, "wb", buffering=0) as f:
+        with pytest.raises(OSError) as full:
+            while True:
+                f.write(b"\0" * 4096)
+    assert full.value.errno == errno.ENOSPC
+    return filler
+
+
+def write_calls(s: SQLiteStorage, job_id: int, other_id: int, sweep_id: int) -> dict:
+    """Every write of both interfaces, on a running job (job_id, held by "w"), a queued job and
+    a sweep."""
+    result = JobResult(curves={"tau": np.linspace(0.0, 1.0, 50)}, summary={"final": {"T": 1.0}})
+    return {
+        "create_sweep": lambda: s.create_sweep({"label": "x"}, 9, 0, [spec(500)]),
+        "cancel_sweep": lambda: s.cancel_sweep(sweep_id),
+        "cancel_job": lambda: s.cancel_job(other_id),
+        "claim": lambda: s.claim("w2", 30.0),
+        "renew": lambda: s.renew(job_id, "w", 30.0, 1.0, 10),
+        "complete": lambda: s.complete(job_id, "w", result),
+        "fail": lambda: s.fail(job_id, "w", "boom", retry=True),
+        "release": lambda: s.release(job_id, "w"),
+        "requeue_expired": lambda: s.requeue_expired(now=time.time() + 3600.0),
+        "heartbeat": lambda: s.heartbeat("w", job_id),
+        "remove_worker": lambda: s.remove_worker("w"),
+    }
+
+
+def assert_unavailable(calls: dict, kind: str, path) -> None:
+    for name, call in calls.items():
+        with pytest.raises(StorageUnavailable) as info:
+            call()
+        assert info.value.kind == kind and info.value.path == str(path), name
+        assert str(path) in str(info.value) and isinstance(info.value.__cause__, sqlite3.Error)
+
+
+def test_a_full_disk_is_storage_unavailable_costs_nothing_and_resumes(small_disk):
+    path = small_disk / "rg.db"
+    s = SQLiteStorage(path)
+    created = s.create_sweep({}, 1, 0, [spec(0), spec(1)])
+    job = s.claim("w", 30.0)
+    s.heartbeat("w", job.id)
+    sizes = table_sizes(path)
+    filler = fill(small_disk)
+    calls = write_calls(s, job.id, created.job_ids[1], created.sweep.id)
+    assert_unavailable(calls, "full", path)
+    with pytest.raises(StorageUnavailable, match="the disk is full"):
+        s.heartbeat("w", job.id)
+    # nothing changed, reads go on, and the job keeps its lease and its attempts
+    assert table_sizes(path) == sizes
+    held = s.get_job(job.id)
+    assert (held.state, held.attempts, held.lease_owner) == ("running", 0, "w")
+    assert s.get_sweep(created.sweep.id).counts["queued"] == 1 and s.changed() in (True, False)
+    filler.unlink()  # space returns: the same calls on the same connection succeed
+    assert calls["heartbeat"]() is None and calls["renew"]() == "ok"
+    assert calls["complete"]() is True
+    done = s.get_job(job.id)
+    assert (done.state, done.attempts) == ("done", 0) and len(s.get_curve(job.id)["tau"]) == 50
+    assert calls["create_sweep"]().new == 1
+    s.close()
+
+
+def test_a_read_only_database_reads_and_refuses_every_write(tmp_path):
+    path = tmp_path / "rg.db"
+    s = SQLiteStorage(path)
+    created = s.create_sweep({}, 1, 0, [spec(0), spec(1)])
+    job = s.claim("w", 30.0)
+    s.close()
+    sizes = table_sizes(path)
+    ro = SQLiteStorage(path, read_only=True)
+    assert ro.schema_version == 3 and ro.get_job(job.id).lease_owner == "w"
+    assert_unavailable(write_calls(ro, job.id, created.job_ids[1], created.sweep.id),
+                       "read-only", path)
+    assert table_sizes(path) == sizes
+    ro.close()
+    with pytest.raises(StorageUnavailable, match="cannot be opened") as info:
+        SQLiteStorage(tmp_path / "missing.db", read_only=True)
+    assert info.value.kind == "cannot-open"
+
+
+def test_a_read_only_file_system_is_storage_unavailable_at_open(small_disk):
+    SQLiteStorage(small_disk / "rg.db").close()
+    subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True, timeout=30)
+    with pytest.raises(StorageUnavailable, match="cannot be opened") as info:
+        SQLiteStorage(small_disk / "rg.db")
+    assert info.value.kind == "cannot-open"
+    with pytest.raises(StorageUnavailable, match="folder cannot be created.*Read-only"):
+        SQLiteStorage(small_disk / "new" / "rg.db")
+
+
+def test_a_lock_held_beyond_the_busy_timeout_is_storage_unavailable(tmp_path):
+    path = tmp_path / "rg.db"
+    s = SQLiteStorage(path, busy_timeout_s=0.1)
+    other = sqlite3.connect(path, isolation_level=None)
+    other.execute("BEGIN IMMEDIATE")  # another process's write transaction
+    with pytest.raises(StorageUnavailable, match="busy timeout") as info:
+        s.heartbeat("w")
+    assert info.value.kind == "busy"
+    other.execute("ROLLBACK")
+    other.close()
+    s.heartbeat("w")
+    assert [w.id for w in s.workers_alive(10.0)] == ["w"]
+    s.close()
+
+
+# ------------------------------------------------------------------------- a sweep posted again
+TINY = {"n_particles": 32, "tau_min": 0.1, "tau_max": 2.0, "samples": 4, "equilibration": 1.0}
+BODY = dict(TINY, label="again", eps=[0.9, 0.95], mu=[0.1, "inf"], seed=5, replicas=2)
+
+
+def post(s: SQLiteStorage, **body) -> st.SweepCreated:
+    """What POST /sweeps does with a body."""
+    req = SweepRequest(**body)
+    return s.create_sweep(req.model_dump(mode="json"), req.seed, req.priority,
+                          req.expand(Settings(), "0.1.0"), force=req.force)
+
+
+def test_posting_a_sweep_again_returns_it(db):
+    a = post(db, **BODY)
+    assert not a.existing and (a.new, a.reused) == (8, 0)
+    b = post(db, **BODY)
+    assert b.existing and b.sweep.id == a.sweep.id and b.job_ids == a.job_ids
+    assert (b.new, b.reused) == (0, 8) and b.sweep.identity == a.sweep.identity
+    assert db.list_sweeps()[1] == 1 and db.get_job(a.job_ids[0]).sweep_ids == [a.sweep.id]
+    assert post(db, **dict(BODY, histogram_taus=[])).existing  # the default, written out
+    # another label or seed is another sweep (the jobs of the same identity are reused)
+    other = post(db, **dict(BODY, label="other"))
+    assert not other.existing and other.sweep.id != a.sweep.id and other.reused == 8
+    assert not post(db, **dict(BODY, seed=6)).existing
+    # force makes new jobs and a new sweep; posting again then returns the newest
+    forced = post(db, **dict(BODY, force=True))
+    assert not forced.existing and forced.new == 8 and not set(forced.job_ids) & set(a.job_ids)
+    assert forced.sweep.identity == a.sweep.identity
+    again = post(db, **BODY)
+    assert again.existing and again.sweep.id == forced.sweep.id
+    assert db.list_sweeps()[1] == 4
+
+
+def test_a_repost_with_another_priority_reprioritises_the_sweep(db):
+    a = post(db, **BODY)
+    shared = post(db, **dict(TINY, label="shared", eps=[0.9], mu=[0.1], seed=5, replicas=2,
+                             priority=7))
+    assert shared.reused == 2 and shared.job_ids == a.job_ids[:2]
+    up = post(db, **dict(BODY, priority=5))
+    assert up.existing and up.sweep.id == a.sweep.id and up.sweep.priority == 5
+    assert up.sweep.spec["priority"] == 5  # the spec as last posted
+    assert [db.get_job(j).priority for j in a.job_ids] == [7, 7] + [5] * 6
+    down = post(db, **dict(BODY, priority=-3))
+    assert down.existing and down.sweep.priority == -3
+    assert [db.get_job(j).priority for j in a.job_ids] == [7, 7] + [-3] * 6  # shared: 7
+    low = db.create_sweep({"label": "low"}, 1, -1, [JobSpec(dict(P), 1, "0.1.0", -1)]).job_ids[0]
+    order = [db.claim("w", 30.0).id for _ in range(4)]
+    assert order == a.job_ids[:2] + [low, a.job_ids[2]]
+
+
+def test_a_sweep_that_failed_or_was_cancelled_is_posted_anew(db):
+    a = post(db, **BODY)
+    failed = db.claim("w", 30.0)
+    db.fail(failed.id, "w", "boom")
+    b = post(db, **BODY)  # the failed job is not reused: a new sweep reruns it
+    assert not b.existing and (b.new, b.reused) == (1, 7)
+    assert b.job_ids[1:] == a.job_ids[1:] and b.job_ids[0] not in a.job_ids
+    assert post(db, **BODY).sweep.id == b.sweep.id  # that one is returned from now on
+    first = db.cancel_sweep(a.sweep.id)  # all its unfinished jobs are b's too: they go on
+    assert (first.changed, first.jobs_cancelled, first.state) == (True, 0, "cancelled")
+    second = db.cancel_sweep(b.sweep.id)
+    assert (second.changed, second.jobs_cancelled) == (True, 8)
+    c = post(db, **BODY)
+    assert not c.existing and c.new == 8 and c.sweep.state == "queued"
+
+
+def test_a_grid_that_repeats_a_job_holds_it_twice_and_is_found_again(db):
+    first = db.create_sweep({"label": "twice"}, 1, 0, [spec(0), spec(1), spec(0)])
+    assert (first.new, first.reused) == (2, 1) and first.job_ids[0] == first.job_ids[2]
+    again = db.create_sweep({"label": "twice"}, 1, 0, [spec(0), spec(1), spec(0)])
+    assert again.existing and again.job_ids == first.job_ids
+    forced = db.create_sweep({"label": "twice"}, 1, 0, [spec(0), spec(1), spec(0)], force=True)
+    assert forced.new == 3 and len(set(forced.job_ids)) == 3
+
+
+# ------------------------------------------------------------------------- cancelling a sweep
+def test_cancelling_a_finished_sweep_changes_nothing_and_says_so(db):
+    done = db.create_sweep({"label": "done"}, 1, 0, [spec(0), spec(1)])
+    failed = db.create_sweep({"label": "failed"}, 1, 0, [spec(2)])
+    for _ in range(2):
+        job = db.claim("w", 30.0)
+        assert db.complete(job.id, "w", JobResult(curves={"tau": np.zeros(2)}))
+    db.fail(db.claim("w", 30.0).id, "w", "boom")
+    for created, state in ((done, "done"), (failed, "failed")):
+        before = table_sizes(db.path), raw_rows(db.path, "SELECT * FROM sweeps"), \
+            raw_rows(db.path, "SELECT * FROM jobs")
+        out = db.cancel_sweep(created.sweep.id)
+        assert isinstance(out, st.SweepRecord) and out.id == created.sweep.id
+        assert (out.changed, out.jobs_cancelled, out.state, out.cancelled) == (False, 0, state,
+                                                                               False)
+        assert (table_sizes(db.path), raw_rows(db.path, "SELECT * FROM sweeps"),
+                raw_rows(db.path, "SELECT * FROM jobs")) == before
+
+
+def test_cancelling_a_sweep_counts_the_jobs_it_cancelled(db):
+    a = db.create_sweep({"label": "a"}, 1, 0, [spec(0), spec(1), spec(2), spec(3)])
+    b = db.create_sweep({"label": "b"}, 1, 0, [spec(3)])  # shares a's last job
+    job = db.claim("w", 30.0)
+    db.complete(job.id, "w", JobResult(curves={"tau": np.zeros(2)}))  # a's first job done
+    db.claim("w", 30.0)  # its second runs
+    out = db.cancel_sweep(a.sweep.id)
+    assert out.changed and out.jobs_cancelled == 2 and out.state == "cancelled"
+    assert [db.get_job(j).state for j in a.job_ids] == ["done", "cancelled", "cancelled",
+                                                        "queued"]
+    again = db.cancel_sweep(a.sweep.id)  # already cancelled: nothing more
+    assert (again.changed, again.jobs_cancelled, again.state) == (False, 0, "cancelled")
+    last = db.cancel_sweep(b.sweep.id)
+    assert (last.changed, last.jobs_cancelled) == (True, 1)
+    assert db.cancel_sweep(999) is None
+
+
+# ------------------------------------------------------------------------- health
+def test_health_says_degraded_when_jobs_wait_and_no_worker_lives(db):
+    h = db.health(10.0)
+    assert (h.status, h.workers) == ("ok", []) and h.jobs == dict.fromkeys(JOB_STATES, 0)
+    ids = db.create_sweep({}, 1, 0, [spec(0), spec(1)]).job_ids
+    h = db.health(10.0)
+    assert h.status == "degraded" and h.jobs["queued"] == 2 and h.jobs == db.queue_depth()
+    db.heartbeat("w1")
+    h = db.health(10.0)
+    assert h.status == "ok" and [w.id for w in h.workers] == ["w1"]
+    assert db.health(-1.0).status == "degraded"  # w1 not seen within the window
+    job = db.claim("w1", 30.0)
+    db.remove_worker("w1")
+    db.cancel_job(ids[1])
+    h = db.health(10.0)
+    assert h.status == "degraded" and h.jobs["running"] == 1  # its worker is gone
+    db.heartbeat("w2")
+    assert db.complete(job.id, "w1", JobResult(curves={"tau": np.zeros(2)}))
+    db.remove_worker("w2")
+    h = db.health(10.0)
+    assert h.status == "ok" and h.jobs["done"] == h.jobs["cancelled"] == 1  # nothing waits
+
+
+# ------------------------------------------------------------------------- schema version 3
+def test_migrating_to_version_3_computes_the_identity_of_every_stored_sweep(tmp_path):
+    path = tmp_path / "v2.db"
+    conn = sqlite3.connect(path, isolation_level=None)
+    assert schema.migrate(conn, target=2) == 2
+    specs = [(SweepRequest(**dict(BODY, seed=s)).model_dump(mode="json"), s) for s in (5, 6)]
+    for body, seed in specs:
+        conn.execute("INSERT INTO sweeps (created_at, spec, seed, priority, cancelled, n_jobs) "
+                     "VALUES (0, ?, ?, 0, 0, 8)", (json.dumps(body), seed))
+    conn.close()
+    s = SQLiteStorage(path)
+    assert s.schema_version == 3
+    assert raw_rows(path, "SELECT identity FROM sweeps ORDER BY id") == [
+        (sweep_identity(body, seed),) for body, seed in specs]
+    assert ("sweeps_identity",) in raw_rows(path, "SELECT name FROM sqlite_master WHERE "
+                                                  "type = 'index'")
+    plan = " ".join(r[3] for r in raw_rows(path, "EXPLAIN QUERY PLAN SELECT id FROM sweeps "
+                                                 "WHERE identity = 'x'"))
+    assert "INDEX sweeps_identity" in plan
+    s.close()
