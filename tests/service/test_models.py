@@ -116,7 +116,9 @@ def test_theory_curve_query():
 #: fd6ff50 (before the sweep parameters were derived from the model's fields): a regression pin,
 #: so that stored jobs keep their identities.  Each entry: the request, the number of jobs, the
 #: SHA-256 of their identities joined by newlines in expansion order, and the canonical JSON of
-#: the first job's parameters (what to compare when the digest differs).
+#: the first job's parameters (what to compare when the digest differs).  (The third request had
+#: q = 1 until the kernel's range became q in [0.001, 2/3]; its pin for q = 0.5 was computed with
+#: the same code of fd6ff50.)
 IDENTITY_PINS = [
     ({}, 1, "3e4cab7939af12bde8c2494d5a3db5bd7954caa33c21f204450569779e698222",
      '{"beta0":0.44,"beta_min":-1.0,"cohesion":0.0,"eps":0.97,"equilibration":200.0,'
@@ -132,13 +134,13 @@ IDENTITY_PINS = [
      '"tc_mode":"smooth","volume_fraction":0.101}'),
     ({"eps": [0.7], "mu": [0.1], "beta0": [0.44, -0.5], "beta_min": [-1, -0.6],
       "cohesion": [0, 0.5], "histogram_taus": [10, 1, 10.0, 0.5], "snapshot_taus": [5],
-      "tc_mode": "rough", "t_c": 0, "q": 1, "volume_fraction": 0.05, "equilibration": 0,
+      "tc_mode": "rough", "t_c": 0, "q": 0.5, "volume_fraction": 0.05, "equilibration": 0,
       "priority": 3, "label": "x", "force": True, "seed": 2**63 - 1, "histogram_bins": 10,
       "tau_min": 1, "tau_max": 1000}, 8,
-     "aeee741d4362d8717f62f39f54684178d77b255438da76fc21dfe294ccbcd50f",
+     "7e81282aeecbd89d396fd1c4c2eae9d3a56385f90b3d86151dc2d8a15c3a4d66",
      '{"beta0":0.44,"beta_min":-1.0,"cohesion":0.0,"eps":0.7,"equilibration":0.0,'
      '"histogram_bins":10,"histogram_taus":[0.5,1.0,10.0],"mu":0.1,"n_particles":3250,'
-     '"q":1.0,"samples":100,"snapshot_taus":[5.0],"t_c":0.0,"tau_max":1000.0,"tau_min":1.0,'
+     '"q":0.5,"samples":100,"snapshot_taus":[5.0],"t_c":0.0,"tau_max":1000.0,"tau_min":1.0,'
      '"tc_mode":"rough","volume_fraction":0.05}'),
 ]
 
