@@ -26,21 +26,26 @@ def test_a_field_for_every_property_of_the_sweep_request():
     fields = sweep_form_fields(openapi_of(SweepRequest))
     assert [f.name for f in fields] == list(SweepRequest.model_fields)
     by = {f.name: f for f in fields}
+
+    def hint(name: str, allowed: str) -> str:  # "description (allowed)", as the form shows it
+        description = SweepRequest.model_fields[name].description
+        return f"{description} ({allowed})" if description else allowed
+
     assert (by["eps"].kind, by["eps"].value, by["eps"].hint) == \
-        ("list", "0.97", "comma-separated, each in [0, 1]")
-    assert by["mu"].hint == "comma-separated, each in [0, inf) or inf"
-    assert by["beta0"].hint == "comma-separated, each in (-1, 1]"
+        ("list", "0.97", hint("eps", "comma-separated, each in [0, 1]"))
+    assert by["mu"].hint == hint("mu", "comma-separated, each in [0, inf) or inf")
+    assert by["beta0"].hint == hint("beta0", "comma-separated, each in (-1, 1]")
     assert by["histogram_taus"].value == ""
     assert (by["n_particles"].kind, by["n_particles"].value) == ("integer", "3250")
-    assert by["n_particles"].hint.startswith("integer in [2, ")
-    assert (by["volume_fraction"].kind, by["volume_fraction"].hint) == ("number", "(0, 0.524]")
+    assert by["n_particles"].hint.startswith(hint("n_particles", "integer in [2, ")[:-1])
+    assert (by["volume_fraction"].kind, by["volume_fraction"].hint) == ("number", hint("volume_fraction", "(0, 0.524]"))
     assert by["t_c"].value == "1e-5" and by["tau_max"].value == "10000"
-    assert by["priority"].hint == "integer in [-1000, 1000]"
+    assert by["priority"].hint == hint("priority", "integer in [-1000, 1000]")
     assert (by["tc_mode"].kind, by["tc_mode"].choices, by["tc_mode"].value) == \
         ("choice", ("smooth", "rough"), "smooth")
     assert by["force"].kind == "boolean" and by["force"].checked is False
     assert (by["label"].kind, by["label"].value, by["label"].hint) == \
-        ("text", "", "at most 200 characters")
+        ("text", "", hint("label", "at most 200 characters"))
 
 
 def test_a_parameter_added_to_the_model_becomes_a_field():
