@@ -1,29 +1,54 @@
-"""Plots of results against the theory, in the style of the paper's figures: log-log axes,
-simulation as open markers (T circles, R squares), the theories as lines ("paper" solid,
-"consistent" dashed), T in blue and R in red.
+"""Plots of simulations against the HCS theory: one job (:func:`plot_result`) or every point of
+a sweep with its replicas combined (:func:`plot_sweep`), and the drawing helpers they share with
+the reproduction of the paper's figures (``reproduce/figures.py``).
 
-matplotlib is optional (``pip install 'roughgas[plot]'``).  When no Axes is given,
-:func:`plot_result` makes a figure through pyplot (so notebooks show it); :func:`save_plot`
-never touches pyplot: it draws on an Agg canvas and works without a display.
+The style, in every plot:
+
+* the simulation in the colour of its quantity (T blue, R red): the replica mean as open markers
+  over a shaded band (mean -+ standard error by default, or the range of the replicas);
+* the theories as lines in their own colour *and* line style (consistent: black, solid; paper:
+  orange, dashed), drawn above the bands and the markers (``zorder``), so no marker hides them;
+* a residual panel under the curves: simulation/theory - 1 of T and R with its band, against
+  one theory (``theory="consistent"`` by default, ``theory="paper"`` one argument away), and a
+  zero line;
+* log-log curves; axes labelled with what tau, T and R are.
+
+matplotlib is optional (``pip install 'roughgas[plot]'``).  Without an Axes or a path the
+figures are made through pyplot (notebooks show them); with ``path=`` (and :func:`save_plot`)
+pyplot is never touched: an Agg canvas works without a display.
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+import math
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from .errors import TheoryUnavailableError
+from .analysis import DEFAULT_THEORY, THEORIES, Band, Point, relative_deviation
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
     from .sweep import Result
 
-__all__ = ["plot_result", "save_plot"]
+__all__ = ["plot_result", "plot_sweep", "save_plot", "draw_band", "draw_theory",
+           "draw_residual", "finish_residual_axes", "limit_residuals", "label_curve_axes", "COLORS",
+           "THEORY_STYLES", "TAU_LABEL", "ENERGY_LABEL"]
 
 COLORS = {"T": "#1f4e9c", "R": "#c0392b"}
 MARKERS = {"T": "o", "R": "s"}
-LINESTYLES = {"paper": "-", "consistent": "--"}
+#: the theories' own colour and line style (the default theory solid)
+THEORY_STYLES: dict[str, dict[str, Any]] = {
+    "consistent": {"color": "black", "linestyle": "-", "linewidth": 1.4},
+    "paper": {"color": "#e67e00", "linestyle": (0, (5, 2.5)), "linewidth": 1.6},
+}
+TAU_LABEL = r"reduced time $\tau$ (collisions per particle scale)"
+ENERGY_LABEL = r"$T = T_{tr}/T_{tr}(0)$,  $R = T_{rot}/T_{tr}(0)$"
+BAND_TEXT = {"se": "mean ± SE", "2se": "mean ± 2 SE", "range": "mean, range"}
+Z_BAND, Z_MARKERS, Z_THEORY = 1.0, 2.0, 3.0
+#: from about one collision per particle on, the homogeneous cooling state holds
+HCS_START = 1.0
 
 
 def _need_matplotlib() -> Any:
@@ -39,33 +64,161 @@ def _fmt(v: Any) -> str:
     return f"{v:g}".replace("inf", r"\infty") if isinstance(v, (int, float)) else str(v)
 
 
+def point_title(params: dict[str, Any]) -> str:
+    parts = [rf"$\varepsilon={_fmt(params.get('eps'))}$", rf"$\mu={_fmt(params.get('mu'))}$",
+             rf"$\beta_0={_fmt(params.get('beta0'))}$"]
+    for key, tex, neutral in (("beta_min", r"\beta_{min}", -1.0), ("cohesion", "c", 0.0)):
+        if key in params and params[key] != neutral:
+            parts.append(rf"${tex}={_fmt(params[key])}$")
+    return ", ".join(parts)
+
+
 def default_title(result: "Result") -> str:
     p = result.params
-    parts = [rf"$\varepsilon={_fmt(p.get('eps'))}$", rf"$\mu={_fmt(p.get('mu'))}$",
-             rf"$\beta_0={_fmt(p.get('beta0'))}$"]
+    title = point_title(p)
     if "n_particles" in p:
-        parts.append(f"N={p['n_particles']}")
-    return f"job {result.id}: " + ", ".join(parts)
+        title += f", N={p['n_particles']}"
+    return f"job {result.id}: {title}"
 
 
+# ------------------------------------------------------------------------- drawing helpers
+def _on_log(tau: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
+    """The samples a log axis can show: tau > 0 (and y > 0, finite)."""
+    ok = np.asarray(tau) > 0
+    if y is not None:
+        y = np.asarray(y, dtype=float)
+        ok &= np.isfinite(y) & (y > 0)
+    return ok
+
+
+def draw_band(ax: "Axes", tau: np.ndarray, center: np.ndarray, lo: np.ndarray | None,
+              hi: np.ndarray | None, color: Any, label: str | None = None,
+              marker: str = "o", every: int | None = None, markersize: float = 3.5) -> None:
+    """The simulation: a shaded band lo..hi (skipped when None) and open markers at ``center``
+    (every ``every``-th sample; default: about 30 markers), below the theories."""
+    tau, center = np.asarray(tau, dtype=float), np.asarray(center, dtype=float)
+    if lo is not None and hi is not None:
+        lo_, hi_ = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        sel = _on_log(tau) & np.isfinite(lo_) & np.isfinite(hi_)
+        if ax.get_yscale() == "log":
+            floor = np.where(center > 0, center, np.inf)
+            lo_ = np.where(lo_ > 0, lo_, np.minimum(floor, hi_) / 10.0)
+        ax.fill_between(tau[sel], lo_[sel], hi_[sel], color=color, alpha=0.22, linewidth=0,
+                        zorder=Z_BAND)
+    shown = np.flatnonzero(_on_log(tau, center) if ax.get_yscale() == "log" else
+                           _on_log(tau) & np.isfinite(center))
+    step = every or max(1, int(math.ceil(shown.size / 30)))
+    idx = shown[::step]
+    ax.plot(tau[idx], center[idx], linestyle="none", marker=marker, markersize=markersize,
+            markerfacecolor="none", markeredgecolor=color, markeredgewidth=0.9, label=label,
+            zorder=Z_MARKERS)
+
+
+def draw_theory(ax: "Axes", tau: np.ndarray, y: np.ndarray, theory: str,
+                label: str | None = None, color: Any = None) -> None:
+    """A theory's curve in its own style (THEORY_STYLES; ``color`` overrides the colour, e.g.
+    one per parameter point), above the simulation's bands and markers."""
+    tau, y = np.asarray(tau, dtype=float), np.asarray(y, dtype=float)
+    ok = _on_log(tau, y) if ax.get_yscale() == "log" else _on_log(tau) & np.isfinite(y)
+    style = dict(THEORY_STYLES.get(theory, {"linestyle": ":"}))
+    if color is not None:
+        style["color"] = color
+    ax.plot(tau[ok], y[ok], label=label, zorder=Z_THEORY, **style)
+
+
+def draw_residual(ax: "Axes", tau: np.ndarray, deviation: Band, color: Any,
+                  label: str | None = None, band: str | None = "se", scale: float = 1.0,
+                  linestyle: Any = "-") -> None:
+    """simulation/theory - 1 (times ``scale``, e.g. 100 for percent): the mean as a line over
+    its band (``band``: "se", "2se", "range", or None for the line alone); tau <= 0 is left
+    out (log time axis)."""
+    tau = np.asarray(tau, dtype=float)
+    sel = _on_log(tau) & np.isfinite(deviation.mean)
+    if band is not None:
+        lo, hi = deviation.interval(band)
+        edges = sel & np.isfinite(lo) & np.isfinite(hi)
+        ax.fill_between(tau[edges], scale * lo[edges], scale * hi[edges], color=color,
+                        alpha=0.22, linewidth=0, zorder=Z_BAND)
+    ax.plot(tau[sel], scale * deviation.mean[sel], color=color, linestyle=linestyle,
+            linewidth=1.2, label=label, zorder=Z_MARKERS)
+
+
+def finish_residual_axes(ax: "Axes", theory: str, percent: bool = False,
+                         xlabel: str | None = TAU_LABEL) -> None:
+    """Log time axis, the zero line (in the theory's colour, under the residuals), the y label
+    naming the theory."""
+    ax.axhline(0.0, zorder=Z_BAND - 0.5, linewidth=0.9,
+               color=THEORY_STYLES.get(theory, {}).get("color", "black"))
+    ax.set_xscale("log")
+    ax.set_ylabel(f"simulation / {theory} − 1" + (" (%)" if percent else ""))
+    if xlabel:
+        ax.set_xlabel(xlabel)
+    ax.grid(True, which="major", alpha=0.3)
+
+
+def limit_residuals(ax: "Axes", tau: np.ndarray, deviations: Sequence[Band], band: str = "se",
+                    start: float = HCS_START, scale: float = 1.0) -> None:
+    """Scale the residual axis to the residuals from ``start`` on (tau >= 1: after about one
+    collision per particle, where the homogeneous cooling state the theory describes has set
+    in; the first collisions' large relative scatter of a still tiny R would flatten the rest),
+    and shade the earlier times, whose residuals may run off the axis."""
+    tau = np.asarray(tau, dtype=float)
+    late = tau >= start
+    edges = [np.abs(e[late]) for d in deviations for e in d.interval(band)]
+    values = np.concatenate(edges) if edges else np.array([])
+    values = values[np.isfinite(values)]
+    if values.size:
+        top = max(0.02, 1.15 * float(values.max())) * scale
+        ax.set_ylim(-top, top)
+    shown = tau[tau > 0]
+    if shown.size and shown.min() < start:
+        ax.axvspan(shown.min(), min(start, shown.max()), color="0.92", zorder=0, linewidth=0)
+        ax.text(0.01, 0.04, r"$\tau < 1$: first collisions", transform=ax.transAxes,
+                fontsize="x-small", color="0.35", va="bottom")
+
+
+def label_curve_axes(ax: "Axes", xlabel: str | None = TAU_LABEL,
+                     ylabel: str | None = ENERGY_LABEL) -> None:
+    """Log-log axes labelled with what tau, T and R are, and a light grid."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    if xlabel:
+        ax.set_xlabel(xlabel)
+    if ylabel:
+        ax.set_ylabel(ylabel)
+    ax.grid(True, which="major", alpha=0.3)
+
+
+def _check_theory(theory: str) -> None:
+    if theory not in THEORIES:
+        raise ValueError(f'theory must be "consistent" or "paper", got {theory!r}')
+
+
+# ------------------------------------------------------------------------- one job
 def plot_result(result: "Result", ax: "Axes | None" = None,
                 theories: tuple[str, ...] = ("paper", "consistent"),
-                title: str | None = None) -> "Axes":
-    """Draw ``result``'s T and R against the given theories on log-log axes; returns the Axes.
+                title: str | None = None, theory: str = DEFAULT_THEORY,
+                residual_ax: "Axes | None" = None) -> "Axes":
+    """Draw ``result``'s T and R (markers) against ``theories`` (lines, the last on top) on
+    log-log axes; returns the curve Axes.
 
-    Points with tau <= 0 or a non-positive value cannot be shown on log axes and are left out.
-    A theory the server did not compute for this job (e.g. cohesion > 0) is named in the legend
-    as unavailable instead of drawn."""
+    Without ``ax`` a figure with a residual panel under the curves is made (simulation/theory
+    - 1 against ``theory``, consistent by default); with ``ax`` only the curves are drawn
+    there, and the residuals on ``residual_ax`` if one is given.  A theory the server did not
+    compute for this job (e.g. cohesion > 0) is named in the legend as unavailable."""
+    from .errors import TheoryUnavailableError
     _need_matplotlib()
+    _check_theory(theory)
     if ax is None:
         import matplotlib.pyplot as plt
-        _, ax = plt.subplots(figsize=(6.4, 4.8))
+        fig, (ax, residual_ax) = plt.subplots(
+            2, 1, figsize=(6.4, 6.4), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]},
+            layout="constrained")
+    label_curve_axes(ax)  # the time axis labelled on both panels: each reads alone
     tau = result.tau
     for q in ("T", "R"):
-        y = result.T if q == "T" else result.R
-        ok = (tau > 0) & (y > 0) & np.isfinite(y)
-        ax.plot(tau[ok], y[ok], linestyle="none", marker=MARKERS[q], markersize=4.5,
-                markerfacecolor="none", markeredgecolor=COLORS[q], label=f"{q} simulation")
+        draw_band(ax, tau, result.T if q == "T" else result.R, None, None, COLORS[q],
+                  label=f"{q} simulation", marker=MARKERS[q], every=1, markersize=4.5)
     for name in theories:
         try:
             th = result.theory(name)
@@ -73,31 +226,138 @@ def plot_result(result: "Result", ax: "Axes | None" = None,
             ax.plot([], [], linestyle="none", label=f"{name} theory: unavailable")
             continue
         for q in ("T", "R"):
-            y = th.T if q == "T" else th.R
-            ok = (th.tau > 0) & (y > 0) & np.isfinite(y)
-            ax.plot(th.tau[ok], y[ok], color=COLORS[q], linestyle=LINESTYLES.get(name, ":"),
-                    linewidth=1.4, label=f"{q} theory ({name})")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel(r"$\tau$")
-    ax.set_ylabel(r"$T(\tau)/T(0)$,  $R(\tau)/T(0)$")
+            draw_theory(ax, th.tau, th.T if q == "T" else th.R, name,
+                        label=f"{q} theory ({name})")
     ax.set_title(title if title is not None else default_title(result), fontsize="medium")
-    ax.grid(True, which="major", alpha=0.3)
-    ax.legend(fontsize="small", frameon=False, loc="best")
+    ax.legend(fontsize="small", frameon=False, loc="lower left")
+    if residual_ax is not None:
+        _residuals_of_result(result, residual_ax, theory)
     return ax
 
 
+def _residuals_of_result(result: "Result", ax: "Axes", theory: str) -> None:
+    from .errors import TheoryUnavailableError
+    try:
+        th = result.theory(theory)
+    except TheoryUnavailableError as exc:
+        ax.text(0.5, 0.5, str(exc), transform=ax.transAxes, ha="center", va="center",
+                fontsize="small", wrap=True)
+    else:
+        deviations = []
+        for q in ("T", "R"):
+            sim = result.T if q == "T" else result.R
+            d = relative_deviation(sim, th.T if q == "T" else th.R)
+            deviations.append(Band(d, np.full(d.shape, np.nan), d, d,
+                                   np.ones(d.shape, dtype=int)))
+            draw_residual(ax, result.tau, deviations[-1], COLORS[q], label=q)
+        limit_residuals(ax, result.tau, deviations)
+        ax.legend(fontsize="small", frameon=False, loc="lower left", ncol=2)
+    finish_residual_axes(ax, theory)
+
+
 def save_plot(result: "Result", path: str, theories: tuple[str, ...] = ("paper", "consistent"),
-              dpi: int = 120) -> str:
-    """Draw ``result`` (see :func:`plot_result`) into an image file (format from the suffix:
-    png, pdf, svg...) without pyplot; returns the path."""
+              dpi: int = 120, theory: str = DEFAULT_THEORY) -> str:
+    """Draw ``result`` (see :func:`plot_result`, with its residual panel) into an image file
+    (format from the suffix: png, pdf, svg...) without pyplot; returns the path."""
+    fig = _figure((6.4, 6.4))
+    ax, rax = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
+    plot_result(result, ax=ax, theories=theories, theory=theory, residual_ax=rax)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def _figure(size: tuple[float, float]) -> "Figure":
+    """A figure on an Agg canvas, without pyplot."""
     _need_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    fig = Figure(figsize=(6.4, 4.8))
+    fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    plot_result(result, ax=ax, theories=theories)
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    return path
+    return fig
+
+
+# ------------------------------------------------------------------------- sweeps
+def plot_point(point: Point, ax: "Axes", residual_ax: "Axes | None" = None,
+               theory: str = DEFAULT_THEORY, band: str = "se", title: str | None = None,
+               xlabel: bool = True, ylabel: bool = True) -> None:
+    """One point of a sweep: T and R (replica mean, band) against both theories on ``ax``,
+    their deviation from ``theory`` on ``residual_ax``."""
+    label_curve_axes(ax, xlabel=TAU_LABEL if xlabel and residual_ax is None else None,
+                     ylabel=ENERGY_LABEL if ylabel else None)
+    n = point.n_replicas
+    for q in ("T", "R"):
+        b = point.band(q)
+        lo, hi = b.interval(band)
+        draw_band(ax, point.tau, b.mean, lo, hi, COLORS[q], marker=MARKERS[q],
+                  label=f"{q}: simulation, {BAND_TEXT[band]} of {n} replicas")
+    for name in reversed(THEORIES):  # the default theory last, on top
+        if point.has_theory(name):
+            for q in ("T", "R"):
+                draw_theory(ax, point.tau, point.theory(q, name), name,
+                            label=f"{name} theory" if q == "T" else None)
+        else:
+            ax.plot([], [], label=f"{name} theory: unavailable", **THEORY_STYLES[name])
+    ax.set_title(title if title is not None else point_title(point.params), fontsize="medium")
+    if residual_ax is None:
+        return
+    if point.has_theory(theory):
+        deviations = [point.deviation(q, theory) for q in ("T", "R")]
+        for q, d in zip(("T", "R"), deviations):
+            draw_residual(residual_ax, point.tau, d, COLORS[q], label=f"{q} vs {theory}",
+                          band=band)
+        limit_residuals(residual_ax, point.tau, deviations, band)
+    else:
+        residual_ax.text(0.5, 0.5, f"{theory} theory unavailable:\n"
+                         f"{point.theory_errors.get(theory, 'not computed')}",
+                         transform=residual_ax.transAxes, ha="center", va="center",
+                         fontsize="small", wrap=True)
+    finish_residual_axes(residual_ax, theory, xlabel=TAU_LABEL if xlabel else None)
+    if not ylabel:
+        residual_ax.set_ylabel("")
+
+
+def plot_sweep(points: Sequence[Point], theory: str = DEFAULT_THEORY, band: str = "se",
+               title: str | None = None, ncols: int | None = None,
+               path: str | None = None, dpi: int = 120) -> "Figure":
+    """Every point of a sweep in its own column: curves on top, residuals against ``theory``
+    below, one legend for the figure.  Returns the Figure (saved to ``path`` without pyplot
+    when given)."""
+    _need_matplotlib()
+    _check_theory(theory)
+    if band not in BAND_TEXT:
+        raise ValueError(f'band must be "se", "2se" or "range", got {band!r}')
+    if not points:
+        raise ValueError("nothing to plot: the sweep has no done jobs")
+    ncols = ncols or min(3, len(points))
+    nrows = math.ceil(len(points) / ncols)
+    size = (4.3 * ncols + 0.6, 5.0 * nrows + 0.9)
+    if path is not None:
+        fig = _figure(size)
+    else:
+        import matplotlib.pyplot as plt
+        fig = plt.figure(figsize=size, layout="constrained")
+    grid = fig.add_gridspec(2 * nrows, ncols, height_ratios=[3, 1.3] * nrows)
+    curves: list[Axes] = []
+    residuals: list[Axes] = []
+    for i, point in enumerate(points):  # one scale for all points: they compare at a glance
+        row, col = divmod(i, ncols)
+        ax = fig.add_subplot(grid[2 * row, col], sharey=curves[0] if curves else None)
+        rax = fig.add_subplot(grid[2 * row + 1, col], sharex=ax)
+        ax.tick_params(labelbottom=False)
+        last_row = row == nrows - 1 or i + ncols >= len(points)
+        plot_point(point, ax, rax, theory=theory, band=band, xlabel=last_row,
+                   ylabel=col == 0)
+        curves.append(ax)
+        residuals.append(rax)
+    top = max(max(abs(y) for y in rax.get_ylim()) for rax in residuals)
+    for rax in residuals:
+        rax.set_ylim(-top, top)
+    handles, labels = curves[0].get_legend_handles_labels()
+    rh, rl = residuals[0].get_legend_handles_labels()
+    fig.legend(handles + rh, labels + [f"residual: {x}" for x in rl],
+               loc="outside lower center", ncol=3, fontsize="small", frameon=False)
+    if title:
+        fig.suptitle(title, fontsize="medium")
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig

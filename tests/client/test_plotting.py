@@ -1,0 +1,132 @@
+"""``Sweep.plot()``, ``Result.plot()`` and ``roughgas plot --sweep/--job`` against a real server:
+per point the replica mean over its band, both theories in their own colours and line styles
+above the markers, the residual panel against the consistent theory by default (the paper's one
+argument away), log-log, labelled axes."""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+from matplotlib.colors import to_rgba  # noqa: E402
+
+from roughgas.cli import main  # noqa: E402
+from roughgas.plotting import THEORY_STYLES  # noqa: E402
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _curve_and_residual_axes(fig):
+    curves = [ax for ax in fig.axes if ax.get_yscale() == "log"]
+    residuals = [ax for ax in fig.axes if ax.get_yscale() == "linear"]
+    return curves, residuals
+
+
+def _lines(ax, label_part: str):
+    return [ln for ln in ax.get_lines() if label_part in (ln.get_label() or "")]
+
+
+def test_sweep_plot_draws_every_point_with_band_theories_and_residuals(sweep34, tmp_path):
+    path = tmp_path / "sweep.png"
+    fig = sweep34.plot(path=str(path))
+    assert path.read_bytes()[:8] == PNG_MAGIC and path.stat().st_size > 30_000
+    points = sweep34.points()
+    curves, residuals = _curve_and_residual_axes(fig)
+    assert len(curves) == len(residuals) == 3
+    for ax, rax, point in zip(curves, residuals, points):
+        assert ax.get_xscale() == "log" and rax.get_xscale() == "log"
+        assert f"{point.params['eps']:g}" in ax.get_title()
+        # the replica mean as markers: the mean of the 4 replicas at the samples shown
+        (t_mean,) = _lines(ax, "T: simulation, mean ± SE of 4 replicas")
+        sel = np.isin(point.tau, t_mean.get_xdata())
+        np.testing.assert_allclose(t_mean.get_ydata(), point.band("T").mean[sel])
+        # the band: mean -+ standard error, shaded under the markers
+        bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
+        assert len(bands) == 2 and all(b.get_zorder() < t_mean.get_zorder() for b in bands)
+        # both theories above the markers, in distinct colours and line styles
+        consistent = [ln for ln in ax.get_lines() if ln.get_linestyle() == "-"
+                      and to_rgba(ln.get_color()) == to_rgba("black")]
+        paper = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"
+                 and to_rgba(ln.get_color()) == to_rgba(THEORY_STYLES["paper"]["color"])]
+        assert len(consistent) == len(paper) == 2  # T and R each
+        assert all(ln.get_zorder() > t_mean.get_zorder() for ln in consistent + paper)
+        T_line = max(consistent, key=lambda ln: ln.get_ydata()[-1])  # T lies above R late
+        np.testing.assert_allclose(T_line.get_ydata(), point.theory("T", "consistent")[
+            point.tau > 0])
+        # the residual against the consistent theory: its mean line is the deviation's mean
+        (t_res,) = _lines(rax, "T vs consistent")
+        dev = point.deviation("T", "consistent").mean
+        np.testing.assert_allclose(t_res.get_ydata(), dev[(point.tau > 0) & np.isfinite(dev)])
+    # labels say what tau, T and R are (the left column's y labels serve its row); one legend
+    # for the figure names the theories
+    assert residuals[0].get_ylabel() == "simulation / consistent − 1"
+    assert "reduced time" in residuals[0].get_xlabel()
+    assert "T_{tr}(0)" in curves[0].get_ylabel() and "T_{rot}" in curves[0].get_ylabel()
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "consistent theory" in texts and "paper theory" in texts
+    assert fig.get_suptitle().startswith(f"sweep {sweep34.id}")
+
+
+def test_sweep_plot_theory_paper_and_range_band(sweep34, tmp_path):
+    fig = sweep34.plot(path=str(tmp_path / "paper.svg"), theory="paper", band="range")
+    point = sweep34.points()[0]
+    curves, residuals = _curve_and_residual_axes(fig)
+    assert "paper" in residuals[0].get_ylabel()
+    (t_res,) = _lines(residuals[0], "T vs paper")
+    dev = point.deviation("T", "paper").mean
+    np.testing.assert_allclose(t_res.get_ydata(), dev[(point.tau > 0) & np.isfinite(dev)])
+    # the range band spans the replicas' min..max of T
+    t_band = curves[0].collections[0]
+    ys = t_band.get_paths()[0].vertices[:, 1]
+    sel = point.tau > 0
+    b = point.band("T")
+    assert ys.min() == pytest.approx(b.lo[sel].min()) and ys.max() == pytest.approx(
+        b.hi[sel].max())
+    assert "mean, range of 4 replicas" in curves[0].get_lines()[0].get_label()
+    with pytest.raises(ValueError, match="theory must be"):
+        sweep34.plot(path=str(tmp_path / "x.png"), theory="other")
+
+
+def test_result_plot_defaults_to_consistent_with_both_theories(sweep34):
+    import matplotlib.pyplot as plt
+    r = sweep34.results()[0]
+    ax = r.plot()
+    try:
+        fig = ax.figure
+        curves, residuals = _curve_and_residual_axes(fig)
+        assert curves == [ax] and len(residuals) == 1
+        assert "consistent" in residuals[0].get_ylabel()
+        labels = [ln.get_label() for ln in ax.get_lines()]
+        assert "T theory (paper)" in labels and "T theory (consistent)" in labels
+        # the consistent theory is drawn last: on top of the paper's
+        assert labels.index("R theory (consistent)") > labels.index("R theory (paper)")
+        (t_res,) = _lines(residuals[0], "T")
+        dev = r.T / r.theory().T - 1.0  # Result.theory() is the consistent theory
+        np.testing.assert_allclose(t_res.get_ydata(), dev[r.tau > 0])
+        assert r.theory().theory == "consistent"
+    finally:
+        plt.close("all")
+    ax = r.plot(theory="paper")
+    try:
+        assert "paper" in [a for a in ax.figure.axes if a is not ax][0].get_ylabel()
+    finally:
+        plt.close("all")
+
+
+def test_cli_plot_sweep_and_job(sweep34, server, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("ROUGHGAS_URL", server.url)
+    out = tmp_path / "sweep.png"
+    assert main(["plot", "--sweep", str(sweep34.id), "-o", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == str(out) and out.read_bytes()[:8] == PNG_MAGIC
+    job = sweep34.results()[0].id
+    for argv in (["plot", "--job", str(job)], ["plot", str(job)]):
+        png = tmp_path / f"job-{len(argv)}.png"
+        assert main([*argv, "-o", str(png), "--theory", "paper"]) == 0
+        assert png.read_bytes()[:8] == PNG_MAGIC
+    with pytest.raises(SystemExit) as info:
+        main(["plot", str(job), "--sweep", str(sweep34.id), "-o", str(out)])
+    assert info.value.code == 2
+    assert "not allowed with" in capsys.readouterr().err
