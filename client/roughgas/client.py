@@ -119,12 +119,15 @@ class Client:
 
     # -- requests ----------------------------------------------------------------------------
     def request(self, method: str, path: str, *, params: dict[str, Any] | None = None,
-                json: Any = None, idempotent: bool | None = None) -> httpx.Response:
+                json: Any = None, idempotent: bool | None = None,
+                retries: int | None = None) -> httpx.Response:
         """Send a request (retried by the transport when safe; ``idempotent`` overrides what
-        the method says); return the 2xx response or raise the matching
-        :class:`~roughgas.errors.RoughgasError`."""
+        the method says, ``retries`` the client's ``max_retries`` for this request); return
+        the 2xx response or raise the matching :class:`~roughgas.errors.RoughgasError`."""
         headers = {"Authorization": f"Bearer {self.token}"} if self.token else {}
-        extensions = {} if idempotent is None else {"idempotent": idempotent}
+        extensions: dict[str, Any] = {} if idempotent is None else {"idempotent": idempotent}
+        if retries is not None:
+            extensions["max_retries"] = retries
         request = self._http.build_request(method.upper(), self.url + path, params=params,
                                            json=json, headers=headers, extensions=extensions)
         try:
@@ -212,8 +215,8 @@ class Client:
         return [Sweep(self, s) for s in self.items("/sweeps", SweepPage, params={"state": state},
                                                    offset=offset, limit=limit)]
 
-    def _get_sweep(self, sweep_id: int) -> SweepOut:
-        return self._json("GET", f"/sweeps/{int(sweep_id)}", SweepOut)
+    def _get_sweep(self, sweep_id: int, retries: int | None = None) -> SweepOut:
+        return self._json("GET", f"/sweeps/{int(sweep_id)}", SweepOut, retries=retries)
 
     def _cancel_sweep(self, sweep_id: int) -> SweepOut:
         return self._json("POST", f"/sweeps/{int(sweep_id)}/cancel", SweepOut, idempotent=True)

@@ -20,7 +20,9 @@ any other answer or error                        returned / raised   returned / 
 
 A request is idempotent when its method is (GET, HEAD, OPTIONS, PUT, DELETE, TRACE) or when it
 says so in its extensions: ``extensions={"idempotent": True}`` (the cancel endpoints: cancelling
-twice is cancelling once); ``{"idempotent": False}`` marks a GET unsafe to repeat.
+twice is cancelling once); ``{"idempotent": False}`` marks a GET unsafe to repeat.  A request
+may also set its own ``extensions={"max_retries": n}`` (a waiting sweep polls with 0: it keeps
+its own pace and rides out a restart of the server for as long as its timeout).
 
 The delay before retry ``n`` (1, 2, ...) is the answer's ``Retry-After`` (seconds or an HTTP
 date, at most ``max_retry_after``) when it has one, else ``backoff * 2**(n - 1)`` seconds, at
@@ -99,6 +101,7 @@ class RetryTransport(httpx.BaseTransport):
     def handle_request(self, request: httpx.Request) -> httpx.Response:
         request.read()  # a streamed body becomes bytes, which can be sent again
         idempotent = self.idempotent(request)
+        retries = max(0, int(request.extensions.get("max_retries", self.max_retries)))
         attempt = 0
         while True:
             attempt += 1
@@ -106,17 +109,17 @@ class RetryTransport(httpx.BaseTransport):
             try:
                 response = self.transport.handle_request(request)
             except httpx.TransportError as exc:
-                if attempt > self.max_retries or not self.retry_error(exc, idempotent):
+                if attempt > retries or not self.retry_error(exc, idempotent):
                     raise
                 wait, what = self.delay(attempt), type(exc).__name__
             else:
-                if attempt > self.max_retries or not self.retry_status(response.status_code,
-                                                                       idempotent):
+                if attempt > retries or not self.retry_status(response.status_code,
+                                                              idempotent):
                     return response
                 wait, what = self.delay(attempt, response), f"HTTP {response.status_code}"
                 response.close()
             log.info("%s %s: %s; retry %d/%d in %.2fs", request.method, request.url, what,
-                     attempt, self.max_retries, wait)
+                     attempt, retries, wait)
             time.sleep(wait)
 
     def close(self) -> None:
