@@ -23,7 +23,8 @@ COMPOSE = REPO / "docker" / "compose.yml"
 MAKEFILE = REPO / "Makefile"
 
 #: what the client package may import: the standard library, its dependencies, its extras
-ALLOWED_IMPORTS = {"httpx", "pydantic", "numpy", "pandas", "matplotlib", "tqdm", "roughgas"}
+ALLOWED_IMPORTS = {"httpx", "pydantic", "numpy", "pandas", "matplotlib", "tqdm", "xarray",
+                   "pyarrow", "h5netcdf", "netCDF4", "roughgas"}
 
 
 # ------------------------------------------------------------------------- the package
@@ -62,6 +63,12 @@ def test_pyproject_declares_dependencies_extras_and_script():
     assert any(d.startswith("pandas") for d in extras["pandas"])
     assert any(d.startswith("matplotlib") for d in extras["plot"])
     assert any(d.startswith("tqdm") for d in extras["progress"])
+    assert any(d.startswith("xarray") for d in extras["xarray"])
+    assert any(d.startswith("pyarrow") for d in extras["parquet"])
+    assert {"xarray", "h5netcdf", "h5py"} <= {re.split(r"[<>=]", d)[0] for d in extras["netcdf"]}
+    everything = {re.split(r"[<>=]", d)[0] for d in extras["all"]}
+    assert everything == {re.split(r"[<>=]", d)[0] for name, ds in extras.items()
+                          if name != "all" for d in ds}
     assert meta["scripts"] == {"roughgas": "roughgas.cli:main"}
     import roughgas
     assert re.search(r'__version__ = "([^"]+)"',
