@@ -2,8 +2,10 @@
 
     roughgas submit --eps 0.97 --mu 0.092 --beta0 0.44 --replicas 4 --wait
     roughgas status [SWEEP]
+    roughgas wait SWEEP
     roughgas results SWEEP --csv out.csv
-    roughgas plot JOB -o fig.png
+    roughgas plot --sweep SWEEP -o sweep.png      (or --job JOB)
+    roughgas export SWEEP -o curves.parquet       (or .nc)
     roughgas theory critical --eps 0.9 --beta0 0.5
 
 The server is ``--url`` (or $ROUGHGAS_URL, default http://127.0.0.1:8000); the token for
@@ -34,14 +36,18 @@ from .errors import APIError, RoughgasError, ValidationError, describe_detail
 from .flags import add_flags, given
 from .models import (AsymptoteQuery, CriticalQuery, CurveQuery, PhaseDiagramQuery,
                      SweepRequest, grid_axes)
+from .analysis import DEFAULT_THEORY, THEORIES
 from .sweep import Result, Sweep
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
 GRID_AXES = grid_axes(SweepRequest)
 
+#: the summary table: the job, its parameters, final values, and one theory's verdict (the
+#: columns after "measured" come from summary.theory.<theory>, picked client-side)
 SUMMARY_COLUMNS = ["job_id", "state", *GRID_AXES, "n_particles", "seed", "final.T", "final.R",
-                   "final.R_over_T", "measured", "theory.paper.phase",
-                   "theory.consistent.phase"]
+                   "final.R_over_T", "measured", "theory", "phase", "agrees", "dev.T", "dev.R"]
+THEORY_COLUMNS = {"phase": "phase", "agrees": "agrees", "dev.T": "deviation.T_final",
+                  "dev.R": "deviation.R_final"}
 
 EPILOG = """\
 environment:
@@ -56,8 +62,11 @@ examples:
   roughgas submit --eps 0.9 0.97 --mu 0.05 inf --beta0 0.44 --n-particles 1000 --tau-max 1e3
   roughgas status            # every sweep
   roughgas status 3          # one sweep and its jobs
+  roughgas wait 3            # progress bar; rides out a restart of the server
   roughgas results 3 --csv out.csv
-  roughgas plot 12 -o fig.png
+  roughgas plot --sweep 3 -o sweep.png     # every point: replica mean and band, theories
+  roughgas plot --job 12 -o job.png --theory paper
+  roughgas export 3 -o curves.parquet      # or curves.nc (NetCDF), with provenance
   roughgas theory critical --eps 0.9 --beta0 0.5
   roughgas theory curve --eps 0.97 --mu 0.092 --beta0 0.44 --csv theory.csv
 """ % DEFAULT_URL
@@ -121,6 +130,16 @@ def print_json(obj: Any) -> None:
     print(json.dumps(encode(obj), indent=2))
 
 
+def summary_rows(sweep: Sweep, theory: str = DEFAULT_THEORY) -> list[dict[str, Any]]:
+    """The sweep's table with the verdict of ``theory`` in the columns of SUMMARY_COLUMNS."""
+    rows = sweep.table()
+    for row in rows:
+        row["theory"] = theory
+        for column, key in THEORY_COLUMNS.items():
+            row[column] = row.get(f"theory.{theory}.{key}")
+    return rows
+
+
 def _columns(series: dict[str, Iterable[float]]) -> list[dict[str, Any]]:
     keys = list(series)
     return [dict(zip(keys, vals)) for vals in zip(*(list(map(float, series[k])) for k in keys))]
@@ -157,7 +176,7 @@ def cmd_submit(client: Client, args: argparse.Namespace) -> int:
     if not args.json:
         print(_sweep_line(sweep), flush=True)
     sweep.wait(progress=not args.no_progress, timeout=args.wait_timeout)
-    rows = sweep.table()
+    rows = summary_rows(sweep, args.theory)
     if args.json:
         print_json({"sweep": sweep.status.model_dump(), "jobs_new": sweep.jobs_new,
                     "jobs_reused": sweep.jobs_reused, "results": rows})
@@ -210,11 +229,21 @@ def _status_of_all(client: Client, args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_wait(client: Client, args: argparse.Namespace) -> int:
+    sweep = client.sweep(args.sweep)
+    sweep.wait(progress=not args.no_progress, timeout=args.wait_timeout)
+    if args.json:
+        print_json(sweep.status.model_dump())
+    else:
+        print(_sweep_line(sweep))
+    return _failed_exit(sweep)
+
+
 def cmd_results(client: Client, args: argparse.Namespace) -> int:
     sweep = client.sweep(args.sweep)
     if args.wait:
         sweep.wait(progress=not args.no_progress, timeout=args.wait_timeout)
-    rows = sweep.table()
+    rows = summary_rows(sweep, args.theory)
     if args.csv:
         write_csv(rows, args.csv)
         if args.csv != "-":
@@ -228,8 +257,26 @@ def cmd_results(client: Client, args: argparse.Namespace) -> int:
 
 def cmd_plot(client: Client, args: argparse.Namespace) -> int:
     from .plotting import save_plot
-    result = client.result(args.job)
-    save_plot(result, args.output, theories=tuple(args.theory), dpi=args.dpi)
+    if args.sweep is not None:
+        client.sweep(args.sweep).plot(path=args.output, theory=args.theory, band=args.band,
+                                      dpi=args.dpi)
+    else:
+        job = args.job if args.job is not None else args.job_id
+        save_plot(client.result(job), args.output, theory=args.theory, dpi=args.dpi)
+    print(args.output)
+    return EXIT_OK
+
+
+EXPORTS = {".parquet": "to_parquet", ".nc": "to_netcdf", ".nc4": "to_netcdf",
+           ".h5": "to_netcdf"}
+
+
+def cmd_export(client: Client, args: argparse.Namespace) -> int:
+    suffix = os.path.splitext(args.output)[1].lower()
+    if suffix not in EXPORTS:
+        raise ValueError(f"--output: the suffix says the format: one of "
+                         f"{', '.join(EXPORTS)} (got {args.output!r})")
+    getattr(client.sweep(args.sweep), EXPORTS[suffix])(args.output)
     print(args.output)
     return EXIT_OK
 
@@ -335,29 +382,52 @@ def _add_submit(add: AddCommand) -> None:
               SweepRequest, names=[n for n in SweepRequest.model_fields if n not in GRID_AXES])
     p.add_argument("--wait", action="store_true",
                    help="wait for the sweep (progress bar on stderr), then print its results")
+    _theory_option(p, "whose verdict the results show")
     _wait_options(p)
 
 
+def _theory_option(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--theory", choices=list(THEORIES), default=DEFAULT_THEORY,
+                   help=f"the theory {what} (default {DEFAULT_THEORY})")
+
+
 def _add_lookups(add: AddCommand) -> None:
-    """status, results, plot and cancel."""
+    """status, wait, results, plot, export and cancel."""
     p = add("status", "list sweeps, or show one sweep and its jobs")
     p.add_argument("sweep", type=int, nargs="?", metavar="SWEEP", help="sweep id")
     p.add_argument("--state", choices=["queued", "running", "done", "failed", "cancelled"],
                    help="only sweeps (or jobs) in this state")
 
+    p = add("wait", "wait for a sweep with a progress bar (through restarts of the server)")
+    p.add_argument("sweep", type=int, metavar="SWEEP", help="sweep id")
+    _wait_options(p)
+
     p = add("results", "parameters and summaries of a sweep's jobs (table, CSV or JSON)")
     p.add_argument("sweep", type=int, metavar="SWEEP", help="sweep id")
     p.add_argument("--csv", metavar="PATH", help="write every column as CSV to PATH (- stdout)")
     p.add_argument("--wait", action="store_true", help="wait for the sweep first")
+    _theory_option(p, "whose phase, agreement and deviation the table shows")
     _wait_options(p)
 
-    p = add("plot", "plot a job's T and R against both theories (log-log) into a file")
-    p.add_argument("job", type=int, metavar="JOB", help="job id")
+    p = add("plot", "plot a sweep (every point: replica mean and band, both theories, "
+                    "residuals) or one job into a file")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("job_id", type=int, nargs="?", metavar="JOB", help="job id (as --job)")
+    which.add_argument("--job", type=int, dest="job", metavar="ID", help="one job")
+    which.add_argument("--sweep", type=int, metavar="ID", help="a sweep, replicas combined")
     p.add_argument("-o", "--output", required=True, metavar="FILE",
                    help="image file; the format follows the suffix (png, pdf, svg)")
-    p.add_argument("--theory", nargs="+", choices=["paper", "consistent"],
-                   default=["paper", "consistent"], help="theories to draw (default both)")
+    _theory_option(p, "of the residual panel (both are drawn)")
+    p.add_argument("--band", choices=["se", "2se", "range"], default="se",
+                   help="the band around a sweep's replica mean: standard error, twice it, or "
+                        "min..max (default se)")
     p.add_argument("--dpi", type=int, default=120, help="resolution of raster images")
+
+    p = add("export", "a sweep's curves with their provenance to Parquet (long format) or "
+                      "NetCDF (point x replica x tau)")
+    p.add_argument("sweep", type=int, metavar="SWEEP", help="sweep id")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="the file; its suffix says the format: .parquet, or .nc for NetCDF-4")
 
     p = add("cancel", "cancel a sweep (or, with --job, one job)")
     p.add_argument("sweep", type=int, metavar="ID", help="sweep id (job id with --job)")
@@ -397,8 +467,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 COMMANDS = {"health": cmd_health, "submit": cmd_submit, "status": cmd_status,
-            "results": cmd_results, "plot": cmd_plot, "cancel": cmd_cancel,
-            "theory": cmd_theory}
+            "wait": cmd_wait, "results": cmd_results, "plot": cmd_plot, "export": cmd_export,
+            "cancel": cmd_cancel, "theory": cmd_theory}
 
 
 def _report(exc: BaseException) -> None:
@@ -436,7 +506,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValidationError as exc:
         _report(exc)
         return EXIT_USAGE
-    except (RoughgasError, ImportError, OSError) as exc:
+    except (RoughgasError, ImportError, OSError, ValueError) as exc:
         _report(exc)
         return EXIT_ERROR
     except KeyboardInterrupt:

@@ -1,27 +1,32 @@
 """What the client hands back: :class:`Sweep` (a submitted grid of jobs), :class:`Result` (one
 finished job as numpy arrays), and the small numpy-friendly theory objects.
 
-A ``Sweep`` talks to the server through its :class:`~roughgas.client.Client`; it polls with a
-growing interval (``poll_interval`` doubling by 1.5 up to ``max_interval``, back to the start
-whenever something changed), so a long sweep costs a request every few seconds.
+A ``Sweep`` talks to the server through its :class:`~roughgas.client.Client`.  It waits through
+:class:`~roughgas.waiting.Poller` (one request per poll, at most about one a second, riding out
+a restart of the server), combines the replicas of each parameter point
+(:meth:`Sweep.points`, :mod:`roughgas.analysis`), plots them (:meth:`Sweep.plot`) and exports
+them (:meth:`Sweep.curves`, :meth:`Sweep.to_xarray`, :meth:`Sweep.to_parquet`,
+:meth:`Sweep.to_netcdf`; :mod:`roughgas.export`).
 """
 from __future__ import annotations
 
-import sys
-import time
-import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable, Iterator
 
 import numpy as np
 
+from .analysis import DEFAULT_THEORY, THEORIES, Point
 from .encoding import decode
-from .errors import TheoryUnavailableError, TimeoutError
-from .models import CurveOut, JobOut, JobPage, SweepOut
+from .errors import TheoryUnavailableError
+from .models import CurveOut, JobOut, JobPage, SweepOut, grid_axes
+from .waiting import Poller, ProgressBar
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
+    import xarray
     from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
     from .client import Client
 
@@ -29,6 +34,7 @@ __all__ = ["Sweep", "Result", "TheoryCurve", "Histogram", "Snapshot", "Critical"
            "PhaseDiagram", "FINISHED_STATES"]
 
 FINISHED_STATES = ("done", "failed", "cancelled")
+GRID_AXES = tuple(grid_axes())
 
 
 def _array(values: Any) -> np.ndarray:
@@ -192,13 +198,13 @@ class Result:
         floored, tc_elastic."""
         return _array(getattr(self.curve.simulation, name))
 
-    def theory(self, name: str = "paper") -> TheoryCurve:
-        """The theory ``name`` ("paper" or "consistent") on this job's tau grid.
+    def theory(self, name: str = DEFAULT_THEORY) -> TheoryCurve:
+        """The theory ``name`` ("consistent", the default, or "paper") on this job's tau grid.
 
         Raises TheoryUnavailableError when the server could not compute it for these
         parameters (e.g. cohesion > 0, or the paper's theory with beta_min > -1)."""
-        if name not in ("paper", "consistent"):
-            raise ValueError(f'theory must be "paper" or "consistent", got {name!r}')
+        if name not in THEORIES:
+            raise ValueError(f'theory must be "consistent" or "paper", got {name!r}')
         pair = self.curve.theory.get(name)
         if pair is None or pair.error is not None or pair.T is None or pair.R is None:
             reason = pair.error if pair is not None and pair.error else "not computed"
@@ -220,13 +226,25 @@ class Result:
         return [Snapshot(float(s.tau), np.asarray(s.v, dtype=float).reshape(-1, 3),
                          np.asarray(s.w, dtype=float).reshape(-1, 3)) for s in out.snapshots]
 
+    def theory_summary(self, name: str = DEFAULT_THEORY) -> dict[str, Any]:
+        """The server's summary of theory ``name`` ("consistent" by default, or "paper"):
+        phase, asymptotic ratio, ``agrees``, deviations; {} when the job has no summary.
+        Picked client-side, whatever the server's own default."""
+        if name not in THEORIES:
+            raise ValueError(f'theory must be "consistent" or "paper", got {name!r}')
+        return dict(((self.summary or {}).get("theory") or {}).get(name) or {})
+
     def plot(self, ax: "Axes | None" = None, theories: tuple[str, ...] = ("paper",
                                                                           "consistent"),
-             title: str | None = None) -> "Axes":
-        """Simulation T and R (markers) against the theories (lines) on log-log axes; returns
-        the Axes.  Needs matplotlib (``pip install 'roughgas[plot]'``)."""
+             title: str | None = None, theory: str = DEFAULT_THEORY,
+             residual_ax: "Axes | None" = None) -> "Axes":
+        """Simulation T and R (markers) against both theories (lines, above the markers) on
+        log-log axes, and (in a new figure, or on ``residual_ax``) simulation/theory - 1
+        against ``theory`` (consistent by default); returns the curve Axes.  Needs matplotlib
+        (``pip install 'roughgas[plot]'``)."""
         from .plotting import plot_result
-        return plot_result(self, ax=ax, theories=theories, title=title)
+        return plot_result(self, ax=ax, theories=theories, title=title, theory=theory,
+                           residual_ax=residual_ax)
 
     def row(self) -> dict[str, Any]:
         """Parameters and summary as one flat dict (the row of ``Sweep.to_dataframe``)."""
@@ -268,6 +286,7 @@ class Sweep:
         self.jobs_new = jobs_new
         self.jobs_reused = jobs_reused
         self.job_ids = list(job_ids) if job_ids is not None else None
+        self._done: dict[int, Result] = {}
 
     # -- state -------------------------------------------------------------------------------
     @property
@@ -302,9 +321,10 @@ class Sweep:
         c = self.status.counts
         return self.status.state == "cancelled" or (c.queued == 0 and c.running == 0)
 
-    def refresh(self) -> SweepOut:
-        """Re-read the sweep from the server."""
-        self.status = self._client._get_sweep(self.id)
+    def refresh(self, retries: int | None = None) -> SweepOut:
+        """Re-read the sweep from the server (``retries``: the transport's retries for this
+        request, default the client's)."""
+        self.status = self._client._get_sweep(self.id, retries=retries)
         return self.status
 
     def jobs(self, state: str | None = None) -> list[JobOut]:
@@ -320,57 +340,40 @@ class Sweep:
 
     # -- waiting -----------------------------------------------------------------------------
     def wait(self, progress: bool = True, timeout: float | None = None, *,
-             poll_interval: float = 0.2, max_interval: float = 5.0) -> "Sweep":
+             poll_interval: float = 1.0, max_interval: float = 10.0) -> "Sweep":
         """Block until every job has finished (done, failed or cancelled); returns ``self``.
 
-        progress: a tqdm bar on stderr over the jobs, advancing with the simulated time of the
-            running ones (``pip install 'roughgas[progress]'``; without tqdm, text lines).
-        timeout: seconds; raises :class:`roughgas.TimeoutError` when they run out (the sweep
-            goes on on the server).
+        progress: a tqdm bar on stderr: jobs done of the total, the sweep's progress (tau
+            reached of tau_max, log scale) and the time left (``pip install
+            'roughgas[progress]'``; without tqdm, text lines).
+        timeout: seconds (None: no limit).  A server that stops answering meanwhile (a
+            restart) is said once, and waited for, until the timeout; then
+            :class:`roughgas.TimeoutError` (the sweep goes on on the server).
+        poll_interval, max_interval: one request per poll, from every ``poll_interval``
+            seconds, slowing down to ``max_interval`` while nothing changes.
         """
-        bar = _ProgressBar(self) if progress else None
+        bar = ProgressBar(self) if progress else None
+        poller = Poller(self, timeout, poll_interval, max_interval,
+                        say=bar.say if bar is not None else None)
         try:
-            for _ in self._poll(timeout, poll_interval, max_interval, bar):
-                pass
+            for status in poller:
+                if bar is not None:
+                    bar.update(status)
         finally:
             if bar is not None:
                 bar.close()
         return self
 
-    def _poll(self, timeout: float | None, poll_interval: float, max_interval: float,
-              bar: "_ProgressBar | None" = None) -> Iterator[SweepOut]:
-        """Refresh until finished, sleeping with backoff; yields every new status."""
-        start = time.monotonic()
-        interval = poll_interval
-        last: tuple | None = None
-        while True:
-            status = self.refresh()
-            if bar is not None:
-                bar.update(status)
-            yield status
-            if self.finished:
-                return
-            key = (status.counts.model_dump(), status.progress)
-            interval = poll_interval if key != last else min(max_interval, interval * 1.5)
-            last = key
-            if timeout is not None:
-                left = timeout - (time.monotonic() - start)
-                if left <= 0:
-                    raise TimeoutError(f"sweep {self.id} not finished after {timeout:g}s "
-                                       f"({status.counts.done}/{status.n_jobs} done); it goes "
-                                       "on on the server")
-                interval = min(interval, left)
-            time.sleep(interval)
-
     def as_completed(self, timeout: float | None = None, *, include_failed: bool = False,
-                     poll_interval: float = 0.2, max_interval: float = 5.0) -> Iterator[Result]:
+                     poll_interval: float = 1.0, max_interval: float = 10.0
+                     ) -> Iterator[Result]:
         """Yield a :class:`Result` for each job as it finishes (in finishing order as seen by
         polling).  Failed and cancelled jobs are skipped unless ``include_failed`` (their
         ``Result.ok`` is False and ``Result.error`` says why)."""
         states = FINISHED_STATES if include_failed else ("done",)
         seen: set[int] = set()
         finished_before = -1
-        for status in self._poll(timeout, poll_interval, max_interval):
+        for status in Poller(self, timeout, poll_interval, max_interval):
             c = status.counts
             finished_now = c.done + c.failed + c.cancelled
             if finished_now == finished_before:
@@ -387,10 +390,79 @@ class Sweep:
     def results(self, wait: bool = True, progress: bool = False,
                 timeout: float | None = None) -> list[Result]:
         """Results of the done jobs, in the sweep's order (waits for the sweep first unless
-        ``wait=False``)."""
+        ``wait=False``).  A done job's Result (and so its curve) is fetched once per Sweep."""
         if wait:
             self.wait(progress=progress, timeout=timeout)
-        return [Result(self._client, j) for j in self.jobs(state="done")]
+        out = []
+        for j in self.jobs(state="done"):
+            if j.id not in self._done:
+                self._done[j.id] = Result(self._client, j)
+            out.append(self._done[j.id])
+        return out
+
+    # -- analysis ----------------------------------------------------------------------------
+    def points(self) -> list[Point]:
+        """The done jobs grouped by parameter point (equal values of the grid axes), in the
+        sweep's order, each a :class:`roughgas.analysis.Point`: its replicas on their common
+        tau grid (mean, standard error and range of T, R and R/T; the deviation from either
+        theory).  Does not wait: call :meth:`wait` first for the whole sweep."""
+        return points_of(self.results(wait=False))
+
+    def plot(self, path: str | None = None, theory: str = DEFAULT_THEORY, band: str = "se",
+             title: str | None = None, ncols: int | None = None, dpi: int = 120) -> "Figure":
+        """Every parameter point in its own panel: the replica mean of T and R with its band
+        (``band``: "se" mean -+ standard error, "2se", or "range" min..max), both theories
+        above it, and under it the residual simulation/``theory`` - 1 with its band
+        (``theory``: "consistent" by default, or "paper"); log-log.  Returns the matplotlib
+        Figure, saved to ``path`` (format from the suffix) without pyplot when given."""
+        from .plotting import plot_sweep
+        if title is None:
+            title = f"sweep {self.id}" + (f" '{self.label}'" if self.label else "")
+        return plot_sweep(self.points(), theory=theory, band=band, title=title, ncols=ncols,
+                          path=path, dpi=dpi)
+
+    # -- data out ----------------------------------------------------------------------------
+    def _export_parts(self) -> tuple[list[Point], list[Result], dict[str, Any]]:
+        from .export import provenance
+        results = self.results(wait=False)
+        points = points_of(results)
+        return points, results, provenance(self, points, results)
+
+    def provenance(self) -> dict[str, Any]:
+        """What every export carries: versions (client, server, kernel and build), the server's
+        URL, the sweep, and per job its seed, parameters and times (``roughgas.export``)."""
+        return self._export_parts()[2]
+
+    def curves(self) -> "pandas.DataFrame":
+        """The done jobs' curves in long format, one row per job and tau (the columns:
+        ``roughgas.export.LONG_COLUMNS``), the provenance in ``.attrs["roughgas"]``
+        (``pip install 'roughgas[pandas]'``)."""
+        from .export import curves_frame
+        points, results, prov = self._export_parts()
+        frame = curves_frame(self.id, points, {r.id: r.job.kernel_version for r in results})
+        frame.attrs["roughgas"] = prov
+        return frame
+
+    def to_xarray(self) -> "xarray.Dataset":
+        """The done jobs' curves as an xarray Dataset with dimensions (point, replica, tau),
+        the grid axes as coordinates along ``point``, the provenance as attributes
+        (``pip install 'roughgas[xarray]'``)."""
+        from .export import to_dataset
+        points, results, prov = self._export_parts()
+        return to_dataset(points, results, prov)
+
+    def to_parquet(self, path: str | Path) -> Path:
+        """Write :meth:`curves` to a Parquet file, the provenance as JSON in its schema
+        metadata (key "roughgas"; ``roughgas.export.read_provenance`` reads it back)."""
+        from .export import to_parquet
+        frame = self.curves()
+        return to_parquet(frame, frame.attrs["roughgas"], path)
+
+    def to_netcdf(self, path: str | Path, engine: str | None = None) -> Path:
+        """Write :meth:`to_xarray` to a NetCDF-4 (HDF5) file through h5netcdf or netCDF4; the
+        provenance in its attributes."""
+        from .export import to_netcdf
+        return to_netcdf(self.to_xarray(), path, engine=engine)
 
     # -- tables ------------------------------------------------------------------------------
     def table(self) -> list[dict[str, Any]]:
@@ -417,51 +489,28 @@ class Sweep:
         return (f"<Sweep {self.id} {self.state}: {c.done}/{self.n_jobs} done{extra}>")
 
 
-class _ProgressBar:
-    """tqdm over a sweep's jobs; the fractional part is the simulated time of running jobs
-    (log-time, as the server counts it).  Text lines on stderr when tqdm is missing."""
+def points_of(results: Iterable[Result]) -> list[Point]:
+    """Done results grouped by parameter point (the grid axes), in their order; the replicas
+    of a point must share one tau grid."""
+    groups: dict[tuple, list[Result]] = {}
+    for r in results:
+        params = r.params
+        groups.setdefault(tuple(repr(params.get(a)) for a in GRID_AXES), []).append(r)
+    return [_point(replicas) for replicas in groups.values()]
 
-    def __init__(self, sweep: Sweep):
-        self.sweep = sweep
-        self.tau_max = float(sweep.status.spec.get("tau_max", 0.0) or 0.0)
+
+def _point(replicas: list[Result]) -> Point:
+    first = replicas[0]
+    theories: dict[str, dict[str, np.ndarray]] = {}
+    errors: dict[str, str] = {}
+    for name in THEORIES:
         try:
-            from tqdm.auto import tqdm
-        except ImportError:
-            warnings.warn("no progress bar: tqdm is not installed (pip install "
-                          "'roughgas[progress]'); printing progress lines instead", stacklevel=3)
-            self.bar = None
+            curve = first.theory(name)
+        except TheoryUnavailableError as exc:
+            errors[name] = str(exc)
         else:
-            self.bar = tqdm(total=sweep.n_jobs, desc=f"sweep {sweep.id}", unit="job",
-                            bar_format="{l_bar}{bar}| {n:.1f}/{total_fmt} jobs "
-                                       "[{elapsed}<{remaining}{postfix}]")
-        self._last_line = ""
-
-    def update(self, status: SweepOut) -> None:
-        c = status.counts
-        taus: list[float] = []
-        if c.running:
-            try:
-                taus = sorted((float(j.progress.tau) for j in
-                               self.sweep.jobs(state="running")), reverse=True)
-            except Exception:  # the bar must never break the wait
-                taus = []
-        text = f"done {c.done}, running {c.running}, queued {c.queued}"
-        if c.failed or c.cancelled:
-            text += f", failed {c.failed}, cancelled {c.cancelled}"
-        if taus:
-            shown = ", ".join(f"{t:.3g}" for t in taus[:4]) + (", ..." if len(taus) > 4 else "")
-            text += f" | tau {shown} of {self.tau_max:g}"
-        n = round(float(status.progress) * status.n_jobs, 3)
-        if self.bar is not None:
-            self.bar.n = min(n, float(status.n_jobs))
-            self.bar.set_postfix_str(text, refresh=False)
-            self.bar.refresh()
-        else:
-            line = f"sweep {status.id}: {n:.1f}/{status.n_jobs} jobs, {text}"
-            if line != self._last_line:
-                print(line, file=sys.stderr, flush=True)
-                self._last_line = line
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
+            theories[name] = {"T": curve.T, "R": curve.R}
+    params = {k: v for k, v in first.params.items() if not isinstance(v, (list, dict))}
+    return Point.from_replicas(params, [r.tau for r in replicas], [r.T for r in replicas],
+                               [r.R for r in replicas], theories, errors,
+                               [r.id for r in replicas], [r.seed for r in replicas])

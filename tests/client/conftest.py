@@ -70,15 +70,27 @@ def long_params() -> dict[str, Any]:
     return dict(LONG)
 
 
+@pytest.fixture(scope="session")
+def sweep34(server) -> Iterator[roughgas.Sweep]:
+    """A finished sweep of 3 points (eps 0.9, 0.8, 0.7 at mu 0.2, beta0 0.5) x 4 replicas."""
+    with roughgas.Client(server.url, token=TOKEN) as c:
+        sweep = c.submit(eps=[0.9, 0.8, 0.7], mu=0.2, beta0=0.5, replicas=4, seed=91,
+                         label="3 points x 4 replicas", **SMALL)
+        sweep.wait(progress=False, timeout=180)
+        assert sweep.status.counts.done == 12
+        yield sweep
+
+
 @pytest.fixture
 def make_server(tmp_path) -> Iterator[Callable[..., Server]]:
-    """Factory of extra servers (not started; call .start()), stopped at the end of the test."""
+    """Factory of extra servers (not started; call .start()), stopped at the end of the test;
+    ``db=`` reuses a database (a restart), ``port=`` a port."""
     made: list[Server] = []
 
-    def make(**kw: Any) -> Server:
+    def make(db: Any = None, **kw: Any) -> Server:
         kw.setdefault("lease_s", 10.0)
         kw.setdefault("log_level", "warning")
-        s = Server(tmp_path / f"extra{len(made)}.db", **kw)
+        s = Server(db if db is not None else tmp_path / f"extra{len(made)}.db", **kw)
         made.append(s)
         return s
 

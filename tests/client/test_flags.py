@@ -20,7 +20,7 @@ from roughgas.flags import add_flags, flag_name, given
 
 #: options of roughgas submit that are not sweep parameters
 SUBMIT_OPTIONS = {"help", "url", "token", "timeout", "retries", "json", "wait", "no_progress",
-                  "wait_timeout"}
+                  "wait_timeout", "theory"}
 
 
 def subcommand(*names: str) -> argparse.ArgumentParser:
