@@ -18,12 +18,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from roughgas.analysis import combine, relative_deviation  # noqa: E402
+from roughgas.plotting import (ENERGY_LABEL, THEORY_STYLES, draw_band, draw_residual,  # noqa: E402
+                               draw_theory, finish_residual_axes)
 from roughgas_service import theory as th  # noqa: E402
 
 from .data import Point, Store, SweepData  # noqa: E402
 
 THEORIES = ("paper", "consistent")
-THEORY_STYLE = {"paper": dict(ls="--", lw=1.2), "consistent": dict(ls="-", lw=1.2)}
 SEED = 1
 #: the time of the "early" R/T of figure 6: ~20 collisions per particle, before the homogeneous
 #: state of the large system breaks up
@@ -162,7 +164,8 @@ def _positive(y: np.ndarray) -> np.ndarray:
 
 
 def band(ax, point: Point, name: str, color, label: str | None, marker="o", every=None):
-    """Replica spread (min..max band) and geometric mean (markers) of one curve."""
+    """Replica spread (min..max band) and geometric mean (markers) of one curve, drawn by the
+    client's plotting helpers (the same as ``Sweep.plot``)."""
     tau = point.tau
     Y = point.stack(name)
     sel = tau > 0
@@ -171,23 +174,20 @@ def band(ax, point: Point, name: str, color, label: str | None, marker="o", ever
         logs = np.log(_positive(Y))
         gm = np.exp(np.nanmean(logs, axis=0)) if np.isfinite(logs).any() else np.full(tau.shape,
                                                                                       np.nan)
-    every = every or max(1, int(sel.sum() // 40))
-    ax.fill_between(tau[sel], lo[sel], hi[sel], color=color, alpha=0.25, lw=0)
-    idx = np.flatnonzero(sel)[::every]
-    ax.plot(tau[idx], gm[idx], marker, color=color, ms=3.5, mfc="none", mew=0.9, ls="none",
-            label=label)
+    draw_band(ax, tau, gm, lo, hi, color, label=label, marker=marker,
+              every=every or max(1, int(sel.sum() // 40)))
 
 
 def theory_lines(ax, point: Point, name: str, color, label_prefix: str | None = "",
                  theories=THEORIES):
+    """Each theory's curve of ``name`` in its line style (client's THEORY_STYLES), in
+    ``color``, above the simulation."""
     for t in theories:
         c = point.theory.get(t, {})
         if "error" in c:
             continue
-        sel = point.tau > 0
         lab = None if label_prefix is None else f"{label_prefix}{t} theory"
-        ax.plot(point.tau[sel], _positive(c[name])[sel], color=color, label=lab,
-                **THEORY_STYLE[t])
+        draw_theory(ax, point.tau, c[name], t, label=lab, color=color)
 
 
 def finish(fig, path: str, title: str | None = None, bottom: float = 0.0) -> None:
@@ -230,11 +230,6 @@ def plot_fig1(store: Store, mode: Mode, path: str) -> None:
     finish(fig, path, r"Fig. 1: $\beta(\gamma)$, $\epsilon$ = 0.5, $\beta_0$ = 0.5")
 
 
-def _geo_mean(point: Point, name: str) -> np.ndarray:
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.exp(np.nanmean(np.log(_positive(point.stack(name))), axis=0))
-
-
 def _energy_figure(point: Point, path: str, title: str, n: int) -> None:
     fig, (ax, rx) = plt.subplots(2, 1, figsize=(6.5, 7), sharex=True,
                                  gridspec_kw={"height_ratios": [3, 1.4]})
@@ -242,7 +237,7 @@ def _energy_figure(point: Point, path: str, title: str, n: int) -> None:
     band(ax, point, "R", "C3", "simulation R", marker="s")
     theory_lines(ax, point, "T", "C0", "T: ")
     theory_lines(ax, point, "R", "C3", "R: ")
-    loglog_axes(ax, ylabel=r"$T = T_{tr}/T_{tr}(0)$,  $R = T_{rot}/T_{tr}(0)$")
+    loglog_axes(ax, ylabel=ENERGY_LABEL)
     ax.set_xlabel("")
     tau = point.tau[point.tau > 0]
     ax.set_xlim(tau.min(), tau.max())
@@ -250,24 +245,21 @@ def _energy_figure(point: Point, path: str, title: str, n: int) -> None:
                                                point.stack("R").ravel()])))
     ax.set_ylim(max(ymin / 3, 1e-14), 2.0)
     ax.legend(fontsize=7.5, loc="lower left")
-    sel = point.tau > 0
     for name, color in (("T", "C0"), ("R", "C3")):
-        m = _geo_mean(point, name)
         for t in THEORIES:
             c = point.theory.get(t, {})
             if "error" in c:
                 continue
-            with np.errstate(divide="ignore", invalid="ignore"):
-                d = m / _positive(c[name]) - 1.0
-            rx.plot(point.tau[sel], 100 * d[sel], color=color, label=f"{name} vs {t}",
-                    **THEORY_STYLE[t])
-    rx.axhline(0, color="k", lw=0.7)
-    rx.set_xscale("log")
-    rx.set_xlabel(r"$\tau$")
+            # per replica simulation/theory - 1, its mean over the range of the replicas
+            # (shaded for the consistent theory)
+            d = combine(relative_deviation(point.stack(name), c[name]))
+            draw_residual(rx, point.tau, d, color, label=f"{name} vs {t}", scale=100.0,
+                          band="range" if t == "consistent" else None,
+                          linestyle=THEORY_STYLES[t]["linestyle"])
+    finish_residual_axes(rx, "consistent", percent=True, xlabel=r"$\tau$")
     rx.set_ylabel("simulation / theory − 1 (%)")
     lim = 30.0
     rx.set_ylim(-lim, lim)
-    rx.grid(alpha=0.3)
     rx.legend(fontsize=7, ncol=2, loc="lower left")
     finish(fig, path, title)
 
@@ -431,7 +423,7 @@ def plot_fig7(store: Store, mode: Mode, path: str) -> None:
         for t in THEORIES:
             c = p.theory.get(t, {})
             if "error" not in c:
-                axes[1].plot(p.tau[sel], (c["T"] / haff)[sel], color=color, **THEORY_STYLE[t])
+                draw_theory(axes[1], p.tau, c["T"] / haff, t, color=color)
     m1p = th.mu1(eps=0.97, beta0=-0.99, theory="paper")
     m1c = th.mu1(eps=0.97, beta0=-0.99, theory="consistent")
     for ax, name in zip(axes, ("T", r"$T / T_{smooth}$", "R")):
