@@ -242,7 +242,10 @@ def test_server_stop_and_restart_mid_sweep_loses_nothing(make_server, tmp_path, 
     process alone (its workers get SIGTERM from the kernel and hand their jobs back);
     kill9_all: SIGKILL of the server and its workers (their leases expire, attempts + 1)."""
     db = tmp_path / "restart.db"
-    body = dict(LONG, eps=[0.999, 0.9985, 0.998, 0.9975], tau_max=LONG["tau_max"] / 5)
+    # kill9_all needs a job still running at the kill: its jobs are 5 times longer (seconds
+    # each), so the one seen running has most of its run ahead when the signal lands
+    body = dict(LONG, eps=[0.999, 0.9985, 0.998, 0.9975],
+                tau_max=LONG["tau_max"] / (1 if how == "kill9_all" else 5))
     lease = 2.0 if how == "kill9_all" else 30.0
     srv = make_server(db=db, workers=2, lease_s=lease).start()
     with srv.client() as c:
@@ -260,13 +263,20 @@ def test_server_stop_and_restart_mid_sweep_loses_nothing(make_server, tmp_path, 
     else:
         srv.kill_group()
     wait_for(lambda: not any(_pid_alive(p) for p in workers), 20, what="the workers to exit")
+    # what the jobs were at the stop, read from the database now that nothing runs: a job seen
+    # running above may have finished (or a queued one started) before the signal landed
     conn = sqlite3.connect(db)
-    states = dict(conn.execute("SELECT id, state FROM jobs").fetchall())
+    at_stop = {i: (state, finished) for i, state, finished in conn.execute(
+        "SELECT id, state, finished_at FROM jobs").fetchall()}
     conn.close()
+    states = {i: state for i, (state, _) in at_stop.items()}
     if how != "kill9_all":  # handed back to the queue, not left to expire
         assert "running" not in states.values()
-    done_before = {i for i, j in before.items() if j["state"] == "done"}
-    running_before = {i for i, j in before.items() if j["state"] == "running"}
+    else:  # the case under test: a job killed mid-run, left for its lease to expire
+        assert "running" in states.values(), states
+    done_before = {i for i, state in states.items() if state == "done"}
+    assert done_before >= {i for i, j in before.items() if j["state"] == "done"}
+    running_before = {i for i, state in states.items() if state == "running"}
 
     srv2 = make_server(db=db, workers=2, lease_s=lease).start()
     with srv2.client() as c:
@@ -276,7 +286,7 @@ def test_server_stop_and_restart_mid_sweep_loses_nothing(make_server, tmp_path, 
         after = {j["id"]: j for j in c.get(f"/sweeps/{sid}/jobs").json()["items"]}
         assert sorted(after) == sorted(ids)
         for i in done_before:  # finished jobs were not run again
-            assert after[i]["finished_at"] == before[i]["finished_at"]
+            assert after[i]["finished_at"] == pytest.approx(at_stop[i][1], abs=1e-6)
             assert after[i]["attempts"] == 0
         for i in set(ids) - done_before:
             want = 1 if how == "kill9_all" and i in running_before else 0
