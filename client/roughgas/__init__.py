@@ -10,15 +10,19 @@ HTTP, and get numpy arrays, progress bars and plots against the HCS theory back:
         sweep.wait(progress=True)
         for result in sweep.results():
             print(result.params["eps"], result.T[-1], result.R[-1])
-        result.plot()                      # simulation against both theories, log-log
-        df = sweep.to_dataframe()          # needs pandas
+        for point in sweep.points():       # replicas combined: mean, standard error, range
+            print(point.label(), point.band("T").mean[-1], point.deviation("T").se[-1])
+        sweep.plot(path="sweep.png")       # per point: band, both theories, residuals
+        sweep.to_parquet("curves.parquet")  # or to_netcdf, curves(), to_xarray()
         print(client.theory.critical(eps=0.9, beta0=0.5))
 
 The package depends on httpx, pydantic and numpy only; matplotlib (``[plot]``), pandas
-(``[pandas]``) and tqdm (``[progress]``) are optional.  It imports nothing from the service.
+(``[pandas]``), tqdm (``[progress]``), xarray (``[xarray]``), pyarrow (``[parquet]``) and
+h5netcdf (``[netcdf]``) are optional (``[all]``).  It imports nothing from the service.
 """
 __version__ = "0.1.0"
 
+from .analysis import Band, Point  # noqa: E402
 from .client import DEFAULT_URL, Client, TheoryAPI  # noqa: E402
 from .errors import (APIError, AuthenticationError, ConflictError, ConnectionError,  # noqa: E402
                      NotFoundError, RoughgasError, TheoryUnavailableError, TimeoutError,
@@ -27,7 +31,8 @@ from .sweep import (Asymptote, Critical, Histogram, PhaseDiagram, Result, Snapsh
                     Sweep, TheoryCurve)
 from .transport import RetryTransport  # noqa: E402
 
-__all__ = ["Client", "TheoryAPI", "DEFAULT_URL", "Sweep", "Result", "TheoryCurve", "Critical",
+__all__ = ["Client", "TheoryAPI", "DEFAULT_URL", "Sweep", "Result", "Point", "Band",
+           "TheoryCurve", "Critical",
            "Asymptote", "PhaseDiagram", "Histogram", "Snapshot", "RoughgasError", "APIError",
            "ValidationError", "AuthenticationError", "NotFoundError", "ConflictError",
            "ConnectionError", "TimeoutError", "TheoryUnavailableError", "RetryTransport",

@@ -229,7 +229,8 @@ def plot_result(result: "Result", ax: "Axes | None" = None,
             draw_theory(ax, th.tau, th.T if q == "T" else th.R, name,
                         label=f"{q} theory ({name})")
     ax.set_title(title if title is not None else default_title(result), fontsize="medium")
-    ax.legend(fontsize="small", frameon=False, loc="lower left")
+    # lower right: below the late curves, clear of the early R (which starts near 0)
+    ax.legend(fontsize="small", frameon=False, loc="lower right")
     if residual_ax is not None:
         _residuals_of_result(result, residual_ax, theory)
     return ax
@@ -251,7 +252,7 @@ def _residuals_of_result(result: "Result", ax: "Axes", theory: str) -> None:
                                    np.ones(d.shape, dtype=int)))
             draw_residual(ax, result.tau, deviations[-1], COLORS[q], label=q)
         limit_residuals(ax, result.tau, deviations)
-        ax.legend(fontsize="small", frameon=False, loc="lower left", ncol=2)
+        ax.legend(fontsize="small", frameon=False, loc="upper right", ncol=2)
     finish_residual_axes(ax, theory)
 
 
