@@ -43,8 +43,6 @@ from .storage import Histogram, JobResult, Snapshot
 
 log = logging.getLogger("roughgas.runner")
 
-CURVE_FIELDS = ("tau", "T", "R", "collisions_per_particle", "collisions", "sliding", "sticking",
-                "floored", "tc_elastic")
 #: after a chunk: on_chunk(tau reached, collisions, whether this was the job's last stop)
 OnChunk = Callable[[float, int, bool], None]
 
@@ -105,8 +103,8 @@ class Chunks:
 
 @dataclass
 class Recorded:
-    """What a job's run records: sample rows (CURVE_FIELDS) and, at the end, their columns as
-    ``curves``; histograms and snapshots."""
+    """What a job's run records: sample rows (analysis.CURVE_FIELDS) and, at the end, their
+    columns as ``curves``; histograms and snapshots."""
     rows: list[tuple] = field(default_factory=list)
     curves: dict[str, np.ndarray] = field(default_factory=dict)
     histograms: list[Histogram] = field(default_factory=list)
@@ -169,7 +167,7 @@ def _run(sim: Simulation, plan: Plan, bins: int, chunks: Chunks,
                 break
         _record(sim, stop, plan.roles[stop], last, bins, recorded)
     recorded.curves = {name: np.ascontiguousarray(column) for name, column in
-                       zip(CURVE_FIELDS, np.array(recorded.rows, dtype=np.float64).T)}
+                       zip(analysis.CURVE_FIELDS, np.array(recorded.rows, dtype=np.float64).T)}
     return recorded
 
 
@@ -199,10 +197,7 @@ def _summary(params: dict[str, Any], recorded: Recorded,
     try:
         theory = theory_soon.result()  # on the grid of curves["tau"] (the sample stops)
         summary = analysis.summarize(curves, params, theory)
-        for name, entry in theory.items():
-            for k in ("T", "R"):
-                if k in entry:
-                    curves[f"theory.{name}.{k}"] = np.array(entry[k], dtype=np.float64)
+        curves.update(analysis.theory_columns(theory))
     except Exception as exc:  # keep the simulation's results even if the analysis breaks
         log.exception("summary failed")
         summary = {"error": f"summary failed: {type(exc).__name__}: {exc}"}
