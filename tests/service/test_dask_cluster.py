@@ -54,7 +54,7 @@ def test_a_jobqueue_cluster_grows_from_no_worker(make_server, tmp_path):
     assert executor["cluster"] == "jobqueue:local" and executor["workers"] == 0
     jobs = run_small_sweep(srv)  # the dispatcher's first tasks make the cluster grow
     assert {j["summary"]["run"]["executor"] for j in jobs} == {"dask"}
-    assert srv.health()["executor"]["workers"] in (1, 2)
+    assert all(j["summary"]["run"]["worker"].startswith("tcp://127.0.0.1:") for j in jobs)
 
 
 def readme_jobqueue_yaml() -> dict:
