@@ -8,8 +8,9 @@
    one-thread worker processes) against a roughgas-server with 2 local workers, alternately, R
    times (default 3) with a new seed each time (the same seed on both): jobs per second from
    the POST to the last job done, medians, and the median of the R ratios (Dask / local); and
-   each executor's utilization of its 2 workers (the jobs' run times over 2 x the wall time),
-   which load from elsewhere on the machine skews less than the rates.  Target: ratio >= 0.95.
+   each executor's utilization of its 2 workers (the jobs' run times over 2 x the wall time)
+   and CPU seconds per job (the whole server's process tree), which load from elsewhere on the
+   machine skews less than the rates.  Target: ratio >= 0.95.
 2. ``dask_dispatch_overhead``: with one job in flight (1 Dask worker, in_flight_factor 1, so no
    task waits for a thread), per job: (task start on the Dask worker - claim) + (commit - task
    end).  The claim and the commit are the job's ``started_at`` and ``finished_at`` (written by
@@ -31,6 +32,7 @@ import time
 
 import httpx
 import numpy as np
+import psutil  # a dependency of distributed
 
 from bench_service import PAPER, Server, emit, wait_done
 
@@ -66,22 +68,39 @@ def paper_sweep(tau_max: float, seed: int) -> dict:
     return dict(PAPER, eps=[0.97 - 0.001 * i for i in range(JOBS)], tau_max=tau_max, seed=seed)
 
 
+def cpu_seconds(pid: int) -> float:
+    """CPU time (user + system) of a process and all its descendants so far."""
+    root = psutil.Process(pid)
+    total = 0.0
+    for p in [root, *root.children(recursive=True)]:
+        try:
+            t = p.cpu_times()
+            total += t.user + t.system
+        except psutil.NoSuchProcess:
+            pass
+    return total
+
+
 def throughput(folder: str, tau_max: float, repeats: int) -> dict:
-    """Jobs per second of each executor, and its workers' utilization: the jobs' own run time
+    """Jobs per second of each executor; its workers' utilization: the jobs' own run time
     (summary run.wall_s, summed) over 2 workers x the sweep's wall time, which other load on
-    the machine stretches alike and which dispatch gaps lower."""
+    the machine stretches alike and which dispatch gaps lower; and the CPU seconds a job costs
+    the whole server (API, workers or dispatcher, scheduler and Dask workers), which that load
+    leaves alone: on a machine of its own the throughput ratio is about the inverse ratio."""
     servers = {"dask": dask_server(folder, 2), "local": Server(2, folder)}
     rates: dict[str, list[float]] = {"dask": [], "local": []}
     busy: dict[str, list[float]] = {"dask": [], "local": []}
+    cpu: dict[str, list[float]] = {"dask": [], "local": []}
     try:
         clients = {k: httpx.Client(base_url=s.url, timeout=120) for k, s in servers.items()}
         for c in clients.values():
             warm_up(c)
         for r in range(repeats):
             for kind in ("dask", "local") if r % 2 == 0 else ("local", "dask"):
-                t0 = time.perf_counter()
+                t0, cpu0 = time.perf_counter(), cpu_seconds(servers[kind].proc.pid)
                 jobs = sweep(clients[kind], paper_sweep(tau_max, seed=r + 1))
                 wall = time.perf_counter() - t0
+                cpu[kind].append((cpu_seconds(servers[kind].proc.pid) - cpu0) / JOBS)
                 rates[kind].append(JOBS / wall)
                 busy[kind].append(sum(j["summary"]["run"]["wall_s"] for j in jobs) / (2 * wall))
     finally:
@@ -98,6 +117,10 @@ def throughput(folder: str, tau_max: float, repeats: int) -> dict:
             "utilization_local": round(statistics.median(busy["local"]), 3),
             "utilization_ratio": round(statistics.median(busy["dask"]) /
                                        statistics.median(busy["local"]), 3),
+            "cpu_s_per_job_dask": round(statistics.median(cpu["dask"]), 3),
+            "cpu_s_per_job_local": round(statistics.median(cpu["local"]), 3),
+            "cpu_ratio_local_over_dask": round(statistics.median(cpu["local"]) /
+                                               statistics.median(cpu["dask"]), 3),
             "target": "ratio >= 0.95"}
 
 
