@@ -200,7 +200,7 @@ class SweepRequest(_Request):
     volume_fraction: number(gt=0.0, le=math.pi / 6) = Field(
         0.101, description="packing fraction phi, at most what the initial lattice allows for "
         "n_particles")
-    q: number(gt=0.0, le=1.0) = Field(
+    q: number(ge=0.001, le=2.0 / 3.0) = Field(
         0.4, description="reduced moment of inertia 4I/(m a^2) (0.4: homogeneous spheres)")
     tau_min: number(gt=0.0, le=TAU_MAX) = Field(
         0.01, description="first sample time, below tau_max")

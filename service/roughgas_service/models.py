@@ -39,11 +39,7 @@ def _cap(field: str, value: float, cap: float, env: str, allowed: str) -> InputE
 
 def _check_point(point: dict[str, Any]) -> None:
     """The kernel's own check of one grid point (rg_params_check)."""
-    try:
-        binding.check_params(**kernel_kwargs(point))
-    except binding.KernelParamError as exc:  # until the binding raises InputError itself
-        field, _, message = exc.message.partition(": ")
-        raise InputError(field if field in ALLOWED else "params", message) from None
+    binding.check_params(**kernel_kwargs(point))  # KernelParamError is an InputError
 
 
 class SweepRequest(SweepParameters):

@@ -41,6 +41,9 @@ from .errors import InputError, interval
 #: the kernel's largest number of particles (RG_MAX_PARTICLES of roughgas.h; a test checks that
 #: the binding agrees): the bound of n_particles, below the configured ROUGHGAS_MAX_N_PARTICLES
 KERNEL_MAX_PARTICLES = 268_435_456
+#: the kernel's range of q = 4 I/(m a^2) (RG_MIN_Q, RG_MAX_Q: a thin spherical shell has 2/3,
+#: nothing more is a sphere; the same test checks them)
+KERNEL_MIN_Q, KERNEL_MAX_Q = 0.001, 2.0 / 3.0
 #: the most values one grid axis takes
 MAX_GRID = 10_000
 
@@ -169,8 +172,9 @@ class SweepParameters(BaseModel):
                          " and <= ROUGHGAS_MAX_N_PARTICLES") = 3250
     volume_fraction: setting(real(0.0, math.pi / 6, lo_open=True), KERNEL,
                              "volume fraction phi = (pi/6) N / V",
-                             " and <= phi_max(n_particles)") = 0.101
-    q: setting(real(0.0, 1.0, lo_open=True), KERNEL,
+                             " and within the kernel's range for n_particles: box edge <= "
+                             "2048 a, lattice spheres apart (phi_max)") = 0.101
+    q: setting(real(KERNEL_MIN_Q, KERNEL_MAX_Q), KERNEL,
                "4 I / (m a^2), the moment of inertia; 0.4 for homogeneous spheres") = 0.4
     tau_min: setting(real(0.0, 1e12, lo_open=True), JOB,
                      "first of the log-spaced sample times (reduced time tau)",
@@ -330,4 +334,4 @@ __all__ = ["SweepParameters", "Param", "Allowed", "Mu", "MU_TEXT", "MU_SCHEMA", 
            "mu_value", "mu_out", "real",
            "integer", "axis", "setting", "scalar_type", "kernel_kwargs", "allowed_text",
            "allowed_table", "ALLOWED", "GRID_AXES", "JOB_PARAMS", "KERNEL_PARAMS",
-           "FLOAT_PARAMS", "TIME_SETS", "KERNEL_MAX_PARTICLES", "MAX_GRID"]
+           "FLOAT_PARAMS", "TIME_SETS", "KERNEL_MAX_PARTICLES", "KERNEL_MIN_Q", "KERNEL_MAX_Q", "MAX_GRID"]

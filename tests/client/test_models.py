@@ -320,12 +320,12 @@ def test_the_bound_check_catches_drift(live_openapi):
         cm.SweepRequest, eps=(cm.axis(ge=0.0, le=2.0), [0.97]),
         n_particles=(cm.integer(ge=1, le=2**28), 3250),
         histogram_taus=(cm.numbers(50, ge=0.0, le=cm.TAU_MAX), []),
-        q=(cm.number(gt=0.0), 0.4)),), query_models=())
+        q=(cm.number(ge=0.001), 0.4)),), query_models=())
     assert d == [
         "SweepRequest.eps: bound items.maximum 2.0 in the client, 1.0 on the server",
         "SweepRequest.histogram_taus: bound maxItems 50.0 in the client, 100.0 on the server",
         "SweepRequest.n_particles: bound minimum 1.0 in the client, 2.0 on the server",
-        "SweepRequest.q: bound maximum None in the client, 1.0 on the server"]
+        f"SweepRequest.q: bound maximum None in the client, {2 / 3!r} on the server"]
     # mu's "number or inf" member, and a query string
     d = bound_drift(live_openapi, request_models=(variant(
         cm.SweepRequest, mu=(cm.axis(pydantic.confloat(ge=-1.0)), [0.092])),),

@@ -163,6 +163,7 @@ def test_the_grid_and_the_job_parameters_derive_from_the_fields():
     assert set(params.JOB_PARAMS) == set(SweepRequest.model_fields) - sweep_only
     assert set(params.KERNEL_PARAMS) | {"seed"} == set(binding.PARAM_FIELDS)
     assert params.KERNEL_MAX_PARTICLES == binding.MAX_PARTICLES
+    assert (params.KERNEL_MIN_Q, params.KERNEL_MAX_Q) == binding.LIMITS["q"]
     assert set(params.TIME_SETS) == {"histogram_taus", "snapshot_taus"}
     assert {"eps", "mu", "tau_max", "volume_fraction"} <= set(params.FLOAT_PARAMS)
     assert not {"n_particles", "samples", "tc_mode", "histogram_taus"} & set(params.FLOAT_PARAMS)
