@@ -329,26 +329,10 @@ static void collide(rg_sim *s, uint32_t i, uint32_t j, double t)
         s->max_overlap = 1.0 - dist;
     double n[3] = {r[0] / dist, r[1] / dist, r[2] / dist};
 
-    const rg_rule *rule = s->active;
     rg_prediction *qi = &s->pred[i], *qj = &s->pred[j];
-    int tc = s->t_c > 0.0 && (t - qi->t_last < s->t_c || t - qj->t_last < s->t_c);
-    if (tc)
-        rule = &s->rule_tc;
-    double beta, cos_gamma;
-    int branch = rg_rule_apply(rule, n, pi->v, pj->v, qi->w, qj->w, &beta, &cos_gamma);
-    if (tc)
-        s->tc_elastic++;
-    else if (branch == RG_BRANCH_SLIDING)
-        s->sliding++;
-    else if (branch == RG_BRANCH_STICKING)
-        s->sticking++;
-    else
-        s->floored++;
-    s->collisions++;
+    rg_sim_collide(s, n, t, pi->v, pj->v, qi->w, qj->w, &qi->t_last, &qj->t_last);
     pi->ncoll++;
     pj->ncoll++;
-    qi->t_last = t;
-    qj->t_last = t;
     qi->last_partner = j;
     qj->last_partner = i;
 

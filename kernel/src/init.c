@@ -1,6 +1,7 @@
 /*
  * init.c -- preparation as in the paper's section 3.2: spheres on a regular lattice, Maxwell-
- * Boltzmann velocities with zero total momentum rescaled to T_tr = 1 exactly, no rotation.
+ * Boltzmann velocities with zero total momentum rescaled to T_tr = 1 exactly (shared with the
+ * DSMC method), no rotation.
  * (Equilibration, which follows, is run by sim.c through the event loop.)
  */
 #include <math.h>
@@ -10,6 +11,40 @@
 #include <gsl/gsl_randist.h>
 
 #include "internal.h"
+
+/*
+ * Maxwell-Boltzmann velocities for n particles, particle i's at v[i * stride .. i * stride + 2]:
+ * three standard Gaussians each, the mean subtracted (zero total momentum) and all rescaled to
+ * T_tr = 1 exactly.  Shared by both methods.
+ */
+void rg_draw_velocities(gsl_rng *rng, double *v, size_t stride, uint32_t n)
+{
+    double mean[3] = {0.0, 0.0, 0.0};
+    for (uint32_t i = 0; i < n; i++) {
+        double *vi = v + (size_t)i * stride;
+        for (int d = 0; d < 3; d++) {
+            vi[d] = gsl_ran_gaussian(rng, 1.0);
+            mean[d] += vi[d];
+        }
+    }
+    double sum2 = 0.0;
+    for (int d = 0; d < 3; d++)
+        mean[d] /= (double)n;
+    for (uint32_t i = 0; i < n; i++) {
+        double *vi = v + (size_t)i * stride;
+        for (int d = 0; d < 3; d++) {
+            vi[d] -= mean[d];
+            sum2 += vi[d] * vi[d];
+        }
+    }
+    /* (3/2) T_tr = (1/N) sum (m/2) v^2  =>  T_tr = sum v^2 / (3 N) */
+    double scale = sqrt(3.0 * (double)n / sum2);
+    for (uint32_t i = 0; i < n; i++) {
+        double *vi = v + (size_t)i * stride;
+        for (int d = 0; d < 3; d++)
+            vi[d] *= scale;
+    }
+}
 
 /*
  * Place the N spheres on N sites, chosen uniformly at random, of the smallest simple-cubic lattice
@@ -33,7 +68,6 @@ int rg_init_state(rg_sim *s, gsl_rng *rng)
     /* n <= sites by construction of k, as gsl_ran_choose requires */
     gsl_ran_choose(rng, chosen, n, all, sites, sizeof *all);
 
-    double mean[3] = {0.0, 0.0, 0.0};
     for (uint32_t i = 0; i < n; i++) {
         rg_particle *p = &s->p[i];
         uint32_t site = chosen[i];
@@ -43,29 +77,12 @@ int rg_init_state(rg_sim *s, gsl_rng *rng)
         p->x[2] = ((double)iz + 0.5) * spacing;
         p->t = 0.0;
         p->ncoll = 0;
-        for (int d = 0; d < 3; d++) {
-            p->v[d] = gsl_ran_gaussian(rng, 1.0);
-            mean[d] += p->v[d];
-        }
         memset(s->pred[i].w, 0, sizeof s->pred[i].w);
         s->pred[i].t_last = -INFINITY;
     }
-    double sum2 = 0.0;
-    for (int d = 0; d < 3; d++)
-        mean[d] /= (double)n;
-    for (uint32_t i = 0; i < n; i++) {
-        for (int d = 0; d < 3; d++) {
-            s->p[i].v[d] -= mean[d];
-            sum2 += s->p[i].v[d] * s->p[i].v[d];
-        }
-    }
-    /* (3/2) T_tr = (1/N) sum (m/2) v^2  =>  T_tr = sum v^2 / (3 N) */
-    double scale = sqrt(3.0 * (double)n / sum2);
-    for (uint32_t i = 0; i < n; i++) {
-        for (int d = 0; d < 3; d++)
-            s->p[i].v[d] *= scale;
+    rg_draw_velocities(rng, s->p[0].v, sizeof s->p[0] / sizeof(double), n);
+    for (uint32_t i = 0; i < n; i++)
         rg_engine_file(s, i);
-    }
 out:
     free(all);
     free(chosen);

@@ -122,6 +122,35 @@ int rg_fail(rg_sim *sim, int code, const char *fmt, ...)
 #endif
     ;
 
+/*
+ * One collision of spheres i and j at time t, the same for both methods: the rule in force, or
+ * the t_c rule when either sphere's previous collision (*t_last_i, *t_last_j) is less than t_c
+ * ago; the collision is counted by its branch and both times of previous collision become t.
+ * n is the unit vector from j to i (rg_rule_apply).
+ */
+static inline void rg_sim_collide(rg_sim *s, const double n[3], double t, double vi[3],
+                                  double vj[3], double wi[3], double wj[3], double *t_last_i,
+                                  double *t_last_j)
+{
+    const rg_rule *rule = s->active;
+    int tc = s->t_c > 0.0 && (t - *t_last_i < s->t_c || t - *t_last_j < s->t_c);
+    if (tc)
+        rule = &s->rule_tc;
+    double beta, cos_gamma;
+    int branch = rg_rule_apply(rule, n, vi, vj, wi, wj, &beta, &cos_gamma);
+    if (tc)
+        s->tc_elastic++;
+    else if (branch == RG_BRANCH_SLIDING)
+        s->sliding++;
+    else if (branch == RG_BRANCH_STICKING)
+        s->sticking++;
+    else
+        s->floored++;
+    s->collisions++;
+    *t_last_i = t;
+    *t_last_j = t;
+}
+
 /* memory.c: a 64-byte aligned array, 2 MiB aligned on huge pages when it is that large; free() it */
 void *rg_alloc_array(size_t bytes);
 
@@ -143,6 +172,7 @@ size_t rg_cells_bytes(uint32_t m, uint32_t n); /* heads of m^3 cells, links of n
 
 /* init.c */
 int rg_init_state(rg_sim *sim, gsl_rng *rng);
+void rg_draw_velocities(gsl_rng *rng, double *v, size_t stride, uint32_t n);
 
 /* engine.c */
 void rg_engine_file(rg_sim *sim, uint32_t i);
