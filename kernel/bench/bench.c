@@ -2,7 +2,8 @@
  * bench.c -- the kernel benchmark behind `make bench`.  One JSON line per workload with the keys
  * workload, n_particles, volume_fraction, collisions, events, wall_s, collisions_per_s,
  * events_per_s, bytes_per_particle (plus seeds and setup_s).  Wall time is one core's, measured
- * around rg_run_until only: creation and equilibration are excluded (reported as setup_s).
+ * around rg_run_until only: creation and equilibration are excluded (reported as setup_s).  The
+ * dsmc workloads run the DSMC method, whose events are its candidate pairs.
  *
  * Usage: rg-bench [WORKLOAD ...]   (default: all workloads)
  */
@@ -22,16 +23,21 @@ typedef struct workload {
     double per_particle;     /* ... this many collisions per particle (tau = 0) */
     int seeds;
     double equilibration;
+    int method;
 } workload;
 
 static const workload WORKLOADS[] = {
-    {"paper", 3250, 0.101, 0.97, 0.092, 0.44, 1e5, 0.0, 4, 200.0},
-    {"smooth2916", 2916, 0.1, 0.9, 0.0, 0.5, 0.0, 300.0, 3, 200.0},
-    {"rough2916", 2916, 0.1, 0.9, INFINITY, 0.5, 0.0, 300.0, 3, 200.0},
+    {"paper", 3250, 0.101, 0.97, 0.092, 0.44, 1e5, 0.0, 4, 200.0, RG_METHOD_EDMD},
+    {"smooth2916", 2916, 0.1, 0.9, 0.0, 0.5, 0.0, 300.0, 3, 200.0, RG_METHOD_EDMD},
+    {"rough2916", 2916, 0.1, 0.9, INFINITY, 0.5, 0.0, 300.0, 3, 200.0, RG_METHOD_EDMD},
     /* large systems: 20 collisions per particle of equilibration keep setup short while
        mixing the initial lattice order over some 20 cells */
-    {"n1e5", 100000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0},
-    {"n1e6", 1000000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0},
+    {"n1e5", 100000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0, RG_METHOD_EDMD},
+    {"n1e6", 1000000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0, RG_METHOD_EDMD},
+    /* DSMC of the homogeneous Boltzmann-Enskog equation, soda-lime glass: accepted collisions
+       per second (events are candidates) */
+    {"dsmc1e4", 10000, 0.101, 0.97, 0.092, 0.44, 0.0, 400.0, 3, 0.0, RG_METHOD_DSMC},
+    {"dsmc1e6", 1000000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 0.0, RG_METHOD_DSMC},
 };
 
 static double now_s(void)
@@ -54,6 +60,7 @@ static int run(const workload *w)
         p.mu = w->mu;
         p.beta0 = w->beta0;
         p.equilibration = w->equilibration;
+        p.method = w->method;
         p.seed = (uint64_t)seed;
         rg_sim *sim = NULL;
         double t0 = now_s();

@@ -49,6 +49,20 @@ enum {
 /* How a collision that falls under the t_c rule is made elastic (see rg_params.t_c). */
 enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
 
+/*
+ * The simulation method (rg_params.method).
+ *   RG_METHOD_EDMD  event-driven molecular dynamics of N spheres in a periodic box (the default).
+ *   RG_METHOD_DSMC  direct simulation Monte Carlo of the homogeneous Boltzmann-Enskog equation:
+ *                   N particles carry velocities and angular velocities only, pairs collide at
+ *                   the Enskog rate (relative normal speed times g(a) of the volume fraction)
+ *                   with the same collision rule; no positions, no spatial correlations.  See
+ *                   docs/DSMC.md.
+ */
+enum { RG_METHOD_EDMD = 0, RG_METHOD_DSMC = 1 };
+
+/* Largest volume fraction of the DSMC method: pi/6, the largest the event-driven method allows. */
+#define RG_DSMC_PHI_MAX 0.52359877559829887
+
 /* Largest number of particles a handle accepts (indices are 32-bit). */
 #define RG_MAX_PARTICLES 268435456u
 
@@ -58,7 +72,8 @@ enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
  *   n_particles      N, number of spheres, [2, RG_MAX_PARTICLES]                     (3250)
  *   volume_fraction  phi = (pi/6) N / V, (0, phi_max(N)] where phi_max is the largest
  *                    value for which the initial simple-cubic lattice (the smallest with
- *                    >= N sites) keeps the spheres apart and the box edge is >= 3 a   (0.101)
+ *                    >= N sites) keeps the spheres apart and the box edge is >= 3 a;
+ *                    DSMC: (0, RG_DSMC_PHI_MAX], it enters only through g(a) and nu  (0.101)
  *   q                4 I/(m a^2), (0, 1]; 0.4 for homogeneous spheres                   (0.4)
  *   eps              normal restitution, [0, 1]                                          (0.97)
  *   mu               Coulomb friction coefficient, [0, inf]; INFINITY = constant beta0   (0.092)
@@ -71,9 +86,12 @@ enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
  *                    either partner's previous collision is less than t_c ago        (1e-5)
  *   tc_mode          RG_TC_SMOOTH (beta = -1) or RG_TC_ROUGH (beta = +1)          (SMOOTH)
  *   equilibration    collisions per particle of smooth elastic equilibration before
- *                    tau = 0, [0, 1e6]                                                   (200)
+ *                    tau = 0, [0, 1e6]; DSMC ignores it: its initial state, Maxwell velocities
+ *                    at T_tr = 1 exactly, is already the stationary state of smooth elastic
+ *                    collisions                                                          (200)
  *   seed             seed of the GSL mt19937 generator, [0, 2^32 - 1] (mt19937 takes 32 bits;
  *                    GSL replaces 0 by its default seed 4357)                              (1)
+ *   method           RG_METHOD_EDMD or RG_METHOD_DSMC                                   (EDMD)
  */
 typedef struct rg_params {
     uint32_t n_particles;
@@ -88,6 +106,7 @@ typedef struct rg_params {
     int tc_mode;
     double equilibration;
     uint64_t seed;
+    int method;
 } rg_params;
 
 /* Observables at the handle's current time.  Counters count collisions since tau = 0. */

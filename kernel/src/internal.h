@@ -12,6 +12,7 @@
 
 #include "roughgas.h"
 #include "collide.h"
+#include "dsmc.h"
 #include "queue.h"
 
 #define RG_MSG_LEN 256
@@ -111,6 +112,8 @@ struct rg_sim {
     double contact_g;
     double max_overlap;
     int prefetch;               /* fetch the data of events due soon (large N)           */
+    rg_dsmc *dsmc;              /* RG_METHOD_DSMC: its state (p, pred, cells, queue unused);
+                                   NULL for RG_METHOD_EDMD                                 */
 
     uint64_t collisions, events, sliding, sticking, floored, tc_elastic;
 };

@@ -22,6 +22,7 @@ void rg_params_default(rg_params *p)
     p->tc_mode = RG_TC_SMOOTH;
     p->equilibration = 200.0;
     p->seed = 1;
+    p->method = RG_METHOD_EDMD;
 }
 
 /* Carnahan-Starling pair correlation at contact, g(a) = (1 - phi/2)/(1 - phi)^3. */
@@ -107,12 +108,19 @@ int rg_params_check(const rg_params *p, char *msg, size_t len)
     if (p->n_particles < 2 || p->n_particles > RG_MAX_PARTICLES)
         return bad(msg, len, "n_particles: must be in [2, %u], got %u", RG_MAX_PARTICLES,
                    p->n_particles);
-    double phi_max = rg_phi_max(p->n_particles);
-    if (!(p->volume_fraction > 0.0 && p->volume_fraction <= phi_max))
+    if (p->method != RG_METHOD_EDMD && p->method != RG_METHOD_DSMC)
+        return bad(msg, len, "method: must be %d (edmd) or %d (dsmc), got %d", RG_METHOD_EDMD,
+                   RG_METHOD_DSMC, p->method);
+    if (p->method == RG_METHOD_DSMC) {
+        if (!(p->volume_fraction > 0.0 && p->volume_fraction <= RG_DSMC_PHI_MAX))
+            return bad(msg, len, "volume_fraction: must be in (0, %.6g] for the DSMC method, got %g",
+                       RG_DSMC_PHI_MAX, p->volume_fraction);
+    } else if (!(p->volume_fraction > 0.0 && p->volume_fraction <= rg_phi_max(p->n_particles))) {
         return bad(msg, len,
                    "volume_fraction: must be in (0, %.6g] for n_particles = %u (the initial "
                    "lattice must keep the spheres apart and the box edge must be >= 3 a), got %g",
-                   phi_max, p->n_particles, p->volume_fraction);
+                   rg_phi_max(p->n_particles), p->n_particles, p->volume_fraction);
+    }
     int rc = rg_check_rule_params(p, msg, len);
     if (rc != RG_OK)
         return rc;

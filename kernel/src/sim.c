@@ -46,45 +46,72 @@ void rg_free(rg_sim *sim)
         return;
     free(sim->p);
     free(sim->pred);
+    rg_dsmc_free(sim->dsmc);
     rg_cells_free(&sim->cells);
     rg_queue_free(&sim->queue);
     free(sim);
 }
 
+/*
+ * Where the velocities and angular velocities live: particle i's at v[i * stride] and
+ * w[i * stride] (both methods keep them in 64-byte records).
+ */
+static size_t vectors(const rg_sim *s, const double **v, const double **w)
+{
+    if (s->dsmc != NULL) {
+        *v = s->dsmc->p[0].v;
+        *w = s->dsmc->p[0].w;
+        return sizeof(rg_dsmc_particle) / sizeof(double);
+    }
+    *v = s->p[0].v;
+    *w = s->pred[0].w;
+    return sizeof(rg_particle) / sizeof(double); /* == sizeof(rg_prediction) / sizeof(double) */
+}
+
+/* sum over particles of |x_i|^2, particle i's vector at x[i * stride] */
+static double sum_squares(const double *x, size_t stride, uint32_t n)
+{
+    double sum = 0.0;
+    for (uint32_t i = 0; i < n; i++, x += stride)
+        sum += x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+    return sum;
+}
+
 /* Translational temperature T_tr = sum m v^2 / (3 N) (m = 1). */
 static double translational(const rg_sim *s)
 {
-    double sum = 0.0;
-    for (uint32_t i = 0; i < s->n; i++)
-        sum += s->p[i].v[0] * s->p[i].v[0] + s->p[i].v[1] * s->p[i].v[1] +
-               s->p[i].v[2] * s->p[i].v[2];
-    return sum / (3.0 * (double)s->n);
+    const double *v, *w;
+    size_t stride = vectors(s, &v, &w);
+    return sum_squares(v, stride, s->n) / (3.0 * (double)s->n);
 }
 
 /* Rotational temperature T_rot = sum I w^2 / (3 N), I = q m a^2 / 4. */
 static double rotational(const rg_sim *s)
 {
-    double sum = 0.0;
-    for (uint32_t i = 0; i < s->n; i++) {
-        const double *w = s->pred[i].w;
-        sum += w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
-    }
-    return 0.25 * s->params.q * sum / (3.0 * (double)s->n);
+    const double *v, *w;
+    size_t stride = vectors(s, &v, &w);
+    return 0.25 * s->params.q * sum_squares(w, stride, s->n) / (3.0 * (double)s->n);
 }
 
 /* Heap memory a handle of n particles on an m^3 cell grid holds (rg_get_info's bytes). */
-static size_t handle_bytes(uint32_t n, uint32_t m)
+static size_t handle_bytes(int method, uint32_t n, uint32_t m)
 {
+    if (method == RG_METHOD_DSMC)
+        return sizeof(rg_sim) + rg_dsmc_bytes(n);
     return sizeof(rg_sim) + (size_t)n * (sizeof(rg_particle) + sizeof(rg_prediction)) +
            rg_cells_bytes(m, n) + rg_queue_bytes(n);
 }
 
 /* Heap memory creating that handle takes: the handle plus the preparation's lattice indices. */
-static double bytes_needed(uint32_t n, double phi)
+static double bytes_needed(const rg_params *p)
 {
-    uint32_t m = rg_cells_per_edge(n, rg_box_length(n, phi));
+    uint32_t n = p->n_particles;
+    if (p->method == RG_METHOD_DSMC)
+        return (double)handle_bytes(p->method, n, 0);
+    uint32_t m = rg_cells_per_edge(n, rg_box_length(n, p->volume_fraction));
     double k = (double)rg_lattice_side(n);
-    return (double)handle_bytes(n, m) + (k * k * k + (double)n) * (double)sizeof(uint32_t);
+    return (double)handle_bytes(p->method, n, m) +
+           (k * k * k + (double)n) * (double)sizeof(uint32_t);
 }
 
 /*
@@ -97,7 +124,7 @@ static int check_memory(rg_sim *s, const rg_params *p)
     if (pages <= 0 || page <= 0)
         return RG_OK;
     double physical = (double)pages * (double)page;
-    double need = bytes_needed(p->n_particles, p->volume_fraction);
+    double need = bytes_needed(p);
     if (need <= 0.9 * physical)
         return RG_OK;
     double n_max = floor(0.9 * physical / (need / (double)p->n_particles));
@@ -109,6 +136,8 @@ static int check_memory(rg_sim *s, const rg_params *p)
 
 static int allocate(rg_sim *s)
 {
+    if (s->params.method == RG_METHOD_DSMC)
+        return rg_dsmc_create(s);
     const size_t n = s->n;
     /* both per-particle records are one cache line each, so align them to one */
     s->p = rg_alloc_array(n * sizeof *s->p);
@@ -152,7 +181,7 @@ int rg_create(rg_sim **out, const rg_params *params)
     rc = allocate(s);
     if (rc != RG_OK) {
         rc = rg_fail(s, rc, "n_particles: no memory for %u particles (%.3g GiB)", s->n,
-                     bytes_needed(s->n, params->volume_fraction) / 1073741824.0);
+                     bytes_needed(params) / 1073741824.0);
         goto out;
     }
     rng.state = malloc(gsl_rng_mt19937->size);
@@ -171,20 +200,25 @@ int rg_create(rg_sim **out, const rg_params *params)
     double number_density = 6.0 * p->volume_fraction / RG_PI;
     s->nu = 16.0 / 3.0 * sqrt(RG_PI) * number_density * s->contact_g;
 
-    rc = rg_init_state(s, &rng);
-    if (rc != RG_OK)
-        goto out;
-
-    /* equilibration: smooth elastic spheres (eps = 1, beta = -1), no t_c rule */
-    s->active = &s->rule_elastic;
-    s->t_c = 0.0;
-    rg_engine_start(s);
-    uint64_t equil = (uint64_t)ceil(p->equilibration * (double)s->n / 2.0);
-    if (equil > 0) {
-        int partial;
-        rc = rg_engine_run(s, INFINITY, equil, &partial);
+    if (s->dsmc != NULL) {
+        /* Maxwell velocities at T_tr = 1, R = 0: the stationary state of the smooth elastic
+           equilibration already, so there is nothing to equilibrate (docs/DSMC.md) */
+        rg_dsmc_init_state(s, &rng);
+    } else {
+        rc = rg_init_state(s, &rng);
         if (rc != RG_OK)
             goto out;
+        /* equilibration: smooth elastic spheres (eps = 1, beta = -1), no t_c rule */
+        s->active = &s->rule_elastic;
+        s->t_c = 0.0;
+        rg_engine_start(s);
+        uint64_t equil = (uint64_t)ceil(p->equilibration * (double)s->n / 2.0);
+        if (equil > 0) {
+            int partial;
+            rc = rg_engine_run(s, INFINITY, equil, &partial);
+            if (rc != RG_OK)
+                goto out;
+        }
     }
 
     /* switch the requested parameters on and start the clock at tau = 0 */
@@ -195,6 +229,8 @@ int rg_create(rg_sim **out, const rg_params *params)
     s->tau_per_t = s->nu * sqrt(s->t_tr0);
     s->t_c = p->t_c / s->tau_per_t;
     s->collisions = s->events = s->sliding = s->sticking = s->floored = s->tc_elastic = 0;
+    if (s->dsmc != NULL)
+        rg_dsmc_start(s);
     s->status = RG_OK;
     s->msg[0] = '\0';
 out:
@@ -218,7 +254,8 @@ int rg_run_until(rg_sim *s, double tau, uint64_t max_collisions)
     if (t_stop < s->now) /* tau == now_tau up to the rounding of the conversion */
         t_stop = s->now;
     int partial;
-    int rc = rg_engine_run(s, t_stop, max_collisions, &partial);
+    int rc = s->dsmc != NULL ? rg_dsmc_run(s, t_stop, max_collisions, &partial)
+                             : rg_engine_run(s, t_stop, max_collisions, &partial);
     if (rc != RG_OK)
         return rc;
     /* the clock reads the tau asked for, not its round trip through simulation time, so that
@@ -255,11 +292,12 @@ int rg_get_info(const rg_sim *s, rg_info *out)
     if (s->status != RG_OK)
         return RG_ERR_STATE;
     out->n_particles = s->n;
-    out->box_length = s->cells.box;
+    out->box_length = s->dsmc != NULL ? rg_box_length(s->n, s->params.volume_fraction)
+                                      : s->cells.box;
     out->nu = s->nu;
     out->contact_g = s->contact_g;
     out->cells_per_edge = s->cells.m;
-    out->bytes = handle_bytes(s->n, s->cells.m);
+    out->bytes = handle_bytes(s->params.method, s->n, s->cells.m);
     return RG_OK;
 }
 
@@ -270,23 +308,29 @@ int rg_get_state(const rg_sim *s, double *positions, double *velocities, double 
         return RG_ERR_ARG;
     if (s->status != RG_OK)
         return RG_ERR_STATE;
+    if (positions != NULL && s->dsmc != NULL)
+        /* the detail text is the one field of a handle that a const call may write */
+        return rg_fail((rg_sim *)s, RG_ERR_ARG,
+                       "positions: the DSMC method has no positions; pass NULL");
     if (len < 3 * (size_t)s->n)
         return RG_ERR_BUFFER;
     const double box = s->cells.box;
-    for (uint32_t i = 0; i < s->n; i++) {
-        const rg_particle *p = &s->p[i];
+    const double *v, *w;
+    size_t stride = vectors(s, &v, &w);
+    for (uint32_t i = 0; i < s->n; i++, v += stride, w += stride) {
         for (int d = 0; d < 3; d++) {
             size_t k = 3 * (size_t)i + (size_t)d;
             if (positions != NULL) {
+                const rg_particle *p = &s->p[i];
                 double x = fmod(p->x[d] + p->v[d] * (s->now - p->t), box);
                 if (x < 0.0)
                     x += box;
                 positions[k] = x < box ? x : 0.0;
             }
             if (velocities != NULL)
-                velocities[k] = p->v[d];
+                velocities[k] = v[d];
             if (angular != NULL)
-                angular[k] = s->pred[i].w[d];
+                angular[k] = w[d];
         }
     }
     return RG_OK;
