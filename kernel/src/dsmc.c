@@ -170,13 +170,17 @@ void rg_dsmc_start(rg_sim *s)
 }
 
 /*
- * Draw candidates until one is accepted and file it as the pending collision with its time.
- * Returns 0 (nothing filed) when the candidate rate is 0: every particle is at rest.
+ * Draw candidates until one is accepted and file it as the pending collision with its time:
+ * returns 1.  Returns 0 (nothing filed) when the candidate rate is 0 (every particle at rest),
+ * and -1 when the event count reaches event_target first; the chain goes on at the next call.
  */
-static int draw_collision(rg_sim *s, rg_dsmc *d)
+static int draw_collision(rg_sim *s, rg_dsmc *d, uint64_t event_target)
 {
     if (!(d->lambda > 0.0))
         return 0;
+    if (s->events >= event_target)
+        return -1;
+    const uint64_t allowed = event_target - s->events;
     const rg_dsmc_particle *P = d->p;
     const uint32_t n = s->n;
     const double gmaj2 = d->gmaj2;
@@ -184,7 +188,8 @@ static int draw_collision(rg_sim *s, rg_dsmc *d)
     double prod = d->chain_prod, flushed = d->chain_log;
     uint32_t pos = d->ahead_pos, i, j;
     uint64_t candidates = 0;
-    for (;;) {
+    int accepted = 0;
+    while (candidates < allowed) {
         /* the candidate drawn RG_DSMC_AHEAD candidates ago; its records are in cache by now */
         i = d->ahead_i[pos];
         j = d->ahead_j[pos];
@@ -204,12 +209,19 @@ static int draw_collision(rg_sim *s, rg_dsmc *d)
         double gx = vi[0] - vj[0], gy = vi[1] - vj[1], gz = vi[2] - vj[2];
         double g2 = gx * gx + gy * gy + gz * gz;
         double u = xo_uniform(&x);
-        if (u * u * gmaj2 < g2) /* accept with probability |g| / g_major */
+        if (u * u * gmaj2 < g2) { /* accept with probability |g| / g_major */
+            accepted = 1;
             break;
+        }
     }
     xo_store(&x, d->rng);
     d->ahead_pos = pos;
     s->events += candidates;
+    if (!accepted) {
+        d->chain_prod = prod;
+        d->chain_log = flushed;
+        return -1;
+    }
     d->t_pending = d->t_base + (flushed - log(prod)) / d->lambda;
     d->pend_i = i;
     d->pend_j = j;
@@ -274,23 +286,32 @@ static void apply_collision(rg_sim *s, rg_dsmc *d)
         refresh_bound(d, s->n);
 }
 
-int rg_dsmc_run(rg_sim *s, double t_stop, uint64_t max_collisions, int *partial)
+int rg_dsmc_run(rg_sim *s, double t_stop, uint64_t max_events, uint64_t max_collisions,
+                int *stop)
 {
     rg_dsmc *d = s->dsmc;
-    uint64_t target = max_collisions > 0 ? s->collisions + max_collisions : UINT64_MAX;
-    *partial = 0;
+    const uint64_t collision_target = rg_budget_target(s->collisions, max_collisions);
+    const uint64_t event_target = rg_budget_target(s->events, max_events);
+    *stop = RG_STOP_TARGET;
     for (;;) {
-        if (!d->pending && !draw_collision(s, d))
-            break;
+        if (!d->pending) {
+            int drawn = draw_collision(s, d, event_target);
+            if (drawn == 0)
+                break;
+            if (drawn < 0) {
+                *stop = RG_STOP_EVENTS;
+                break;
+            }
+        }
         if (!(d->t_pending <= t_stop))
             break;
-        if (s->collisions >= target) {
-            *partial = 1;
+        if (s->collisions >= collision_target) {
+            *stop = RG_STOP_COLLISIONS;
             break;
         }
         apply_collision(s, d);
     }
-    if (!*partial && isfinite(t_stop))
+    if (*stop == RG_STOP_TARGET && isfinite(t_stop))
         s->now = t_stop;
     return RG_OK;
 }

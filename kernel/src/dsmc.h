@@ -65,9 +65,11 @@ void rg_dsmc_free(rg_dsmc *d);
 void rg_dsmc_start(struct rg_sim *sim);
 
 /*
- * Apply every collision at or before t_stop (simulation time), or stop before the collision that
- * would exceed max_collisions (0 = no budget) with *partial set.  Same contract as rg_engine_run.
+ * Apply every collision at or before t_stop (simulation time), or stop before the candidate or
+ * the collision that would exceed max_events or max_collisions (0 = no limit).  Same contract as
+ * rg_engine_run; the events are the candidate pairs.
  */
-int rg_dsmc_run(struct rg_sim *sim, double t_stop, uint64_t max_collisions, int *partial);
+int rg_dsmc_run(struct rg_sim *sim, double t_stop, uint64_t max_events, uint64_t max_collisions,
+                int *stop);
 
 #endif /* RG_DSMC_H */

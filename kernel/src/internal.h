@@ -88,6 +88,8 @@ static inline uint32_t rg_cell_index(uint32_t m, const uint32_t c[3])
 
 struct rg_sim {
     int status;                 /* RG_OK, or the error of a failed creation              */
+    int equilibrating;          /* 1 from rg_create until rg_equilibrate has finished    */
+    uint64_t equilibration_collisions; /* the collisions equilibration makes            */
     char msg[RG_MSG_LEN];       /* detail text of the last error                         */
     rg_params params;
     uint32_t n;
@@ -154,6 +156,12 @@ static inline void rg_sim_collide(rg_sim *s, const double n[3], double t, double
     *t_last_j = t;
 }
 
+/* count + budget, saturated; a budget of 0 is no limit */
+static inline uint64_t rg_budget_target(uint64_t count, uint64_t budget)
+{
+    return budget == 0 || budget > UINT64_MAX - count ? UINT64_MAX : count + budget;
+}
+
 /* memory.c: a 64-byte aligned array, 2 MiB aligned on huge pages when it is that large; free() it */
 void *rg_alloc_array(size_t bytes);
 
@@ -180,6 +188,7 @@ void rg_draw_velocities(gsl_rng *rng, double *v, size_t stride, uint32_t n);
 /* engine.c */
 void rg_engine_file(rg_sim *sim, uint32_t i);
 void rg_engine_start(rg_sim *sim);
-int rg_engine_run(rg_sim *sim, double t_stop, uint64_t max_collisions, int *partial);
+int rg_engine_run(rg_sim *sim, double t_stop, uint64_t max_events, uint64_t max_collisions,
+                  int *stop);
 
 #endif /* RG_INTERNAL_H */

@@ -23,12 +23,15 @@ static rg_params dsmc_params(uint32_t n, uint64_t seed)
     return p;
 }
 
+/* A created and equilibrated simulation, or NULL. */
 static rg_sim *make(const rg_params *p)
 {
     rg_sim *s = NULL;
     int rc = rg_create(&s, p);
+    if (rc == RG_OK)
+        rc = rg_equilibrate(s, NULL);
     if (rc != RG_OK) {
-        fprintf(stderr, "  rg_create: %s: %s\n", rg_strerror(rc), rg_errmsg(s));
+        fprintf(stderr, "  rg_create, rg_equilibrate: %s: %s\n", rg_strerror(rc), rg_errmsg(s));
         rg_free(s);
         return NULL;
     }
@@ -44,7 +47,7 @@ typedef struct state {
 static state grab(const rg_sim *s)
 {
     rg_info info;
-    rg_get_info(s, &info);
+    CHECK(rg_get_info(s, &info) == RG_OK);
     state st;
     st.len = 3 * (size_t)info.n_particles;
     st.v = malloc(st.len * sizeof(double));
@@ -95,11 +98,13 @@ static void test_params_and_api(void)
     p.volume_fraction = 0.0;
     CHECK(rg_params_check(&p, msg, sizeof msg) == RG_ERR_PARAM);
 
+    /* rg_equilibrate has nothing to do: it starts the clock at once, using no event */
     p = dsmc_params(1000, 3);
-    rg_sim *s = make(&p);
-    CHECK(s != NULL);
-    if (s == NULL)
-        return;
+    rg_sim *s = NULL;
+    CHECK(rg_create(&s, &p) == RG_OK);
+    rg_budget none = {.max_events = 1};
+    CHECK(rg_equilibrate(s, &none) == RG_OK);
+    CHECK(none.events == 0 && none.collisions == 0 && none.stop == RG_STOP_TARGET);
     rg_info info;
     CHECK(rg_get_info(s, &info) == RG_OK);
     double g = (1.0 - 0.101 / 2.0) / pow(1.0 - 0.101, 3.0);
@@ -116,12 +121,12 @@ static void test_params_and_api(void)
     CHECK(rg_observe(s, &o) == RG_OK);
     CHECK(o.tau == 0.0 && o.collisions == 0 && o.events == 0 && o.R == 0.0);
     CHECK_CLOSE(o.T, 1.0, 1e-14); /* Maxwell velocities rescaled to T_tr = 1 */
-    CHECK(rg_run_until(s, 10.0, 0) == RG_OK);
+    CHECK(rg_run_until(s, 10.0, NULL) == RG_OK);
     CHECK(rg_observe(s, &o) == RG_OK);
     CHECK(o.tau == 10.0 && o.collisions > 0 && o.events >= o.collisions);
     CHECK(o.max_overlap == 0.0);
     CHECK(o.sliding + o.sticking + o.floored + o.tc_elastic == o.collisions);
-    CHECK(rg_run_until(s, 5.0, 0) == RG_ERR_ARG);
+    CHECK(rg_run_until(s, 5.0, NULL) == RG_ERR_ARG);
     rg_free(s);
 
     /* equilibration is ignored: Maxwell velocities are already the elastic stationary state */
@@ -132,7 +137,7 @@ static void test_params_and_api(void)
     rg_sim *a = make(&q), *b = make(&r);
     CHECK(a != NULL && b != NULL);
     if (a != NULL && b != NULL) {
-        CHECK(rg_run_until(a, 20.0, 0) == RG_OK && rg_run_until(b, 20.0, 0) == RG_OK);
+        CHECK(rg_run_until(a, 20.0, NULL) == RG_OK && rg_run_until(b, 20.0, NULL) == RG_OK);
         CHECK(same_state(a, b));
     }
     rg_free(a);
@@ -170,9 +175,9 @@ static void conservation_case(double mu, double beta0, uint64_t collisions)
     state a = grab(s);
     double e0, p0;
     energy_momentum(&a, p.q, &e0, &p0);
-    CHECK(rg_run_until(s, 1e300, collisions) == RG_PARTIAL);
+    CHECK(rg_run_until(s, 1e300, &(rg_budget){.max_collisions = collisions}) == RG_PARTIAL);
     rg_observables o;
-    rg_observe(s, &o);
+    CHECK(rg_observe(s, &o) == RG_OK);
     CHECK(o.collisions == collisions);
     state b = grab(s);
     double e1, p1;
@@ -220,9 +225,9 @@ static void test_enskog_frequency(void)
         CHECK(s != NULL);
         if (s == NULL)
             return;
-        CHECK(rg_run_until(s, tau, 0) == RG_OK);
+        CHECK(rg_run_until(s, tau, NULL) == RG_OK);
         rg_observables o;
-        rg_observe(s, &o);
+        CHECK(rg_observe(s, &o) == RG_OK);
         double rate = o.collisions_per_particle / o.tau;
         printf("  Enskog: phi %.3f  %.5f collisions per particle per tau (theory 0.75), "
                "%llu collisions\n", phis[k], rate, (unsigned long long)o.collisions);
@@ -298,7 +303,7 @@ static void haff_case(double e, double haff_tolerance, uint32_t n, double per_pa
             uint64_t budget = (uint64_t)((double)n / 2.0); /* one collision per particle */
             if (c == 10.0)
                 budget *= 10;
-            CHECK(rg_run_until(s, 1e300, budget) == RG_PARTIAL);
+            CHECK(rg_run_until(s, 1e300, &(rg_budget){.max_collisions = budget}) == RG_PARTIAL);
             state st = grab(s);
             double k = kurtosis(&st);
             drop(&st);
@@ -306,7 +311,7 @@ static void haff_case(double e, double haff_tolerance, uint32_t n, double per_pa
             sum2 += k * k;
             count++;
             rg_observables o;
-            rg_observe(s, &o);
+            CHECK(rg_observe(s, &o) == RG_OK);
             double haff = pow(1.0 + (1.0 - e * e) * (1.0 + 3.0 * a2 / 16.0) * o.tau / 8.0, -2.0);
             worst_haff = fmax(worst_haff, fabs(o.T / haff - 1.0));
             CHECK(o.R == 0.0);
@@ -369,9 +374,9 @@ static void test_constant_beta_ratio(void)
             if (s == NULL)
                 return;
             for (double e = 3.0; e <= 4.0 + 1e-9; e += 0.125) {
-                CHECK(rg_run_until(s, pow(10.0, e), 0) == RG_OK);
+                CHECK(rg_run_until(s, pow(10.0, e), NULL) == RG_OK);
                 rg_observables o;
-                rg_observe(s, &o);
+                CHECK(rg_observe(s, &o) == RG_OK);
                 sum += o.R / o.T;
                 count++;
                 CHECK(o.sticking == o.collisions - o.tc_elastic);
@@ -409,9 +414,9 @@ static band run_band(int method, uint32_t n, int seeds)
         if (s == NULL)
             break;
         for (int k = 0; k < 5; k++) {
-            CHECK(rg_run_until(s, AGREE_TAUS[k], 0) == RG_OK);
+            CHECK(rg_run_until(s, AGREE_TAUS[k], NULL) == RG_OK);
             rg_observables o;
-            rg_observe(s, &o);
+            CHECK(rg_observe(s, &o) == RG_OK);
             sT[k] += o.T;
             sT2[k] += o.T * o.T;
             sR[k] += o.R;
@@ -482,16 +487,16 @@ static void test_majorant_deep_cooling(void)
         return;
     int valid = 1;
     for (int k = 0; k < 3000; k++) {
-        CHECK(rg_run_until(s, 1e300, 1) == RG_PARTIAL);
+        CHECK(rg_run_until(s, 1e300, &(rg_budget){.max_collisions = 1}) == RG_PARTIAL);
         valid &= s->dsmc->smax2 >= max_speed2(s);
     }
     CHECK(valid);
     double first = 0.0, lowest = 1.0, T = 1.0;
     for (double tau = 10.0; tau <= 1e6; tau *= 10.0) {
         rg_observables o0, o1;
-        rg_observe(s, &o0);
-        CHECK(rg_run_until(s, tau, 0) == RG_OK);
-        rg_observe(s, &o1);
+        CHECK(rg_observe(s, &o0) == RG_OK);
+        CHECK(rg_run_until(s, tau, NULL) == RG_OK);
+        CHECK(rg_observe(s, &o1) == RG_OK);
         double ratio = (double)(o1.collisions - o0.collisions) / (double)(o1.events - o0.events);
         first = first > 0.0 ? first : ratio;
         lowest = fmin(lowest, ratio);
@@ -508,8 +513,9 @@ static void test_majorant_deep_cooling(void)
 
 /*
  * Determinism and chunking: the same parameters and seed give bit-identical states; running to
- * tau1 and then tau2, or in collision-budget chunks, gives exactly the state of running straight
- * to tau2, with the same counters.  Another seed gives another state.
+ * tau1 and then tau2, or in chunks of 97 collisions, or of 1000 events (candidates: a chunk may
+ * end between the candidates of one collision), gives exactly the state of running straight to
+ * tau2, with the same counters.  Another seed gives another state.
  */
 static void test_determinism_and_chunking(void)
 {
@@ -519,26 +525,36 @@ static void test_determinism_and_chunking(void)
     p.beta0 = 0.4;
     p.t_c = 1e-3;
     const double tau2 = 50.0;
-    rg_sim *a = make(&p), *b = make(&p), *c = make(&p);
-    CHECK(a != NULL && b != NULL && c != NULL);
-    if (a == NULL || b == NULL || c == NULL)
+    rg_sim *a = make(&p), *b = make(&p), *c = make(&p), *e = make(&p);
+    CHECK(a != NULL && b != NULL && c != NULL && e != NULL);
+    if (a == NULL || b == NULL || c == NULL || e == NULL)
         goto out;
-    CHECK(rg_run_until(a, tau2, 0) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, 0) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, 0) == RG_OK); /* again at the same tau: no-op */
-    CHECK(rg_run_until(b, 20.0, 0) == RG_OK);
-    CHECK(rg_run_until(b, tau2, 0) == RG_OK);
+    CHECK(rg_run_until(a, tau2, NULL) == RG_OK);
+    CHECK(rg_run_until(b, 3.7, NULL) == RG_OK);
+    CHECK(rg_run_until(b, 3.7, NULL) == RG_OK); /* again at the same tau: no-op */
+    CHECK(rg_run_until(b, 20.0, NULL) == RG_OK);
+    CHECK(rg_run_until(b, tau2, NULL) == RG_OK);
     int rc, chunks = 0;
-    while ((rc = rg_run_until(c, tau2, 97)) == RG_PARTIAL)
+    rg_budget chunk = {.max_collisions = 97};
+    while ((rc = rg_run_until(c, tau2, &chunk)) == RG_PARTIAL)
         chunks++;
     CHECK(rc == RG_OK);
     CHECK(chunks > 3);
+    rg_budget events = {.max_events = 1000};
+    int event_chunks = 0, inside = 0;
+    while ((rc = rg_run_until(e, tau2, &events)) == RG_PARTIAL) {
+        CHECK(events.events == 1000 && events.stop == RG_STOP_EVENTS);
+        inside |= e->dsmc->chain_prod < 1.0; /* stopped between the candidates of a collision */
+        event_chunks++;
+    }
+    CHECK(rc == RG_OK && event_chunks > 3 && inside);
     CHECK(same_state(a, b));
     CHECK(same_state(a, c));
-    rg_observables oa, ob, oc;
-    rg_observe(a, &oa);
-    rg_observe(b, &ob);
-    rg_observe(c, &oc);
+    CHECK(same_state(a, e));
+    rg_observables oa, ob, oc, oe;
+    CHECK(rg_observe(a, &oa) == RG_OK && rg_observe(b, &ob) == RG_OK);
+    CHECK(rg_observe(c, &oc) == RG_OK && rg_observe(e, &oe) == RG_OK);
+    CHECK(oe.collisions == oa.collisions && oe.events == oa.events && oe.tau == oa.tau);
     CHECK(oa.collisions == ob.collisions && oa.events == ob.events && oa.T == ob.T &&
           oa.R == ob.R && oa.tau == ob.tau);
     CHECK(oa.collisions == oc.collisions && oa.events == oc.events && oa.tc_elastic == oc.tc_elastic);
@@ -548,9 +564,8 @@ static void test_determinism_and_chunking(void)
     rg_sim *d = make(&p);
     CHECK(d != NULL);
     if (d != NULL) {
-        rg_run_until(d, tau2, 0);
         rg_observables od;
-        rg_observe(d, &od);
+        CHECK(rg_run_until(d, tau2, NULL) == RG_OK && rg_observe(d, &od) == RG_OK);
         CHECK(od.T != oa.T);
         rg_free(d);
     }
@@ -558,6 +573,7 @@ out:
     rg_free(a);
     rg_free(b);
     rg_free(c);
+    rg_free(e);
 }
 
 /*
@@ -580,11 +596,11 @@ static void test_tc_rule(void)
         if (s == NULL)
             return;
         rg_observables o0, o;
-        CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
-        rg_observe(s, &o0);
+        CHECK(rg_run_until(s, 20.0, NULL) == RG_OK);
+        CHECK(rg_observe(s, &o0) == RG_OK);
         CHECK(o0.collisions - o0.tc_elastic <= 150 && o0.tc_elastic > 0);
-        CHECK(rg_run_until(s, 40.0, 0) == RG_OK);
-        rg_observe(s, &o);
+        CHECK(rg_run_until(s, 40.0, NULL) == RG_OK);
+        CHECK(rg_observe(s, &o) == RG_OK);
         /* every particle has collided by tau = 20: from there on every collision is elastic */
         CHECK(o.collisions - o.tc_elastic == o0.collisions - o0.tc_elastic);
         CHECK_CLOSE(o.T + o.R, o0.T + o0.R, 1e-10);
@@ -595,9 +611,9 @@ static void test_tc_rule(void)
     rg_sim *s = make(&p);
     CHECK(s != NULL);
     if (s != NULL) {
-        CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
+        CHECK(rg_run_until(s, 20.0, NULL) == RG_OK);
         rg_observables o;
-        rg_observe(s, &o);
+        CHECK(rg_observe(s, &o) == RG_OK);
         CHECK(o.tc_elastic == 0 && o.collisions > 0);
         rg_free(s);
     }
@@ -616,7 +632,9 @@ static void *run_job(void *arg)
     rg_sim *s = NULL;
     j->rc = rg_create(&s, &j->p);
     if (j->rc == RG_OK)
-        j->rc = rg_run_until(s, 30.0, 0);
+        j->rc = rg_equilibrate(s, NULL);
+    if (j->rc == RG_OK)
+        j->rc = rg_run_until(s, 30.0, NULL);
     rg_observables o;
     if (j->rc == RG_OK && rg_observe(s, &o) == RG_OK) {
         j->T = o.T;
