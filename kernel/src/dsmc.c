@@ -30,12 +30,6 @@
 
 #include "internal.h"
 
-#if defined(__GNUC__)
-#define RG_DSMC_PREFETCH(addr) __builtin_prefetch(addr)
-#else
-#define RG_DSMC_PREFETCH(addr) __builtin_prefetch(addr)
-#endif
-
 /*
  * xoshiro256+ (Blackman and Vigna, ACM TOMS 47, 36, 2021): four 64-bit words of state, seeded
  * from the handle's GSL mt19937 stream.  Inline in the hot loop, where a call through GSL's
@@ -194,10 +188,10 @@ static int draw_collision(rg_sim *s, rg_dsmc *d, uint64_t event_target)
         i = d->ahead_i[pos];
         j = d->ahead_j[pos];
         draw_pair(&x, n, &d->ahead_i[pos], &d->ahead_j[pos]);
-        RG_DSMC_PREFETCH(&P[d->ahead_i[pos]]);
-        RG_DSMC_PREFETCH(&P[d->ahead_i[pos]].t_last);
-        RG_DSMC_PREFETCH(&P[d->ahead_j[pos]]);
-        RG_DSMC_PREFETCH(&P[d->ahead_j[pos]].t_last);
+        RG_PREFETCH(&P[d->ahead_i[pos]]);
+        RG_PREFETCH(&P[d->ahead_i[pos]].t_last);
+        RG_PREFETCH(&P[d->ahead_j[pos]]);
+        RG_PREFETCH(&P[d->ahead_j[pos]].t_last);
         pos = (pos + 1) % RG_DSMC_AHEAD;
         candidates++;
         prod *= xo_uniform_pos(&x);

@@ -12,14 +12,17 @@
 
 /*
  * One particle: velocity, angular velocity and the time of its previous collision (the t_c
- * rule).  No position: the gas is homogeneous.  Padded to one 64-byte cache line, so that a
- * collision touches exactly two lines.
+ * rule).  No position: the gas is homogeneous.  56 bytes, unpadded: padding to a 64-byte line
+ * measured no faster (the candidates' prefetches fetch both lines a record may straddle) and
+ * would cost 14 % more memory.
  */
 typedef struct rg_dsmc_particle {
     double v[3];
     double w[3];
     double t_last;
 } rg_dsmc_particle;
+
+_Static_assert(sizeof(rg_dsmc_particle) == 56, "a DSMC particle is seven doubles");
 
 /* Candidate pairs are drawn this many candidates ahead, so that their records can be fetched. */
 #define RG_DSMC_AHEAD 8u

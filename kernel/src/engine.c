@@ -372,12 +372,6 @@ void rg_engine_file(rg_sim *s, uint32_t i)
     rg_cells_insert(&s->cells, i, idx);
 }
 
-#if defined(__GNUC__)
-#define RG_PREFETCH(addr) __builtin_prefetch(addr)
-#else
-#define RG_PREFETCH(addr) ((void)(addr))
-#endif
-
 /*
  * At large N every event's particles, partners and cells are cache misses, and the event loop is
  * one chain of dependent steps.  The queue knows which particles are due soon, so their data are

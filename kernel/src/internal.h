@@ -156,6 +156,13 @@ static inline void rg_sim_collide(rg_sim *s, const double n[3], double t, double
     *t_last_j = t;
 }
 
+/* Fetch the cache line at addr ahead of its use (a hint: no effect on results). */
+#if defined(__GNUC__)
+#define RG_PREFETCH(addr) __builtin_prefetch(addr)
+#else
+#define RG_PREFETCH(addr) ((void)(addr))
+#endif
+
 /* count + budget, saturated; a budget of 0 is no limit */
 static inline uint64_t rg_budget_target(uint64_t count, uint64_t budget)
 {
