@@ -95,7 +95,7 @@ $(BUILD)/libroughgas.a: $(KERNEL_OBJ)
 	@echo "  AR      $@"
 	@rm -f $@ && ar rcs $@ $^
 
-$(BUILD)/tests/%: tests/kernel/%.c tests/kernel/harness.h $(BUILD)/libroughgas.a
+$(BUILD)/tests/%: tests/kernel/%.c $(wildcard tests/kernel/*.h) $(BUILD)/libroughgas.a
 	@mkdir -p $(@D)
 	@echo "  CC      $@"
 	@$(CC) $(CFLAGS_KERNEL) -Itests/kernel $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
@@ -105,7 +105,7 @@ $(BUILD)/san/%.o: kernel/src/%.c $(KERNEL_HDR) | $(GSL_HDR)
 	@echo "  CC san  $<"
 	@$(CC) $(WARN) $(SAN) -fPIC -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -c $< -o $@
 
-$(BUILD)/san-tests/%: tests/kernel/%.c tests/kernel/harness.h $(SAN_OBJ)
+$(BUILD)/san-tests/%: tests/kernel/%.c $(wildcard tests/kernel/*.h) $(SAN_OBJ)
 	@mkdir -p $(@D)
 	@echo "  CC san  $@"
 	@$(CC) $(WARN) $(SAN) -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -Itests/kernel \

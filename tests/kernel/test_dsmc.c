@@ -6,10 +6,9 @@
  * RG_TEST_QUICK=1 (make check) shortens the long runs; RG_VALIDATE=1 (make validate) lengthens
  * them and adds seeds.
  */
-#include <pthread.h>
-
 #include "harness.h"
 #include "internal.h" /* the majorant, for the deep-cooling test */
+#include "sim_helpers.h"
 
 #define PI 3.14159265358979323846
 
@@ -21,57 +20,6 @@ static rg_params dsmc_params(uint32_t n, uint64_t seed)
     p.n_particles = n;
     p.seed = seed;
     return p;
-}
-
-/* A created and equilibrated simulation, or NULL. */
-static rg_sim *make(const rg_params *p)
-{
-    rg_sim *s = NULL;
-    int rc = rg_create(&s, p);
-    if (rc == RG_OK)
-        rc = rg_equilibrate(s, NULL);
-    if (rc != RG_OK) {
-        fprintf(stderr, "  rg_create, rg_equilibrate: %s: %s\n", rg_strerror(rc), rg_errmsg(s));
-        rg_free(s);
-        return NULL;
-    }
-    return s;
-}
-
-/* velocities and angular velocities, 3 N doubles each (len 0 on failure) */
-typedef struct state {
-    double *v, *w;
-    size_t len;
-} state;
-
-static state grab(const rg_sim *s)
-{
-    rg_info info;
-    CHECK(rg_get_info(s, &info) == RG_OK);
-    state st;
-    st.len = 3 * (size_t)info.n_particles;
-    st.v = malloc(st.len * sizeof(double));
-    st.w = malloc(st.len * sizeof(double));
-    if (st.v == NULL || st.w == NULL || rg_get_state(s, NULL, st.v, st.w, st.len) != RG_OK)
-        st.len = 0;
-    return st;
-}
-
-static void drop(state *st)
-{
-    free(st->v);
-    free(st->w);
-}
-
-static int same_state(const rg_sim *a, const rg_sim *b)
-{
-    state sa = grab(a), sb = grab(b);
-    int same = sa.len > 0 && sa.len == sb.len &&
-               memcmp(sa.v, sb.v, sa.len * sizeof(double)) == 0 &&
-               memcmp(sa.w, sb.w, sa.len * sizeof(double)) == 0;
-    drop(&sa);
-    drop(&sb);
-    return same;
 }
 
 /* The method field is validated, the DSMC range of phi is its own, positions are refused. */
@@ -138,29 +86,18 @@ static void test_params_and_api(void)
     CHECK(a != NULL && b != NULL);
     if (a != NULL && b != NULL) {
         CHECK(rg_run_until(a, 20.0, NULL) == RG_OK && rg_run_until(b, 20.0, NULL) == RG_OK);
-        CHECK(same_state(a, b));
+        CHECK(same_state(a, b, 0));
     }
     rg_free(a);
     rg_free(b);
-}
-
-/* Kinetic energy sum (m/2) v^2 + (I/2) w^2 (m = a = 1, I = q/4) and |total momentum|. */
-static void energy_momentum(const state *st, double q, double *energy, double *momentum)
-{
-    double e = 0.0, p[3] = {0.0, 0.0, 0.0};
-    for (size_t k = 0; k < st->len; k++) {
-        e += 0.5 * st->v[k] * st->v[k] + 0.125 * q * st->w[k] * st->w[k];
-        p[k % 3] += st->v[k];
-    }
-    *energy = e;
-    *momentum = sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
 }
 
 /*
  * eps = 1 with beta = -1 (smooth: mu = 0) and with beta = +1 (perfectly rough: mu = inf,
  * beta0 = 1) conserve the total kinetic energy in every collision (eq. Deltas), and every
  * collision conserves the momentum: over 10^6 collisions both hold to rounding (1e-10 relative
- * energy, 1e-12 of sum |v| for the momentum).
+ * energy, 1e-12 of sum |v| for the momentum; check_conservation).  Smooth spheres never spin;
+ * perfectly rough ones take up rotational energy.
  */
 static void conservation_case(double mu, double beta0, uint64_t collisions)
 {
@@ -168,33 +105,11 @@ static void conservation_case(double mu, double beta0, uint64_t collisions)
     p.eps = 1.0;
     p.mu = mu;
     p.beta0 = beta0;
-    rg_sim *s = make(&p);
-    CHECK(s != NULL);
-    if (s == NULL)
-        return;
-    state a = grab(s);
-    double e0, p0;
-    energy_momentum(&a, p.q, &e0, &p0);
-    CHECK(rg_run_until(s, 1e300, &(rg_budget){.max_collisions = collisions}) == RG_PARTIAL);
-    rg_observables o;
-    CHECK(rg_observe(s, &o) == RG_OK);
-    CHECK(o.collisions == collisions);
-    state b = grab(s);
-    double e1, p1;
-    energy_momentum(&b, p.q, &e1, &p1);
-    double scale = sqrt(2.0 * e0 * p.n_particles);
-    printf("  conservation (beta0 %+.0f, mu %g): energy %.3g, momentum %.3g after %llu\n", beta0,
-           mu, e1 / e0 - 1.0, p1 / scale, (unsigned long long)collisions);
-    CHECK_CLOSE(e1 / e0, 1.0, 1e-10);
-    CHECK(p0 / scale < 1e-12 && p1 / scale < 1e-12);
-    CHECK_CLOSE(o.T + o.R, 1.0, 1e-10);
+    rg_observables o = check_conservation(&p, collisions);
     if (mu == 0.0)
         CHECK(o.R == 0.0);
     else
         CHECK(o.R > 0.3); /* perfectly rough: energy flows into rotation */
-    drop(&a);
-    drop(&b);
-    rg_free(s);
 }
 
 static void test_conservation(void)
@@ -304,7 +219,7 @@ static void haff_case(double e, double haff_tolerance, uint32_t n, double per_pa
             if (c == 10.0)
                 budget *= 10;
             CHECK(rg_run_until(s, 1e300, &(rg_budget){.max_collisions = budget}) == RG_PARTIAL);
-            state st = grab(s);
+            state st = grab(s, 0);
             double k = kurtosis(&st);
             drop(&st);
             sum += k;
@@ -356,36 +271,19 @@ static void test_constant_beta_ratio(void)
     uint32_t n = harness_quick() ? 2000 : 10000;
     int seeds = harness_validate() ? 8 : 2;
     for (int b = 0; b < 2; b++) {
-        double beta0 = betas[b];
-        double eta = q * (1.0 + beta0) / (2.0 * (1.0 + q));
-        double X = q / (2.0 * eta * eta) *
-                   ((1.0 - eps * eps) / 4.0 + eta * eta * (1.0 - q * q) / (q * q) -
-                    eta * (1.0 - q) / q);
-        double k = X + sqrt(X * X + 1.0);
+        double k = constant_beta_ratio(q, eps, betas[b]);
         double sum = 0.0;
-        int count = 0;
         for (int seed = 1; seed <= seeds; seed++) {
             rg_params p = dsmc_params(n, (uint64_t)seed);
+            p.q = q;
             p.eps = eps;
             p.mu = INFINITY;
-            p.beta0 = beta0;
-            rg_sim *s = make(&p);
-            CHECK(s != NULL);
-            if (s == NULL)
-                return;
-            for (double e = 3.0; e <= 4.0 + 1e-9; e += 0.125) {
-                CHECK(rg_run_until(s, pow(10.0, e), NULL) == RG_OK);
-                rg_observables o;
-                CHECK(rg_observe(s, &o) == RG_OK);
-                sum += o.R / o.T;
-                count++;
-                CHECK(o.sticking == o.collisions - o.tc_elastic);
-            }
-            rg_free(s);
+            p.beta0 = betas[b];
+            sum += mean_ratio(&p, 3.0, 4.0, 0.125);
         }
         printf("  constant beta: beta0 %+.1f  R/T %.4f, eq. (asymratioMARTINx) %.4f, ratio %.4f\n",
-               beta0, sum / count, k, sum / count / k);
-        CHECK_CLOSE(sum / count / k, 1.0, tolerance[b]);
+               betas[b], sum / seeds, k, sum / seeds / k);
+        CHECK_CLOSE(sum / seeds / k, 1.0, tolerance[b]);
     }
 }
 
@@ -512,10 +410,11 @@ static void test_majorant_deep_cooling(void)
 }
 
 /*
- * Determinism and chunking: the same parameters and seed give bit-identical states; running to
- * tau1 and then tau2, or in chunks of 97 collisions, or of 1000 events (candidates: a chunk may
- * end between the candidates of one collision), gives exactly the state of running straight to
- * tau2, with the same counters.  Another seed gives another state.
+ * Determinism and chunking (check_chunking): the same parameters and seed give bit-identical
+ * velocities and angular velocities; running to tau1 and then tau2, or in chunks of 97
+ * collisions or of 1000 events, gives exactly the state and counters of running straight to
+ * tau2.  An event chunk can end between the candidates of one collision (the chain of uniforms
+ * is then kept on the handle): that happens here.
  */
 static void test_determinism_and_chunking(void)
 {
@@ -524,56 +423,19 @@ static void test_determinism_and_chunking(void)
     p.mu = 0.2;
     p.beta0 = 0.4;
     p.t_c = 1e-3;
-    const double tau2 = 50.0;
-    rg_sim *a = make(&p), *b = make(&p), *c = make(&p), *e = make(&p);
-    CHECK(a != NULL && b != NULL && c != NULL && e != NULL);
-    if (a == NULL || b == NULL || c == NULL || e == NULL)
-        goto out;
-    CHECK(rg_run_until(a, tau2, NULL) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, NULL) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, NULL) == RG_OK); /* again at the same tau: no-op */
-    CHECK(rg_run_until(b, 20.0, NULL) == RG_OK);
-    CHECK(rg_run_until(b, tau2, NULL) == RG_OK);
-    int rc, chunks = 0;
-    rg_budget chunk = {.max_collisions = 97};
-    while ((rc = rg_run_until(c, tau2, &chunk)) == RG_PARTIAL)
-        chunks++;
-    CHECK(rc == RG_OK);
-    CHECK(chunks > 3);
+    check_chunking(p, 50.0, 0);
+    rg_sim *s = make(&p);
+    CHECK(s != NULL);
+    if (s == NULL)
+        return;
     rg_budget events = {.max_events = 1000};
-    int event_chunks = 0, inside = 0;
-    while ((rc = rg_run_until(e, tau2, &events)) == RG_PARTIAL) {
-        CHECK(events.events == 1000 && events.stop == RG_STOP_EVENTS);
-        inside |= e->dsmc->chain_prod < 1.0; /* stopped between the candidates of a collision */
-        event_chunks++;
-    }
-    CHECK(rc == RG_OK && event_chunks > 3 && inside);
-    CHECK(same_state(a, b));
-    CHECK(same_state(a, c));
-    CHECK(same_state(a, e));
-    rg_observables oa, ob, oc, oe;
-    CHECK(rg_observe(a, &oa) == RG_OK && rg_observe(b, &ob) == RG_OK);
-    CHECK(rg_observe(c, &oc) == RG_OK && rg_observe(e, &oe) == RG_OK);
-    CHECK(oe.collisions == oa.collisions && oe.events == oa.events && oe.tau == oa.tau);
-    CHECK(oa.collisions == ob.collisions && oa.events == ob.events && oa.T == ob.T &&
-          oa.R == ob.R && oa.tau == ob.tau);
-    CHECK(oa.collisions == oc.collisions && oa.events == oc.events && oa.tc_elastic == oc.tc_elastic);
-    CHECK(oa.sliding + oa.sticking + oa.floored + oa.tc_elastic == oa.collisions);
-    CHECK(oa.sliding > 0 && oa.sticking > 0);
-    p.seed = 6;
-    rg_sim *d = make(&p);
-    CHECK(d != NULL);
-    if (d != NULL) {
-        rg_observables od;
-        CHECK(rg_run_until(d, tau2, NULL) == RG_OK && rg_observe(d, &od) == RG_OK);
-        CHECK(od.T != oa.T);
-        rg_free(d);
-    }
-out:
-    rg_free(a);
-    rg_free(b);
-    rg_free(c);
-    rg_free(e);
+    int inside = 0;
+    while (rg_run_until(s, 50.0, &events) == RG_PARTIAL)
+        inside |= s->dsmc->chain_prod < 1.0;
+    CHECK(inside);
+    rg_observables o = observed(s);
+    CHECK(o.sliding > 0 && o.sticking > 0);
+    rg_free(s);
 }
 
 /*
@@ -606,62 +468,18 @@ static void test_tc_rule(void)
         CHECK_CLOSE(o.T + o.R, o0.T + o0.R, 1e-10);
         rg_free(s);
     }
-    rg_params p = dsmc_params(300, 9);
-    p.t_c = 0.0;
-    rg_sim *s = make(&p);
-    CHECK(s != NULL);
-    if (s != NULL) {
-        CHECK(rg_run_until(s, 20.0, NULL) == RG_OK);
-        rg_observables o;
-        CHECK(rg_observe(s, &o) == RG_OK);
-        CHECK(o.tc_elastic == 0 && o.collisions > 0);
-        rg_free(s);
-    }
+    check_tc_off(dsmc_params(300, 9));
 }
 
 /* Two DSMC runs on two threads at once give what each gives alone: no shared mutable state. */
-typedef struct job {
-    rg_params p;
-    double T, R;
-    int rc;
-} job;
-
-static void *run_job(void *arg)
-{
-    job *j = arg;
-    rg_sim *s = NULL;
-    j->rc = rg_create(&s, &j->p);
-    if (j->rc == RG_OK)
-        j->rc = rg_equilibrate(s, NULL);
-    if (j->rc == RG_OK)
-        j->rc = rg_run_until(s, 30.0, NULL);
-    rg_observables o;
-    if (j->rc == RG_OK && rg_observe(s, &o) == RG_OK) {
-        j->T = o.T;
-        j->R = o.R;
-    }
-    rg_free(s);
-    return NULL;
-}
-
 static void test_threads(void)
 {
-    job jobs[2], alone[2];
+    rg_params p[2];
     for (int k = 0; k < 2; k++) {
-        jobs[k].p = dsmc_params(5000, (uint64_t)(20 + k));
-        jobs[k].p.mu = k == 0 ? 0.1 : INFINITY;
-        alone[k] = jobs[k];
+        p[k] = dsmc_params(5000, (uint64_t)(20 + k));
+        p[k].mu = k == 0 ? 0.1 : INFINITY;
     }
-    pthread_t th[2];
-    for (int k = 0; k < 2; k++)
-        CHECK(pthread_create(&th[k], NULL, run_job, &jobs[k]) == 0);
-    for (int k = 0; k < 2; k++)
-        pthread_join(th[k], NULL);
-    for (int k = 0; k < 2; k++) {
-        run_job(&alone[k]);
-        CHECK(jobs[k].rc == RG_OK && alone[k].rc == RG_OK);
-        CHECK(jobs[k].T == alone[k].T && jobs[k].R == alone[k].R);
-    }
+    check_threads(p);
 }
 
 int main(void)

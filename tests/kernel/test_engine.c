@@ -5,11 +5,12 @@
  * RG_TEST_QUICK=1 (make check) shortens the long runs; RG_VALIDATE=1 (make validate) lengthens
  * them and adds seeds.
  */
-#include <pthread.h>
 #include <time.h>
 
 #include "harness.h"
 #include "internal.h" /* the calendar's bucket width, for the deep-cooling test */
+
+#include "sim_helpers.h"
 
 #define PI 3.14159265358979323846
 
@@ -23,61 +24,11 @@ static rg_params base(uint32_t n, double phi, uint64_t seed)
     return p;
 }
 
-/* A created and equilibrated simulation, or NULL. */
-static rg_sim *make(const rg_params *p)
-{
-    rg_sim *s = NULL;
-    int rc = rg_create(&s, p);
-    if (rc == RG_OK)
-        rc = rg_equilibrate(s, NULL);
-    if (rc != RG_OK) {
-        fprintf(stderr, "  rg_create, rg_equilibrate: %s: %s\n", rg_strerror(rc), rg_errmsg(s));
-        rg_free(s);
-        return NULL;
-    }
-    return s;
-}
-
-typedef struct state {
-    double *x, *v, *w;
-    size_t len;
-} state;
-
-static state grab(const rg_sim *s, uint32_t n)
-{
-    state st;
-    st.len = 3 * (size_t)n;
-    st.x = malloc(st.len * sizeof(double));
-    st.v = malloc(st.len * sizeof(double));
-    st.w = malloc(st.len * sizeof(double));
-    if (rg_get_state(s, st.x, st.v, st.w, st.len) != RG_OK)
-        st.len = 0;
-    return st;
-}
-
-static void drop(state *st)
-{
-    free(st->x);
-    free(st->v);
-    free(st->w);
-}
-
-/* Kinetic energy sum (m/2) v^2 + (I/2) w^2 with m = a = 1, I = q/4; and |total momentum|. */
-static void energy_momentum(const state *st, double q, double *energy, double *momentum)
-{
-    double e = 0.0, p[3] = {0.0, 0.0, 0.0};
-    for (size_t k = 0; k < st->len; k++) {
-        e += 0.5 * st->v[k] * st->v[k] + 0.125 * q * st->w[k] * st->w[k];
-        p[k % 3] += st->v[k];
-    }
-    *energy = e;
-    *momentum = sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
-}
-
 /*
  * Elastic smooth spheres (eps = 1, mu = 0) conserve the kinetic energy and the momentum in every
  * collision (eq. Deltas with eta = 0): 10^6 collisions keep them to 1e-10 and 1e-12 relative.
- * Elastic perfectly rough spheres (eps = 1, beta0 = 1, mu = inf) conserve the total energy.
+ * Elastic perfectly rough spheres (eps = 1, beta0 = 1, mu = inf) conserve the total energy
+ * (check_conservation).  No overlap.
  */
 static void conservation_case(double eps, double mu, double beta0, uint64_t collisions)
 {
@@ -86,29 +37,8 @@ static void conservation_case(double eps, double mu, double beta0, uint64_t coll
     p.mu = mu;
     p.beta0 = beta0;
     p.equilibration = 10.0;
-    rg_sim *s = make(&p);
-    CHECK(s != NULL);
-    if (s == NULL)
-        return;
-    state a = grab(s, p.n_particles);
-    double e0, p0;
-    energy_momentum(&a, p.q, &e0, &p0);
-    CHECK(rg_run_until(s, 1e300, &(rg_budget){.max_collisions = collisions}) == RG_PARTIAL);
-    rg_observables o;
-    CHECK(rg_observe(s, &o) == RG_OK);
-    CHECK(o.collisions == collisions);
-    state b = grab(s, p.n_particles);
-    double e1, p1;
-    energy_momentum(&b, p.q, &e1, &p1);
-    double scale = sqrt(2.0 * e0 * p.n_particles); /* sum |v| scale */
-    CHECK_CLOSE(e1 / e0, 1.0, 1e-10);
-    CHECK(p0 / scale < 1e-12);
-    CHECK(p1 / scale < 1e-12);
-    CHECK_CLOSE(o.T + o.R, 1.0, 1e-10);
+    rg_observables o = check_conservation(&p, collisions);
     CHECK(o.max_overlap < 1e-9);
-    drop(&a);
-    drop(&b);
-    rg_free(s);
 }
 
 static void test_conservation_smooth(void)
@@ -156,7 +86,7 @@ static void overlap_case(uint32_t n, double phi, double eps, double mu, double t
     double worst = INFINITY;
     for (double tau = 0.0; tau <= tau_max; tau = tau * 1.37 + 0.013) {
         CHECK(rg_run_until(s, tau, NULL) == RG_OK);
-        state st = grab(s, n);
+        state st = grab(s, 1);
         CHECK(st.len == 3 * (size_t)n);
         for (size_t k = 0; k < st.len; k++)
             CHECK(st.x[k] >= 0.0 && st.x[k] < info.box_length);
@@ -308,7 +238,7 @@ static void test_prefetch_changes_nothing(void)
     rg_budget chunk = {.max_collisions = budget};
     CHECK(rg_run_until(on, 1e300, &chunk) == RG_PARTIAL);
     CHECK(rg_run_until(off, 1e300, &chunk) == RG_PARTIAL);
-    state a = grab(on, p.n_particles), b = grab(off, p.n_particles);
+    state a = grab(on, 1), b = grab(off, 1);
     CHECK(a.len > 0 && a.len == b.len);
     CHECK(memcmp(a.x, b.x, a.len * sizeof(double)) == 0);
     CHECK(memcmp(a.v, b.v, a.len * sizeof(double)) == 0);
@@ -331,41 +261,25 @@ static void test_prefetch_changes_nothing(void)
 static void test_constant_beta_ratio(void)
 {
     const double q = 0.4, eps = 0.9, beta0 = 0.5;
-    double eta = q * (1.0 + beta0) / (2.0 * (1.0 + q));
-    double X = q / (2.0 * eta * eta) *
-               ((1.0 - eps * eps) / 4.0 + eta * eta * (1.0 - q * q) / (q * q) - eta * (1.0 - q) / q);
-    double k = X + sqrt(X * X + 1.0);
+    double k = constant_beta_ratio(q, eps, beta0);
     int seeds = harness_quick() ? 2 : harness_validate() ? 16 : 6;
     double sum = 0.0;
-    int count = 0;
     for (int seed = 1; seed <= seeds; seed++) {
         rg_params p = base(500, 0.1, (uint64_t)seed);
         p.eps = eps;
         p.mu = INFINITY;
         p.beta0 = beta0;
         p.equilibration = 50.0;
-        rg_sim *s = make(&p);
-        CHECK(s != NULL);
-        if (s == NULL)
-            return;
-        for (double e = 2.0; e <= 3.0 + 1e-9; e += 0.25) {
-            CHECK(rg_run_until(s, pow(10.0, e), NULL) == RG_OK);
-            rg_observables o;
-            CHECK(rg_observe(s, &o) == RG_OK);
-            sum += o.R / o.T;
-            count++;
-            CHECK(o.sticking == o.collisions - o.tc_elastic);
-        }
-        rg_free(s);
+        sum += mean_ratio(&p, 2.0, 3.0, 0.25); /* the same number of times from every seed */
     }
-    printf("  constant beta: R/T %.4f, eq. (asymratioMARTINx) %.4f\n", sum / count, k);
-    CHECK_CLOSE(sum / count / k, 1.0, 0.05);
+    printf("  constant beta: R/T %.4f, eq. (asymratioMARTINx) %.4f\n", sum / seeds, k);
+    CHECK_CLOSE(sum / seeds / k, 1.0, 0.05);
 }
 
 /*
- * Determinism and chunking: the same parameters and seed give bit-identical states; running to
- * tau1 and then tau2, or in collision-budget chunks, gives exactly the state of running straight
- * to tau2.
+ * Determinism and chunking (check_chunking): the same parameters and seed give bit-identical
+ * states; running to tau1 and then tau2, or in collision-budget or event-budget chunks, gives
+ * exactly the state of running straight to tau2.
  */
 static void test_determinism_and_chunking(void)
 {
@@ -374,101 +288,19 @@ static void test_determinism_and_chunking(void)
     p.mu = 0.2;
     p.beta0 = 0.4;
     p.equilibration = 30.0;
-    const double tau2 = 50.0;
-    rg_sim *a = make(&p), *b = make(&p), *c = make(&p);
-    CHECK(a != NULL && b != NULL && c != NULL);
-    if (a == NULL || b == NULL || c == NULL)
-        goto out;
-    CHECK(rg_run_until(a, tau2, NULL) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, NULL) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, NULL) == RG_OK); /* again at the same tau: no-op */
-    CHECK(rg_run_until(b, 20.0, NULL) == RG_OK);
-    CHECK(rg_run_until(b, tau2, NULL) == RG_OK);
-    int rc, chunks = 0;
-    rg_budget chunk = {.max_collisions = 97};
-    while ((rc = rg_run_until(c, tau2, &chunk)) == RG_PARTIAL)
-        chunks++;
-    CHECK(rc == RG_OK);
-    CHECK(chunks > 3);
-    state sa = grab(a, p.n_particles), sb = grab(b, p.n_particles), sc = grab(c, p.n_particles);
-    size_t bytes = sa.len * sizeof(double);
-    CHECK(memcmp(sa.x, sb.x, bytes) == 0 && memcmp(sa.v, sb.v, bytes) == 0 &&
-          memcmp(sa.w, sb.w, bytes) == 0);
-    CHECK(memcmp(sa.x, sc.x, bytes) == 0 && memcmp(sa.v, sc.v, bytes) == 0 &&
-          memcmp(sa.w, sc.w, bytes) == 0);
-    rg_observables oa, ob;
-    CHECK(rg_observe(a, &oa) == RG_OK);
-    CHECK(rg_observe(b, &ob) == RG_OK);
-    CHECK(oa.collisions == ob.collisions && oa.events == ob.events && oa.T == ob.T &&
-          oa.R == ob.R && oa.tau == ob.tau);
-    CHECK(oa.sliding + oa.sticking + oa.floored + oa.tc_elastic == oa.collisions);
-    drop(&sa);
-    drop(&sb);
-    drop(&sc);
-    /* a different seed gives a different state */
-    p.seed = 6;
-    rg_sim *d = make(&p);
-    CHECK(d != NULL);
-    if (d != NULL) {
-        CHECK(rg_run_until(d, tau2, NULL) == RG_OK);
-        rg_observables od;
-        CHECK(rg_observe(d, &od) == RG_OK);
-        CHECK(od.T != oa.T);
-        rg_free(d);
-    }
-out:
-    rg_free(a);
-    rg_free(b);
-    rg_free(c);
+    check_chunking(p, 50.0, 1);
 }
 
 /* Two simulations on two threads at once give what each gives alone: no shared mutable state. */
-typedef struct job {
-    rg_params p;
-    double T, R;
-    uint64_t collisions;
-    int rc;
-} job;
-
-static void *run_job(void *arg)
-{
-    job *j = arg;
-    rg_sim *s = NULL;
-    j->rc = rg_create(&s, &j->p);
-    if (j->rc == RG_OK)
-        j->rc = rg_equilibrate(s, NULL);
-    if (j->rc == RG_OK)
-        j->rc = rg_run_until(s, 30.0, NULL);
-    rg_observables o;
-    if (j->rc == RG_OK && rg_observe(s, &o) == RG_OK) {
-        j->T = o.T;
-        j->R = o.R;
-        j->collisions = o.collisions;
-    }
-    rg_free(s);
-    return NULL;
-}
-
 static void test_threads(void)
 {
-    job jobs[2], alone[2];
+    rg_params p[2];
     for (int k = 0; k < 2; k++) {
-        jobs[k].p = base(500, 0.1, (uint64_t)(20 + k));
-        jobs[k].p.equilibration = 20.0;
-        jobs[k].p.mu = k == 0 ? 0.1 : INFINITY;
-        alone[k] = jobs[k];
+        p[k] = base(500, 0.1, (uint64_t)(20 + k));
+        p[k].equilibration = 20.0;
+        p[k].mu = k == 0 ? 0.1 : INFINITY;
     }
-    pthread_t th[2];
-    for (int k = 0; k < 2; k++)
-        CHECK(pthread_create(&th[k], NULL, run_job, &jobs[k]) == 0);
-    for (int k = 0; k < 2; k++)
-        pthread_join(th[k], NULL);
-    for (int k = 0; k < 2; k++) {
-        run_job(&alone[k]);
-        CHECK(jobs[k].rc == RG_OK && alone[k].rc == RG_OK);
-        CHECK(jobs[k].T == alone[k].T && jobs[k].R == alone[k].R &&
-              jobs[k].collisions == alone[k].collisions);
-    }
+    check_threads(p);
 }
 
 /* The t_c rule: with t_c larger than any time between collisions every collision is elastic. */
@@ -499,17 +331,7 @@ static void test_tc_rule(void)
         rg_free(s);
     }
     /* t_c = 0 switches the rule off */
-    rg_params p = base(300, 0.1, 9);
-    p.t_c = 0.0;
-    rg_sim *s = make(&p);
-    CHECK(s != NULL);
-    if (s != NULL) {
-        CHECK(rg_run_until(s, 20.0, NULL) == RG_OK);
-        rg_observables o;
-        CHECK(rg_observe(s, &o) == RG_OK);
-        CHECK(o.tc_elastic == 0 && o.collisions > 0);
-        rg_free(s);
-    }
+    check_tc_off(base(300, 0.1, 9));
 }
 
 static double seconds(void)
