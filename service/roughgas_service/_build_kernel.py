@@ -40,6 +40,7 @@ enum {
 };
 enum { RG_STOP_TARGET = 0, RG_STOP_EVENTS = 1, RG_STOP_COLLISIONS = 2 };
 enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
+enum { RG_METHOD_EDMD = 0, RG_METHOD_DSMC = 1 };
 
 typedef struct rg_budget {
     uint64_t max_events;
@@ -63,6 +64,7 @@ typedef struct rg_params {
     int tc_mode;
     double equilibration;
     uint64_t seed;
+    int method;
 } rg_params;
 
 typedef struct rg_observables {

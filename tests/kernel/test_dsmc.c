@@ -198,8 +198,8 @@ static double kurtosis(const state *st)
  * i.e. T = (1 + (1 - e^2)(1 + 3 a2/16) tau/8)^(-2), holds at every snapshot within 0.3 % at
  * e = 0.9 and 1 % at e = 0.5 for N = 10^5 (T of a finite system wanders by a few 0.1 %; the
  * relaxation of a2 from 0 at the start leaves T about 0.3 % high at e = 0.5), tolerances that
- * grow as 1/sqrt(N) in the quick variant.  Haff's law without the correction is 0.5 % and 1.7 %
- * off by the end.
+ * grow as 1/sqrt(N) below N = 10^5 (the quick variant).  Haff's law without the correction is
+ * 0.5 % and 1.7 % off by the end.
  */
 static void haff_case(double e, double haff_tolerance, uint32_t n, double per_particle, int seeds)
 {
@@ -241,7 +241,7 @@ static void haff_case(double e, double haff_tolerance, uint32_t n, double per_pa
            "%.4f: kurtosis %.5f); Haff with a2 within %.3f %%\n",
            e, mean, se, measured, a2, 5.0 / 3.0 * (1.0 + a2), 100.0 * worst_haff);
     CHECK_CLOSE(measured, a2, 0.15 * fabs(a2) + 3.0 * se / (5.0 / 3.0));
-    CHECK(worst_haff < haff_tolerance * sqrt(1e5 / n));
+    CHECK(worst_haff < haff_tolerance * sqrt(fmax(1.0, 1e5 / n)));
 }
 
 static void test_haff_sonine(void)
