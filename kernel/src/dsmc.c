@@ -112,6 +112,7 @@ void rg_dsmc_init_state(rg_sim *s, gsl_rng *rng)
         rg_dsmc_particle *p = &d->p[i];
         p->w[0] = p->w[1] = p->w[2] = 0.0;
         p->t_last = -INFINITY;
+        p->pad = 0.0;
     }
     rg_draw_velocities(rng, d->p[0].v, sizeof d->p[0] / sizeof(double), s->n);
     uint64_t any = 0;
@@ -189,9 +190,7 @@ static int draw_collision(rg_sim *s, rg_dsmc *d, uint64_t event_target)
         j = d->ahead_j[pos];
         draw_pair(&x, n, &d->ahead_i[pos], &d->ahead_j[pos]);
         RG_PREFETCH(&P[d->ahead_i[pos]]);
-        RG_PREFETCH(&P[d->ahead_i[pos]].t_last);
         RG_PREFETCH(&P[d->ahead_j[pos]]);
-        RG_PREFETCH(&P[d->ahead_j[pos]].t_last);
         pos = (pos + 1) % RG_DSMC_AHEAD;
         candidates++;
         prod *= xo_uniform_pos(&x);

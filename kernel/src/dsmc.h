@@ -12,20 +12,24 @@
 
 /*
  * One particle: velocity, angular velocity and the time of its previous collision (the t_c
- * rule).  No position: the gas is homogeneous.  56 bytes, unpadded: padding to a 64-byte line
- * measured no faster (the candidates' prefetches fetch both lines a record may straddle) and
- * would cost 14 % more memory.
+ * rule).  No position: the gas is homogeneous.  Padded to one 64-byte cache line, so that a
+ * candidate pair costs two line fetches: at N = 10^6, where the loop is bound by the lines in
+ * flight, unpadded 56-byte records (which mostly straddle two lines) measured 20 % slower.
  */
 typedef struct rg_dsmc_particle {
     double v[3];
     double w[3];
     double t_last;
+    double pad;
 } rg_dsmc_particle;
 
-_Static_assert(sizeof(rg_dsmc_particle) == 56, "a DSMC particle is seven doubles");
+_Static_assert(sizeof(rg_dsmc_particle) == 64, "a DSMC particle is one cache line");
 
-/* Candidate pairs are drawn this many candidates ahead, so that their records can be fetched. */
-#define RG_DSMC_AHEAD 8u
+/*
+ * Candidate pairs are drawn this many candidates ahead, so that their records can be fetched
+ * (about four collisions ahead; 16 measured faster than 8 or 12 at N = 10^6, no different at 10^4).
+ */
+#define RG_DSMC_AHEAD 16u
 
 typedef struct rg_dsmc {
     rg_dsmc_particle *p;      /* N records                                                    */

@@ -60,7 +60,7 @@ static void test_params_and_api(void)
     CHECK_CLOSE(info.nu, 16.0 / 3.0 * sqrt(PI) * (6.0 * 0.101 / PI) * g, 1e-12);
     CHECK_CLOSE(pow(info.box_length, 3.0), PI * 1000 / (6.0 * 0.101), 1e-8);
     CHECK(info.cells_per_edge == 0);
-    CHECK(info.bytes <= 56 * (size_t)1000 + 2048); /* 56-byte records and the handle */
+    CHECK(info.bytes <= 64 * (size_t)1000 + 2048); /* 64-byte records and the handle */
     double buf[3000];
     CHECK(rg_get_state(s, buf, NULL, NULL, 3000) == RG_ERR_ARG);
     CHECK(names_field(rg_errmsg(s), "positions"));
