@@ -22,7 +22,11 @@ static rg_params dsmc_params(uint32_t n, uint64_t seed)
     return p;
 }
 
-/* The method field is validated, the DSMC range of phi is its own, positions are refused. */
+/*
+ * The method field is validated; the DSMC range of phi is its own, both ends of it run at the
+ * Enskog rate (3/4 collisions per particle per tau, within 2 %); positions are refused; the
+ * facts of rg_get_info; rg_equilibrate has nothing to do and equilibration is ignored.
+ */
 static void test_params_and_api(void)
 {
     char msg[256];
@@ -45,6 +49,23 @@ static void test_params_and_api(void)
           names_field(msg, "volume_fraction"));
     p.volume_fraction = 0.0;
     CHECK(rg_params_check(&p, msg, sizeof msg) == RG_ERR_PARAM);
+    /* the ends of the range run, with the same rate per unit tau (phi drops out in tau) */
+    const double ends[] = {RG_DSMC_PHI_MIN, RG_DSMC_PHI_MAX};
+    for (int k = 0; k < 2; k++) {
+        rg_params e = dsmc_params(1000, 2);
+        e.volume_fraction = ends[k];
+        e.eps = 1.0;
+        e.mu = 0.0;
+        rg_sim *s = make(&e);
+        CHECK(s != NULL);
+        if (s == NULL)
+            continue;
+        rg_observables o;
+        CHECK(rg_run_until(s, 40.0, NULL) == RG_OK && rg_observe(s, &o) == RG_OK);
+        CHECK_CLOSE(o.collisions_per_particle / o.tau, 0.75, 0.02);
+        CHECK_CLOSE(o.T, 1.0, 1e-10);
+        rg_free(s);
+    }
 
     /* rg_equilibrate has nothing to do: it starts the clock at once, using no event */
     p = dsmc_params(1000, 3);
