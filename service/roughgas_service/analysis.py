@@ -9,7 +9,9 @@ summary's deviations come from the same arrays.
 
 Late-time exponents.  ``late_exponent(tau, y)`` is the least-squares slope of ln y against ln tau
 over the last decade of the run, tau in [tau_end / 10, tau_end] (at least 3 samples with y > 0,
-otherwise None).
+otherwise None).  A summary fits them over that decade without its part before tau = 1
+(``LATE_TAU_MIN``): the first collisions, before about one collision per particle, are the
+transient from the elastic initial state, not the asymptotic behaviour.
 
 Measured asymptotic behaviour (``classify``), from a_T = d ln T/d ln tau and a_R = d ln R/d ln tau
 over that decade, with d = a_R - a_T = d ln(R/T)/d ln tau:
@@ -22,6 +24,11 @@ over that decade, with d = a_R - a_T = d ln(R/T)/d ln tau:
   * "undetermined" in between or when d < -0.25 |a_T| (rotation dying faster than T: a transient).
 The thresholds leave a gap on purpose: a run that ends in the middle of a crossover is not forced
 into either class.
+
+Agreement (``AGREES_CRITERION``, the ``agrees`` of each theory in a summary): the measured class
+against the class the theory predicts from R(0) = 0 (``reached``).  The summary's ``verdict`` is
+the agreement with one theory, ``DEFAULT_THEORY`` ("consistent": the simulations follow it where
+the homogeneous cooling state holds, docs/REPRODUCTION.md) unless summarize is told another.
 
 Deviation from theory: (simulation - theory) / theory at every sample with tau >= tau_min where the
 theory's value is > 0; the summary keeps the value at the last sample and the largest magnitude.
@@ -42,25 +49,43 @@ import numpy as np
 from . import theory as th
 
 THEORIES = ("paper", "consistent")
+#: the theory a summary's verdict and the API's defaults pick: the one the evidence supports
+DEFAULT_THEORY = "consistent"
+#: the late-time fits of a summary ignore tau below this: about one collision per particle
+LATE_TAU_MIN = 1.0
+CONSTANT_RATIO_TOL = 0.25
+SURVIVING_MIN = 0.5
+COOLING_MIN = -0.5
+#: what a summary's ``agrees`` says (shown in the API's schema too)
+AGREES_CRITERION = (
+    "agrees: true when the measured late behaviour (\"constant_ratio\" or "
+    "\"surviving_rotation\") is the one the theory predicts from R(0) = 0 (its \"reached\"), "
+    "false when it is the other, null when the measurement is \"undetermined\" or the theory "
+    "does not apply. The measurement fits a_T = d ln T/d ln tau and a_R = d ln R/d ln tau over "
+    f"the last decade of the run without tau < {LATE_TAU_MIN:g} (the first collisions, before "
+    "about one collision per particle, are ignored): tau in [max(tau_end/10, "
+    f"{LATE_TAU_MIN:g}), tau_end], at least 3 samples. \"constant_ratio\" when "
+    f"|a_R - a_T| <= {CONSTANT_RATIO_TOL:g} |a_T|, \"surviving_rotation\" when a_R - a_T >= "
+    f"{SURVIVING_MIN:g} |a_T|, \"undetermined\" otherwise, with too few samples, or while "
+    f"a_T > {COOLING_MIN:g} (not yet cooling algebraically; Haff's law has a_T = -2).")
 #: the cumulative collision counters a job records (binding.Observables' fields of these names)
 COUNT_FIELDS = ("collisions", "sliding", "sticking", "floored", "tc_elastic")
 #: the columns a job records at each sample time, in order: tau, then the observables of the same
 #: names (binding.Observables); the worker writes them, storage keeps them, the API serves them
 CURVE_FIELDS = ("tau", "T", "R", "collisions_per_particle", *COUNT_FIELDS)
-CONSTANT_RATIO_TOL = 0.25
-SURVIVING_MIN = 0.5
-COOLING_MIN = -0.5
 
 
-def late_exponent(tau: np.ndarray, y: np.ndarray, decades: float = 1.0) -> float | None:
-    """d ln y / d ln tau over the last ``decades`` decades (least squares); None if < 3 points."""
+def late_exponent(tau: np.ndarray, y: np.ndarray, decades: float = 1.0,
+                  tau_from: float = 0.0) -> float | None:
+    """d ln y / d ln tau over the last ``decades`` decades, without tau < ``tau_from`` (least
+    squares); None if < 3 points."""
     tau = np.asarray(tau, dtype=float)
     y = np.asarray(y, dtype=float)
     ok = (tau > 0) & (y > 0) & np.isfinite(y)
     if not ok.any():
         return None
     end = tau[ok].max()
-    sel = ok & (tau >= end / 10.0**decades)
+    sel = ok & (tau >= max(end / 10.0**decades, tau_from))
     if sel.sum() < 3:
         return None
     x, z = np.log(tau[sel]), np.log(y[sel])
@@ -221,12 +246,23 @@ def _last(a: np.ndarray) -> float | None:
 
 
 def summarize(curves: Mapping[str, np.ndarray], params: Mapping[str, Any],
-              theory: Mapping[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+              theory: Mapping[str, dict[str, Any]] | None = None,
+              reference: str = DEFAULT_THEORY) -> dict[str, Any]:
     """The summary of a finished job from its recorded curves (keys CURVE_FIELDS) and its
     parameters (eps, mu, beta0, q, beta_min, cohesion, tau_min); ``theory`` is
-    ``theory_curves(params, tau)`` when the caller has it already."""
+    ``theory_curves(params, tau)`` when the caller has it already.
+
+    ``exponents`` and ``measured`` come from the last decade of the run without tau <
+    LATE_TAU_MIN; ``theory.<name>`` holds, per theory, its predicted phase and class
+    (``reached``), ``agrees`` (AGREES_CRITERION: the measured class is the predicted one; the
+    first collisions, tau < 1, are ignored) and the relative deviations from tau_min on.
+    ``verdict`` is the agreement with the ``reference`` theory (DEFAULT_THEORY, "consistent",
+    unless told "paper"): {"theory", "agrees", "measured", "reached"} (and "error" when that
+    theory does not apply)."""
+    if reference not in THEORIES:
+        raise ValueError(f"reference must be one of {', '.join(THEORIES)}, got {reference!r}")
     tau, T, R = (np.asarray(curves[k], dtype=float) for k in ("tau", "T", "R"))
-    a_T, a_R = late_exponent(tau, T), late_exponent(tau, R)
+    a_T, a_R = (late_exponent(tau, y, tau_from=LATE_TAU_MIN) for y in (T, R))
     measured = classify(a_T, a_R)
     end = float(tau.max()) if tau.size else 0.0
     summary: dict[str, Any] = {
@@ -234,30 +270,17 @@ def summarize(curves: Mapping[str, np.ndarray], params: Mapping[str, Any],
                   "R_over_T": float(R[-1] / T[-1]) if T[-1] > 0 else None,
                   "collisions_per_particle": float(curves["collisions_per_particle"][-1])},
         "counts": {k: int(curves[k][-1]) for k in COUNT_FIELDS if k in curves},
-        "exponents": {"T": a_T, "R": a_R, "window": [end / 10.0, end]},
+        "exponents": {"T": a_T, "R": a_R, "window": [max(end / 10.0, LATE_TAU_MIN), end]},
         "measured": measured,
         "theory": {},
     }
-    args = _theory_args(params)
-    tau_min = float(params.get("tau_min", 0.0))
-    late = tau >= tau_min
+    late = tau >= float(params.get("tau_min", 0.0))
     curves_th = theory if theory is not None else theory_curves(params, tau)
     for name in THEORIES:
-        entry: dict[str, Any] = {}
         if "error" in curves_th[name]:
             summary["theory"][name] = dict(curves_th[name])
             continue
-        try:
-            a = th.asymptote(eps=args["eps"], mu=args["mu"], beta0=args["beta0"], q=args["q"],
-                             theory=name, R0=0.0)
-            entry.update(phase=a.phase, reached=a.reached, ratio=_finite(a.ratio),
-                         zeros=[float(z) for z in a.zeros], mu1=_finite(a.mu1),
-                         mu2=_finite(a.mu2),
-                         agrees=(measured == a.reached) if measured != "undetermined" else None)
-            if args["beta_min"] > -1.0:
-                entry["note"] = "phase and ratio ignore the roughness floor"
-        except (ValueError, RuntimeError) as exc:
-            entry["asymptote_error"] = str(exc)
+        entry = _asymptote_entry(params, name, measured)
         tT, tR = curves_th[name]["T"], curves_th[name]["R"]
         dT = relative_deviation(T[late], tT[late])
         dR = relative_deviation(R[late], tR[late])
@@ -265,4 +288,26 @@ def summarize(curves: Mapping[str, np.ndarray], params: Mapping[str, Any],
                      deviation={"T_final": _last(dT), "R_final": _last(dR),
                                 "T_max_abs": _max_abs(dT), "R_max_abs": _max_abs(dR)})
         summary["theory"][name] = entry
+    picked = summary["theory"][reference]
+    summary["verdict"] = {"theory": reference, "agrees": picked.get("agrees"),
+                          "measured": measured, "reached": picked.get("reached"),
+                          **({"error": picked["error"]} if "error" in picked else {})}
     return summary
+
+
+def _asymptote_entry(params: Mapping[str, Any], name: str, measured: str) -> dict[str, Any]:
+    """What theory ``name`` predicts for these parameters from R(0) = 0 (phase, the class it
+    reaches, the ratio, mu1 and mu2) and whether ``measured`` agrees (AGREES_CRITERION)."""
+    args = _theory_args(params)
+    try:
+        a = th.asymptote(eps=args["eps"], mu=args["mu"], beta0=args["beta0"], q=args["q"],
+                         theory=name, R0=0.0)
+    except (ValueError, RuntimeError) as exc:
+        return {"asymptote_error": str(exc)}
+    entry: dict[str, Any] = dict(
+        phase=a.phase, reached=a.reached, ratio=_finite(a.ratio),
+        zeros=[float(z) for z in a.zeros], mu1=_finite(a.mu1), mu2=_finite(a.mu2),
+        agrees=(measured == a.reached) if measured != "undetermined" else None)
+    if args["beta_min"] > -1.0:
+        entry["note"] = "phase and ratio ignore the roughness floor"
+    return entry

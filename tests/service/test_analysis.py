@@ -119,3 +119,60 @@ def test_the_theory_beside_a_stored_curve_is_the_stored_one():
                for n in analysis.THEORIES)
     assert "no theory curve" in analysis.stored_theory(curves, None)["paper"]["error"]
     assert tuple(curves) == analysis.CURVE_FIELDS
+
+
+# ------------------------------------------------------------------------- agreement (issue 14)
+def _count_curves(tau: np.ndarray, T: np.ndarray, R: np.ndarray) -> dict[str, np.ndarray]:
+    n = tau.size
+    return {"tau": tau, "T": T, "R": R, "collisions_per_particle": tau.copy(),
+            "collisions": np.arange(n) * 10.0, "sliding": np.zeros(n),
+            "sticking": np.zeros(n), "floored": np.zeros(n), "tc_elastic": np.zeros(n)}
+
+
+ROUGH = {"eps": 0.97, "mu": "inf", "beta0": 0.44, "q": 0.4, "beta_min": -1.0, "cohesion": 0.0,
+         "tau_min": 0.01}
+
+
+def test_agrees_ignores_the_first_collisions():
+    """A run to tau = 5 whose R/T builds up during the first collision per particle (R/T ~ tau^3
+    for tau < 1) and is constant after it, T decaying as (1 + tau)^-2: the constant ratio that
+    both theories predict for rough spheres (eps 0.97, mu inf, beta0 0.44).  Fitted over the
+    whole last decade, [0.5, 5], the build-up reads as surviving rotation; the summary fits
+    [1, 5] (AGREES_CRITERION) and agrees."""
+    tau = np.concatenate([[0.0], np.logspace(-2, np.log10(5.0), 40)])
+    T = (1 + tau) ** -2.0
+    R = T * 0.3 * np.minimum(tau, 1.0) ** 3
+    whole_decade = analysis.classify(analysis.late_exponent(tau, T), analysis.late_exponent(tau, R))
+    assert whole_decade == "surviving_rotation"
+    s = analysis.summarize(_count_curves(tau, T, R), ROUGH)
+    assert s["exponents"]["window"] == [1.0, pytest.approx(5.0)]
+    assert s["exponents"]["T"] == pytest.approx(s["exponents"]["R"], abs=1e-9)
+    assert s["measured"] == "constant_ratio"
+    assert s["theory"]["paper"]["agrees"] is True and s["theory"]["consistent"]["agrees"] is True
+    assert s["verdict"] == {"theory": "consistent", "agrees": True, "measured": "constant_ratio",
+                            "reached": "constant_ratio"}
+    early = analysis.summarize(_count_curves(tau[tau < 0.9], T[tau < 0.9], R[tau < 0.9]), ROUGH)
+    assert early["measured"] == "undetermined" and early["verdict"]["agrees"] is None
+    assert early["theory"]["consistent"]["agrees"] is None  # no sample after tau = 1
+
+
+def test_the_verdict_is_the_consistent_theory_unless_told_paper():
+    """At eps 0.9, beta0 0.5, mu 0.1 the theories differ: the paper's mu1 = 0.0851 puts mu in
+    its intermediate phase (a constant ratio from R(0) = 0), the consistent mu1 = 0.1024 in the
+    smooth phase (rotation survives).  A run whose R stays constant while T follows Haff's law
+    agrees with the consistent theory only; the verdict follows the reference theory."""
+    tau = np.concatenate([[0.0], np.logspace(-2, 4, 61)])
+    T, R = (1 + tau) ** -2.0, np.full(tau.size, 0.05)
+    params = dict(ROUGH, eps=0.9, mu=0.1, beta0=0.5)
+    s = analysis.summarize(_count_curves(tau, T, R), params)
+    assert s["measured"] == "surviving_rotation"
+    assert s["theory"]["consistent"]["agrees"] is True and s["theory"]["paper"]["agrees"] is False
+    assert s["verdict"]["theory"] == analysis.DEFAULT_THEORY == "consistent"
+    assert s["verdict"]["agrees"] is True and s["verdict"]["reached"] == "surviving_rotation"
+    p = analysis.summarize(_count_curves(tau, T, R), params, reference="paper")["verdict"]
+    assert p == {"theory": "paper", "agrees": False, "measured": "surviving_rotation",
+                 "reached": "constant_ratio"}
+    cohesive = analysis.summarize(_count_curves(tau, T, R), dict(params, cohesion=0.5))
+    assert cohesive["verdict"]["agrees"] is None and "cohesion" in cohesive["verdict"]["error"]
+    with pytest.raises(ValueError):
+        analysis.summarize(_count_curves(tau, T, R), params, reference="other")
