@@ -6,6 +6,12 @@ kernel's own check of every grid point (``binding.check_params``: volume_fractio
 n_particles, beta_min against beta0); ``expand`` turns a valid request into job specs.  Every
 problem is an ``InputError`` naming the field and what is allowed.
 
+Every query string is a ``QueryModel``, which forbids what it does not declare: an unknown query
+parameter is a 422 naming it, on every route alike.  ``JobQuery`` (GET /jobs) is made from the
+job parameters of params.py: a filter ``<name>`` for each (any of the values given) and
+``<name>_min``, ``<name>_max`` for the numbers, every value validated by the parameter's own
+type and bounds, so that a new parameter is a new, documented filter.
+
 ``ALLOWED`` (body fields) and ``QUERY_ALLOWED`` (query strings and path parameters) say, per
 field, what is accepted; they are derived from the fields' declarations (params.allowed_text)
 and the API puts them beside pydantic's own messages.  Non-finite floats in responses are
@@ -14,21 +20,24 @@ written by one rule, ``json_float``.
 from __future__ import annotations
 
 import functools
+import json
 import math
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
-from fastapi import Path, Query
+from fastapi import Path
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PlainSerializer,
-                      WithJsonSchema, create_model, field_validator, model_validator)
+                      ValidationError, WithJsonSchema, WrapValidator, create_model,
+                      field_validator, model_validator)
 from pydantic.fields import FieldInfo
 
 from . import binding
-from .analysis import CURVE_FIELDS
+from .analysis import AGREES_CRITERION, CURVE_FIELDS, DEFAULT_THEORY
 from .errors import InputError, number_text
-from .jobs import JobSpec, replica_seed
-from .params import (ALLOWED, GRID_AXES, INF_WORDS, MU_SCHEMA, MU_TEXT, Allowed,
-                     SweepParameters, allowed_table, allowed_text, integer, kernel_kwargs,
-                     mu_out, mu_value, real)
+from .jobs import (JOB_SORT_COLUMNS, JobFilters, JobSort, JobSpec, job_filters, job_sort,
+                   replica_seed)
+from .params import (ALLOWED, GRID_AXES, INF_WORDS, JOB_PARAMS, MU_SCHEMA, MU_TEXT, TIME_SETS,
+                     Allowed, Param, SweepParameters, allowed_table, allowed_text, integer,
+                     kernel_kwargs, mu_out, mu_value, real, scalar_type)
 from .settings import Settings
 
 
@@ -52,11 +61,8 @@ class SweepRequest(SweepParameters):
 
     def check_caps(self, settings: Settings) -> None:
         """InputError if the request exceeds a configured cap (ROUGHGAS_MAX_*)."""
-        n, most = self.n_jobs(), settings.max_jobs_per_sweep
-        if n > most:
-            grid = " x ".join(f"len({a})" for a in GRID_AXES)
-            raise InputError("replicas", f"too many jobs: {grid} x replicas = {n} > {most} "
-                             "(ROUGHGAS_MAX_JOBS_PER_SWEEP)", f"at most {most} jobs per sweep")
+        if self.n_jobs() > settings.max_jobs_per_sweep:
+            raise self._too_many_jobs(settings.max_jobs_per_sweep)
         if self.n_particles > settings.max_n_particles:
             raise _cap("n_particles", self.n_particles, settings.max_n_particles,
                        "MAX_N_PARTICLES", f"integer in [2, {settings.max_n_particles}]")
@@ -72,6 +78,23 @@ class SweepRequest(SweepParameters):
             raise InputError("snapshot_taus", f"n_particles x len(snapshot_taus) = {values} "
                              f"exceeds the cap {most} (ROUGHGAS_MAX_SNAPSHOT_VALUES)",
                              f"n_particles x len(snapshot_taus) <= {most}")
+
+    def _too_many_jobs(self, most: int) -> InputError:
+        """The error of a sweep over the cap of ``most`` jobs: the grid axes with their lengths
+        and product, times the replicas ("grid eps x mu x beta0 x beta_min x cohesion = 3 x 2 x
+        1 x 1 x 1 = 6 points x replicas 4 = 24 jobs > 20").  It names the longest axis when the
+        grid alone is over the cap, else ``replicas`` (with the most this grid allows)."""
+        lengths = {a: len(getattr(self, a)) for a in GRID_AXES}
+        points = math.prod(lengths.values())
+        message = (f"too many jobs: grid {' x '.join(lengths)} = "
+                   f"{' x '.join(map(str, lengths.values()))} = {points} points x replicas "
+                   f"{self.replicas} = {points * self.replicas} jobs > {most} "
+                   "(ROUGHGAS_MAX_JOBS_PER_SWEEP)")
+        if points > most:
+            return InputError(max(lengths, key=lengths.get), message,
+                              f"at most {most} grid points (and jobs) per sweep")
+        return InputError("replicas", message, f"integer in [1, {most // points}] for this grid "
+                          f"of {points} points (at most {most} jobs per sweep)")
 
     def expand(self, settings: Settings, kernel_version: str) -> list[JobSpec]:
         """Job specs for every grid point and replica (replica seeds: jobs.replica_seed),
@@ -130,6 +153,17 @@ class SweepCreatedOut(BaseModel):
     jobs_new: int
     jobs_reused: int
     job_ids: list[int]
+    existing: bool = Field(description="true when the same sweep (same spec and seed) was "
+                           "posted before and is returned with its jobs (status 200, not 201)")
+
+
+class SweepCancelOut(SweepOut):
+    """The sweep after POST /sweeps/{id}/cancel, and what the call did."""
+    changed: bool = Field(description="false when the sweep had finished (done, failed or "
+                          "cancelled) and nothing changed")
+    jobs_cancelled: int = Field(description="jobs this call cancelled (the others had finished "
+                                "or are still held by another sweep)")
+    message: str = Field(description="what happened, in words")
 
 
 class Page(BaseModel):
@@ -148,6 +182,14 @@ class Progress(BaseModel):
     fraction: SafeFloat
 
 
+SUMMARY_TEXT = (
+    "the summary of a done job (null before): final values, collision counts, the late "
+    "exponents with their window (exponents.window), the measured behaviour (measured), per "
+    "theory (theory.paper, theory.consistent) the predicted phase and class (reached), agrees "
+    "and the relative deviations, and verdict: {theory, agrees, measured, reached} for the "
+    f"{DEFAULT_THEORY} theory. " + AGREES_CRITERION)
+
+
 class JobOut(BaseModel):
     id: int
     identity: str
@@ -159,7 +201,7 @@ class JobOut(BaseModel):
     priority: int
     progress: Progress
     error: str | None
-    summary: dict[str, Any] | None
+    summary: dict[str, Any] | None = Field(description=SUMMARY_TEXT)
     created_at: float
     started_at: float | None
     finished_at: float | None
@@ -222,7 +264,8 @@ class WorkerOut(BaseModel):
 
 
 class HealthOut(BaseModel):
-    status: Literal["ok"]
+    status: Literal["ok", "degraded"] = Field(description='"degraded" when jobs are queued or '
+                                              'running and no worker is alive, else "ok"')
     version: str
     kernel_version: str
     kernel_build: str = Field(description="fingerprint of the kernel build linked in")
@@ -268,9 +311,21 @@ MuQuery = Annotated[float, BeforeValidator(_mu_query),
                     Allowed(text=MU_TEXT)]
 
 
-class _TheoryQuery(BaseModel):
+class QueryModel(BaseModel):
+    """A query string.  Every route's query parameters are one QueryModel: a parameter the
+    model does not declare is refused (422 naming it), on every route alike."""
     model_config = ConfigDict(extra="forbid")
-    theory: Annotated[TheoryName, Field(description="the variant of the HCS theory")] = "paper"
+
+
+#: the query parameter of a route that picks one theory
+TheoryChoice = Annotated[TheoryName, Field(
+    description='the variant of the HCS theory: "consistent" (the corrected equations, which '
+                'the simulations follow where the homogeneous cooling state holds: the '
+                'default) or "paper" (as printed)')]
+
+
+class _TheoryQuery(QueryModel):
+    theory: TheoryChoice = DEFAULT_THEORY
     q: _like("q", qreal(0.0, 1.0, lo_open=True)) = _default("q")
 
 
@@ -323,21 +378,140 @@ class PhaseDiagramQuery(_TheoryQuery):
 
 
 # ------------------------------------------------------------------------- listings, ids
-class ListQuery(BaseModel):
-    """The query string of a listing: a state to keep, and a page."""
-    state: Annotated[JobState | None, Field(description="only items in this state")] = None
+class PageQuery(QueryModel):
+    """A page of a listing."""
     limit: Annotated[qint(1, 500), Field(description="page size")] = 50
     offset: Annotated[qint(0, 2**62), Field(description="items to skip")] = 0
 
 
-CurveFormat = Annotated[Literal["json", "csv"], Query(description="json or csv")]
+class ListQuery(PageQuery):
+    """The query string of a listing: a state to keep, and a page."""
+    state: Annotated[JobState | None, Field(description="only items in this state")] = None
+
+
+class JobCurveQuery(QueryModel):
+    format: Annotated[Literal["json", "csv"], Field(description="json or csv")] = "json"
+
+
+class SweepCurvesQuery(QueryModel):
+    format: Annotated[Literal["json", "csv", "parquet"], Field(
+        description="json (columns), csv (a first line '# roughgas: <provenance JSON>', then "
+                    "the header) or parquet (the provenance in the schema's metadata, key "
+                    "'roughgas')")] = "json"
+    theory: Annotated[TheoryName, Field(
+        description="the theory the columns T_deviation and R_deviation compare with: "
+                    '"consistent" (the default) or "paper"; both theories\' T and R are '
+                    "columns whichever it is")] = DEFAULT_THEORY
+
+
 JobId = Annotated[int, Path(ge=1, le=2**63 - 1, description="job id")]
 SweepId = Annotated[int, Path(ge=1, le=2**63 - 1, description="sweep id")]
 
+
+# ------------------------------------------------------------------------- job search
+#: per job parameter, the value its absence means in a job stored before the parameter existed:
+#: the declared default (a grid axis's first value)
+PARAM_DEFAULTS = {name: _SWEEP[name].default[0] if name in GRID_AXES else _SWEEP[name].default
+                  for name in JOB_PARAMS}
+SORT_TEXT = (f"KEY or -KEY (descending), KEY one of {', '.join(JOB_SORT_COLUMNS)} or a job "
+             f"parameter ({', '.join(JOB_PARAMS)}); then by id; jobs without a value last")
+
+
+def _query_value(v: Any) -> Any:
+    """A query-string value as the body would carry it: an integer, a number, a JSON value
+    (true, a list) or, failing those, the text itself ("inf", "smooth")."""
+    if not isinstance(v, str):
+        return v
+    for read in (int, float, json.loads):
+        try:
+            return read(v)
+        except ValueError:
+            pass
+    return v
+
+
+def _query_field(kind: Any, field: str) -> Any:
+    """``kind`` read from a query string (_query_value) and validated as the body validates
+    it, an InputError of the value naming the query field (mu_min, not mu)."""
+    def read(v: Any, handler: Any) -> Any:
+        try:
+            return handler(_query_value(v))
+        except ValidationError as exc:
+            cause = (exc.errors()[0].get("ctx") or {}).get("error")
+            if isinstance(cause, InputError) and cause.field != field:
+                raise InputError(field, cause.message, cause.allowed) from None
+            raise
+    return Annotated[kind, WrapValidator(read)]
+
+
+def _param_value(name: str) -> Any:
+    """One value of job parameter ``name`` as its sweep field declares it: the item type of a
+    grid axis, else the field's type, with its bounds (without the sweep's markers)."""
+    info = _SWEEP[name]
+    if name in GRID_AXES:
+        return get_args(info.annotation)[0]
+    kept = [m for m in info.metadata if not isinstance(m, (Param, Allowed))]
+    kind = Annotated[(info.annotation, *kept)] if kept else info.annotation
+    if name in TIME_SETS:  # a set of times: one value is a JSON list
+        each = allowed_text(FieldInfo.from_annotation(kind))
+        return Annotated[kind, Allowed(text=f"a JSON list, {each}")]
+    return kind
+
+
+def _filter_fields() -> dict[str, Any]:
+    """The filters of GET /jobs, from the sweep fields that are job parameters: ``<name>``
+    (exact values, repeated for any of several) and, for numbers, ``<name>_min`` and
+    ``<name>_max`` (a parameter's own name wins over a range of another)."""
+    fields: dict[str, Any] = {}
+    for name in JOB_PARAMS:
+        kind, about = _param_value(name), _SWEEP[name].description
+        fields[name] = (list[_query_field(kind, name)], Field(
+            None, description=f"{about}: only jobs with this value (repeat for any of several)"))
+        if scalar_type(_SWEEP[name]) not in (int, float):
+            continue
+        for end, word in (("min", "at least"), ("max", "at most")):
+            key = f"{name}_{end}"
+            if key not in JOB_PARAMS:
+                fields[key] = (_query_field(kind, key), Field(
+                    None, description=f"only jobs with {name} {word} this"))
+    return fields
+
+
+class _JobSearch(PageQuery):
+    """The filters that are not parameters, the sort and the page.  A filter left out is None
+    (never validated: a query string cannot say None)."""
+    state: Annotated[list[JobState], Field(
+        description="only jobs in one of these states (repeat for several)")] = None
+    sweep: Annotated[qint(1, 2**63 - 1), Field(
+        description="only the jobs of this sweep")] = None
+    kernel_version: Annotated[list[Annotated[str, Field(max_length=100)]], Field(
+        description="only jobs run by one of these kernel versions")] = None
+    sort: Annotated[str, Field(max_length=100, description=SORT_TEXT),
+                    Allowed(text=SORT_TEXT)] = "id"
+
+    @field_validator("sort")
+    @classmethod
+    def _sortable(cls, v: str) -> str:
+        job_sort(v, PARAM_DEFAULTS)
+        return v
+
+    def search(self) -> tuple[JobFilters, JobSort]:
+        """The filters and the order for Catalog.find_jobs (jobs.job_filters, jobs.job_sort)."""
+        flat = self.model_dump(exclude_none=True, exclude={"limit", "offset", "sort"})
+        return job_filters(flat, PARAM_DEFAULTS), job_sort(self.sort, PARAM_DEFAULTS)
+
+
+#: GET /jobs: a filter on every job parameter (from params.py: a new parameter is a new
+#: filter), state, sweep, kernel_version, a sort and a page
+JobQuery = create_model(
+    "JobQuery", __base__=_JobSearch, __doc__="The query string of GET /jobs: filters (all must "
+    "hold), a sort and a page.", **_filter_fields())
+
 #: what each query-string and path parameter accepts, as text
-QUERY_ALLOWED = {**allowed_table(CurveQuery, PhaseDiagramQuery, ListQuery),
+QUERY_ALLOWED = {**allowed_table(CurveQuery, PhaseDiagramQuery, ListQuery, JobQuery,
+                                 SweepCurvesQuery, JobCurveQuery),
                  **{name: allowed_text(FieldInfo.from_annotation(kind)) for name, kind in
-                    (("format", CurveFormat), ("job_id", JobId), ("sweep_id", SweepId))}}
+                    (("job_id", JobId), ("sweep_id", SweepId))}}
 
 
 class TheoryCurveOut(BaseModel):
@@ -372,3 +546,21 @@ class PhaseDiagramOut(BaseModel):
     eps: list[SafeFloat]
     mu1: list[SafeFloat]
     mu2: list[SafeFloat]
+
+
+class SweepCurvesOut(BaseModel):
+    """GET /sweeps/{id}/curves?format=json: the curves of the sweep's done jobs in long format,
+    one row per (job, tau) in the order of the sweep's grid, as columns (name -> values):
+    ``job_id``, ``point`` (the index of the grid point, in the order of the product of the grid
+    axes), ``replica`` (0 to replicas - 1), ``seed``, every job parameter (mu = inf as "inf";
+    the sets of times as lists), ``tau``, ``T``, ``R``, ``R_over_T``,
+    ``collisions_per_particle``, ``T_paper``, ``R_paper``, ``T_consistent``, ``R_consistent``
+    (null where the theory does not apply), ``T_deviation`` and ``R_deviation`` (simulation /
+    theory - 1 against ``theory``; null where that theory has no value > 0)."""
+    sweep_id: int
+    theory: TheoryName = Field(description="the theory of T_deviation and R_deviation")
+    n_rows: int
+    columns: dict[str, list[Any]]
+    provenance: dict[str, Any] = Field(description="what made the data: versions, host, times, "
+                                       "the sweep and every job (seeds, times, worker, kernel "
+                                       "build), the jobs left out (not done) and the export time")

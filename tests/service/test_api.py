@@ -1,6 +1,7 @@
 """The HTTP API against a real server (uvicorn + 2 worker processes, a temporary database):
-round trip, theory endpoints, pagination, CSV, dedup, cancellation, bad input, auth, and 20
-concurrent clients."""
+round trip, theory endpoints, pagination, CSV, dedup, cancellation, bad input, auth, 20
+concurrent clients; the same sweep posted twice, cancelling a finished sweep, the grid cap's
+message, /health degraded, the consistent theory by default, /docs and /redoc offline."""
 from __future__ import annotations
 
 import csv
@@ -8,6 +9,7 @@ import io
 import json
 import math
 import os
+import re
 import sqlite3
 import threading
 import time
@@ -115,7 +117,7 @@ def test_list_sweeps_paginated_and_filtered(client):
 def test_dedup_same_sweep_twice_runs_each_job_once(client):
     body = dict(SMALL, eps=[0.85, 0.75], mu=[0.15], seed=303, replicas=2)
     a = post_sweep(client, body)
-    b = post_sweep(client, body)
+    b = post_sweep(client, body, status=200)  # the same sweep again: 200, not 201 (issue 14)
     assert a["jobs_new"] == 4 and b["jobs_new"] == 0 and b["jobs_reused"] == 4
     assert a["job_ids"] == b["job_ids"]
     assert b["sweep"]["id"] == a["sweep"]["id"]  # the same sweep (issue 14)
@@ -247,7 +249,8 @@ def test_bad_input_table_names_the_field_and_changes_nothing(server, client):
             ("/theory/curve", {"theory": "other"}, "theory"), ("/theory/critical", {"q": 0}, "q"),
             ("/theory/asymptote", {"R0": -1}, "R0"), ("/theory/curve", {"n": 1}, "n"),
             ("/theory/phase-diagram", {"eps_points": 1}, "eps_points"),
-            ("/theory/curve", {"beta_min": 0.1}, "beta_min"), ("/theory/curve", {"zzz": 1}, "zzz"),
+            ("/theory/curve", {"beta_min": 0.1, "theory": "paper"}, "beta_min"),
+            ("/theory/curve", {"zzz": 1}, "zzz"),
             ("/sweeps", {"limit": 0}, "limit"), ("/sweeps", {"state": "bad"}, "state")]:
         r = client.get(path, params=params)
         assert r.status_code == 422, (path, params, r.text)
@@ -272,7 +275,8 @@ def test_token_required_for_mutations(server):
 
 
 def test_theory_endpoints(client):
-    c = client.get("/theory/critical", params={"eps": 0.9, "beta0": 0.5}).json()
+    c = client.get("/theory/critical", params={"eps": 0.9, "beta0": 0.5,
+                                               "theory": "paper"}).json()
     assert c["mu1"] == pytest.approx(0.08507, abs=2e-5) and c["mu2"] == pytest.approx(0.16222,
                                                                                       abs=2e-5)
     c2 = client.get("/theory/critical", params={"eps": 0.9, "beta0": 0.5,
@@ -337,3 +341,110 @@ def test_twenty_concurrent_clients(server):
         wait_for(lambda: (lambda h: h["jobs"]["queued"] == 0 and h["jobs"]["running"] == 0)(
             c.get("/health").json()), 120, 0.2, "the queue to drain")
         assert c.get("/health").json()["jobs"]["failed"] == 0
+
+
+# ------------------------------------------------------------------------- issue 14
+def test_the_same_sweep_posted_twice_is_one_sweep_answered_200(client):
+    body = dict(SMALL, eps=[0.65], seed=1401, label="twice")
+    r1, r2 = (client.post("/sweeps", json=body) for _ in range(2))
+    assert (r1.status_code, r2.status_code) == (201, 200)
+    a, b = r1.json(), r2.json()
+    assert (a["existing"], b["existing"]) == (False, True)
+    assert b["sweep"]["id"] == a["sweep"]["id"] and b["job_ids"] == a["job_ids"]
+    assert (b["jobs_new"], b["jobs_reused"]) == (0, 1)
+    other = client.post("/sweeps", json=dict(body, seed=1402))  # another seed: another sweep
+    assert other.status_code == 201 and other.json()["sweep"]["id"] != a["sweep"]["id"]
+    assert other.json()["existing"] is False
+
+
+def test_cancelling_a_finished_sweep_changes_nothing_and_says_so(client):
+    out = post_sweep(client, dict(SMALL, eps=[0.6], seed=1403))
+    done = wait_sweep(client, out["sweep"]["id"])
+    r = client.post(f"/sweeps/{done['id']}/cancel")
+    assert r.status_code == 200
+    c = r.json()
+    assert c["changed"] is False and c["jobs_cancelled"] == 0 and "nothing changed" in c["message"]
+    assert {k: c[k] for k in done} == done  # the sweep as it was, in the shape of GET
+    assert client.get(f"/jobs/{out['job_ids'][0]}").json()["state"] == "done"
+    live = post_sweep(client, dict(LONG, seed=1404))
+    c = client.post(f"/sweeps/{live['sweep']['id']}/cancel").json()
+    assert c["changed"] is True and c["jobs_cancelled"] == 1 and c["state"] == "cancelled"
+    again = client.post(f"/sweeps/{live['sweep']['id']}/cancel").json()
+    assert again["changed"] is False and again["jobs_cancelled"] == 0
+
+
+def test_a_grid_over_the_cap_names_its_axes_and_their_product(client):
+    r = client.post("/sweeps", json={"eps": [0.5 + 0.001 * i for i in range(200)],
+                                     "mu": [0.01 * i for i in range(60)]})
+    assert r.status_code == 422
+    (problem,) = r.json()["detail"]
+    assert problem["field"] == "eps" and "grid eps x mu x beta0 x beta_min x cohesion = 200 x " \
+        "60 x 1 x 1 x 1 = 12000 points x replicas 1 = 12000 jobs > 10000" in problem["msg"]
+    r = client.post("/sweeps", json={"eps": [0.5, 0.6], "replicas": 5001})
+    (problem,) = r.json()["detail"]
+    assert problem["field"] == "replicas" and "= 2 points x replicas 5001 = 10002 jobs" in \
+        problem["msg"] and "[1, 5000]" in problem["allowed"]
+
+
+def test_health_is_degraded_while_jobs_wait_without_a_worker(make_server):
+    s = make_server(workers=0, token=TOKEN).start()
+    with s.client() as c:
+        h = c.get("/health").json()
+        assert h["status"] == "ok" and h["workers_alive"] == 0  # nothing waits
+        post_sweep(c, dict(SMALL, seed=1405))
+        h = c.get("/health").json()
+        assert h["status"] == "degraded" and h["jobs"]["queued"] == 1 and h["queue_depth"] == 1
+        schema = c.get("/openapi.json").json()["components"]["schemas"]["HealthOut"]
+        assert schema["properties"]["status"]["enum"] == ["ok", "degraded"]
+
+
+def test_the_consistent_theory_is_the_default_and_paper_one_argument_away(client):
+    params = {"eps": 0.9, "beta0": 0.5}
+    default = client.get("/theory/critical", params=params).json()
+    assert default["theory"] == "consistent"
+    assert default["mu2"] == pytest.approx(math.sqrt(0.1 / 1.9), rel=1e-6)
+    paper = client.get("/theory/critical", params=dict(params, theory="paper")).json()
+    assert paper["theory"] == "paper" and paper["mu2"] == pytest.approx(0.16222, abs=2e-5)
+    out = post_sweep(client, dict(SMALL, eps=[0.9], mu=[0.1], beta0=[0.5], seed=1406))
+    wait_sweep(client, out["sweep"]["id"])
+    summary = client.get(f"/jobs/{out['job_ids'][0]}").json()["summary"]
+    verdict = summary["verdict"]
+    assert verdict["theory"] == "consistent" and verdict["measured"] == summary["measured"]
+    assert verdict["reached"] == summary["theory"]["consistent"]["reached"]
+    assert verdict["agrees"] == summary["theory"]["consistent"]["agrees"]
+    assert summary["exponents"]["window"][0] >= 1.0  # the first collisions are ignored
+    assert set(summary["theory"]) == {"paper", "consistent"}  # both, always
+    props = client.get("/openapi.json").json()["components"]["schemas"]["JobOut"]["properties"]
+    text = props["summary"]["description"]
+    assert "agrees" in text and "tau < 1" in text and "verdict" in text
+
+
+def _local_urls(html: str) -> list[str]:
+    """Every URL the page loads (src, href, the OpenAPI url), asserting none is off-site."""
+    urls = re.findall(r'(?:src|href)="([^"]+)"', html) + re.findall(r"url: '([^']+)'", html) \
+        + re.findall(r'spec-url="([^"]+)"', html)
+    assert urls and not [u for u in urls if re.match(r"^(https?:)?//", u)], urls
+    assert "cdn" not in html.lower() and "googleapis" not in html
+    return urls
+
+
+def test_docs_and_redoc_are_served_without_a_cdn(client):
+    for page, asset_names in (("/docs", {"swagger-ui-bundle.js", "swagger-ui.css",
+                                         "favicon-32x32.png", "/openapi.json"}),
+                              ("/redoc", {"redoc.standalone.js", "/openapi.json"})):
+        r = client.get(page)
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+        urls = _local_urls(r.text)
+        assert {u.rsplit("/", 1)[-1] for u in urls} >= {a.rsplit("/", 1)[-1]
+                                                         for a in asset_names}, urls
+        for url in urls:
+            got = client.get(url)
+            assert got.status_code == 200 and len(got.content) > 500, url
+    js = client.get("/docs/assets/swagger-ui/swagger-ui-bundle.js")
+    assert "javascript" in js.headers["content-type"] and b"SwaggerUIBundle" in js.content
+    css = client.get("/docs/assets/swagger-ui/swagger-ui.css")
+    assert css.headers["content-type"].startswith("text/css")
+    for licence in ("swagger-ui/LICENSE", "redoc/LICENSE"):
+        assert client.get(f"/docs/assets/{licence}").status_code == 200
+    assert client.get("/docs/assets/../api.py").status_code == 404
+    assert client.get("/docs/assets/nothing.js").status_code == 404

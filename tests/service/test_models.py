@@ -173,7 +173,14 @@ def test_the_grid_and_the_job_parameters_derive_from_the_fields():
     assert set(kw) == set(params.KERNEL_PARAMS) | {"seed"} and kw["seed"] == 5
     with pytest.raises(InputError) as info:
         SweepRequest(eps=[0.5] * 200, replicas=100).check_caps(Settings())
-    assert all(f"len({a})" in info.value.message for a in params.GRID_AXES)
+    # the grid's axes by name, with their lengths and product, then the replicas (issue 14)
+    grid = " x ".join(params.GRID_AXES)
+    assert f"grid {grid} = 200 x 1 x 1 x 1 x 1 = 200 points x replicas 100 = 20000 jobs > " \
+        "10000" in info.value.message and info.value.field == "replicas"
+    with pytest.raises(InputError) as info:
+        SweepRequest(eps=[0.5] * 200, mu=[0.1] * 60).check_caps(Settings())
+    assert "= 200 x 60 x 1 x 1 x 1 = 12000 points x replicas 1 = 12000 jobs > 10000" in \
+        info.value.message and info.value.field == "eps"  # the grid alone is too large
 
 
 def test_every_field_is_documented_and_bounded_in_one_place():

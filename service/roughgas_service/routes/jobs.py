@@ -1,24 +1,38 @@
-"""/jobs/{id}: a job, its cancellation, and its results: the curve with both theories beside it
-(JSON or CSV), the histograms and the snapshots.  The theories are the ones the worker stored
-with the curve (analysis.stored_theory), never recomputed here."""
+"""/jobs: the search across the store (filters on every job parameter, state, sweep and kernel
+version; sorted, paged); /jobs/{id}: a job, its cancellation, and its results: the curve with
+both theories beside it (JSON or CSV), the histograms and the snapshots.  The theories are the
+ones the worker stored with the curve (analysis.stored_theory), never recomputed here."""
 from __future__ import annotations
 
 import csv
 import io
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter
+from fastapi import APIRouter, Query
 from fastapi.responses import Response
 
 from .. import analysis
-from ..models import CurveFormat, CurveOut, HistogramsOut, JobId, JobOut, SnapshotsOut
+from ..models import (CurveOut, HistogramsOut, JobCurveQuery, JobId, JobOut, JobPage, JobQuery,
+                      SnapshotsOut)
 from .deps import Auth, StorageDep, found, require_done
-from .views import job_out
+from .views import job_out, page
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 #: the simulation's columns of a curve (after tau)
 SIMULATION_FIELDS = analysis.CURVE_FIELDS[1:]
+
+
+@router.get("", response_model=JobPage)
+def find_jobs(q: Annotated[JobQuery, Query()], store: StorageDep):
+    """The jobs meeting every filter given: ``<parameter>`` (any of the values given, compared
+    as job identity compares them: eps=1 finds 1.0, mu=inf), ``<parameter>_min`` and
+    ``<parameter>_max`` for numbers (mu = inf above every number), ``state``, ``sweep``,
+    ``kernel_version``; sorted by ``sort``, one page of ``limit`` from ``offset``.  A query
+    parameter that is none of these is refused (422 naming it)."""
+    filters, sort = q.search()
+    return page(store.find_jobs(filters, sort, limit=q.limit, offset=q.offset), job_out,
+                q.limit, q.offset)
 
 
 @router.get("/{job_id}", response_model=JobOut)
@@ -53,13 +67,13 @@ def _listed(entry: dict[str, Any]) -> dict[str, Any]:
 
 @router.get("/{job_id}/curve", response_model=CurveOut,
             responses={200: {"content": {"text/csv": {}}}})
-def job_curve(job_id: JobId, store: StorageDep, format: CurveFormat = "json"):
+def job_curve(job_id: JobId, q: Annotated[JobCurveQuery, Query()], store: StorageDep):
     job = found(store.get_job(job_id), "job", job_id)
     require_done(job, "curve is")
     curve = store.get_curve(job.id)
     require_done(job, "curve is", stored=curve is not None)
     theory = analysis.stored_theory(curve, job.summary)
-    if format == "csv":
+    if q.format == "csv":
         return curve_csv(job.id, curve, theory)
     return {"job_id": job.id, "tau": curve["tau"].tolist(),
             "simulation": {k: curve[k].tolist() for k in SIMULATION_FIELDS},

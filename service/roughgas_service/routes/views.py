@@ -1,10 +1,11 @@
-"""Storage records as response bodies (the shapes of models.JobOut, SweepOut and the pages)."""
+"""Storage records as response bodies (the shapes of models.JobOut, SweepOut, SweepCancelOut
+and the pages)."""
 from __future__ import annotations
 
 from typing import Any, Callable
 
 from ..jobs import job_progress
-from ..storage import JobRecord, SweepRecord
+from ..storage import JobRecord, SweepCancelled, SweepRecord
 
 
 def job_out(job: JobRecord) -> dict[str, Any]:
@@ -31,3 +32,14 @@ def page(found: tuple[list[Any], int], convert: Callable[[Any], dict[str, Any]],
     items, total = found
     return {"items": [convert(r) for r in items], "total": total, "limit": limit,
             "offset": offset}
+
+
+def sweep_cancel_out(c: SweepCancelled) -> dict[str, Any]:
+    """The answer to a cancellation: the sweep, whether anything changed, and in words."""
+    if c.changed:
+        message = (f"sweep {c.id} cancelled: {c.jobs_cancelled} of its jobs cancelled (the "
+                   "others had finished or are held by another sweep)")
+    else:
+        message = f"sweep {c.id} had finished ({c.state}): nothing changed"
+    return {**sweep_out(c), "changed": c.changed, "jobs_cancelled": c.jobs_cancelled,
+            "message": message}
