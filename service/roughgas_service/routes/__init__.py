@@ -6,8 +6,8 @@ are raised (``InputError``, 409 ``HTTPException``) and turned into bodies by ``p
 """
 from __future__ import annotations
 
-from . import health, jobs, sweeps, theory
+from . import docs, health, jobs, sweeps, theory
 
-ROUTERS = (health.router, sweeps.router, jobs.router, theory.router)
+ROUTERS = (health.router, sweeps.router, jobs.router, theory.router, docs.router)
 
 __all__ = ["ROUTERS"]
