@@ -30,7 +30,8 @@ def create_app(settings: Settings | None = None, storage: Catalog | None = None)
     app = FastAPI(title="roughgas", version=__version__,
                   description="Sweeps of the rough-sphere cooling kernel, with the HCS theory "
                               "beside every result.",
-                  default_response_class=SafeJSONResponse)
+                  default_response_class=SafeJSONResponse,
+                  docs_url=None, redoc_url=None)  # served by routes/docs.py, without a CDN
     app.state.settings = settings
     app.state.storage = storage or SQLiteStorage(settings.db,
                                                  busy_timeout_s=settings.busy_timeout_s)
