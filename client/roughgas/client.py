@@ -23,8 +23,8 @@ from . import __version__
 from .errors import ConnectionError, TimeoutError, ValidationError, error_from_response
 from .models import (AsymptoteOut, AsymptoteQuery, CriticalOut, CriticalQuery, CurveOut,
                      CurveQuery, HealthOut, HistogramsOut, JobOut, Page, PhaseDiagramOut,
-                     PhaseDiagramQuery, SnapshotsOut, SweepCreatedOut, SweepOut, SweepPage,
-                     SweepRequest, TheoryCurveOut, _TheoryQuery, allowed)
+                     PhaseDiagramQuery, SnapshotsOut, SweepCancelOut, SweepCreatedOut, SweepOut,
+                     SweepPage, SweepRequest, TheoryCurveOut, _TheoryQuery, allowed)
 from .sweep import (Asymptote, Critical, PhaseDiagram, Result, Sweep, TheoryCurve, _array)
 from .transport import RetryTransport
 
@@ -218,8 +218,9 @@ class Client:
     def _get_sweep(self, sweep_id: int, retries: int | None = None) -> SweepOut:
         return self._json("GET", f"/sweeps/{int(sweep_id)}", SweepOut, retries=retries)
 
-    def _cancel_sweep(self, sweep_id: int) -> SweepOut:
-        return self._json("POST", f"/sweeps/{int(sweep_id)}/cancel", SweepOut, idempotent=True)
+    def _cancel_sweep(self, sweep_id: int) -> SweepCancelOut:
+        return self._json("POST", f"/sweeps/{int(sweep_id)}/cancel", SweepCancelOut,
+                          idempotent=True)
 
     # -- jobs --------------------------------------------------------------------------------
     def job(self, job_id: int) -> JobOut:

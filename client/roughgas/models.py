@@ -37,7 +37,7 @@ from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Fi
 from .encoding import decode_float, encode_float, plain
 
 __all__ = ["Bounds", "GRID_AXIS", "Float", "State", "TheoryName", "SweepRequest", "StateCounts",
-           "SweepOut", "SweepCreatedOut", "Page", "SweepPage", "Progress", "JobOut", "JobPage",
+           "SweepOut", "SweepCreatedOut", "SweepCancelOut", "SweepCurvesOut", "Page", "SweepPage", "Progress", "JobOut", "JobPage",
            "TheoryPair", "SimulationCurve", "CurveOut", "HistogramOut", "HistogramsOut",
            "SnapshotOut", "SnapshotsOut", "WorkerOut", "HealthOut", "TheoryCurveOut",
            "CriticalOut", "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery", "AsymptoteQuery",
@@ -237,7 +237,8 @@ class SweepRequest(_Request):
 class _TheoryQuery(_Request):
     endpoint: ClassVar[str] = ""
     theory: TheoryName = Field(
-        "paper", description="the paper's equations, or the self-consistent variant")
+        "consistent", description="the self-consistent variant (the default: the simulations "
+        "follow it where the HCS holds), or the paper's equations as printed")
     q: number(gt=0.0, le=1.0) = Field(0.4, description="reduced moment of inertia")
 
 
@@ -302,6 +303,23 @@ class SweepCreatedOut(_Out):
     jobs_new: int
     jobs_reused: int
     job_ids: list[int]
+    existing: bool  # the same spec and seed were posted before: this is that sweep
+
+
+class SweepCancelOut(SweepOut):
+    """The sweep after a cancel, and what the call did (nothing, if it had finished)."""
+    changed: bool
+    jobs_cancelled: int
+    message: str
+
+
+class SweepCurvesOut(_Out):
+    """The long-format curves of a sweep's done jobs as columns, with their provenance."""
+    sweep_id: int
+    theory: TheoryName
+    n_rows: int
+    columns: dict[str, list[Any]]
+    provenance: dict[str, Any]
 
 
 class Page(_Out):
@@ -400,7 +418,7 @@ class WorkerOut(_Out):
 
 
 class HealthOut(_Out):
-    status: Literal["ok"]
+    status: Literal["ok", "degraded"]
     version: str
     kernel_version: str
     kernel_build: str
@@ -500,6 +518,6 @@ REQUEST_MODELS: tuple[type[BaseModel], ...] = (SweepRequest,)
 QUERY_MODELS: tuple[type[_TheoryQuery], ...] = (CurveQuery, CriticalQuery, AsymptoteQuery,
                                                 PhaseDiagramQuery)
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
-    StateCounts, SweepOut, SweepCreatedOut, SweepPage, Progress, JobOut, JobPage, TheoryPair,
+    StateCounts, SweepOut, SweepCreatedOut, SweepCancelOut, SweepCurvesOut, SweepPage, Progress, JobOut, JobPage, TheoryPair,
     SimulationCurve, CurveOut, HistogramOut, HistogramsOut, SnapshotOut, SnapshotsOut, WorkerOut,
     HealthOut, TheoryCurveOut, CriticalOut, AsymptoteOut, PhaseDiagramOut)

@@ -69,8 +69,8 @@ def test_submit_returns_sweep_and_reuses_jobs(tour, client, small):
 
 
 def test_wait_shows_progress_over_jobs_and_simulated_time(client, capsys):
-    # two jobs of about a second each (elastic, smooth: they do not cool), polled every 0.2 s
-    sweep = client.submit(eps=1.0, mu=0.0, beta0=0.5, n_particles=500, tau_max=4000.0,
+    # two jobs of a few seconds each (elastic, smooth: they do not cool), polled every second
+    sweep = client.submit(eps=1.0, mu=0.0, beta0=0.5, n_particles=2000, tau_max=4000.0,
                           samples=20, equilibration=5.0, replicas=2, seed=41)
     assert sweep.wait(progress=True, timeout=120) is sweep
     err = capsys.readouterr().err
@@ -206,23 +206,24 @@ def test_plot_to_png(tour, tmp_path):
 
 
 def test_theory_calls(client, tour):
-    c = client.theory.critical(0.9, 0.5)
+    assert client.theory.critical(0.9, 0.5).theory == "consistent"  # the default (issue 14)
+    c = client.theory.critical(0.9, 0.5, theory="paper")
     assert isinstance(c, roughgas.Critical) and c.theory == "paper"
     assert 0.0 < c.mu1 < c.mu2 and (c.eps, c.beta0, c.q) == (0.9, 0.5, 0.4)
     cc = client.theory.critical(eps=0.9, beta0=0.5, theory="consistent")
     assert cc.theory == "consistent" and cc.mu1 != c.mu1
 
-    mid = client.theory.asymptote(0.9, (c.mu1 + c.mu2) / 2, 0.5)
+    mid = client.theory.asymptote(0.9, (c.mu1 + c.mu2) / 2, 0.5, theory="paper")
     assert isinstance(mid, roughgas.Asymptote) and mid.phase == "intermediate"
     assert (mid.mu1, mid.mu2) == (c.mu1, c.mu2) and isinstance(mid.zeros, np.ndarray)
     assert mid.ratio == pytest.approx(mid.zeros[0]) and mid.reached == "constant_ratio"
-    low = client.theory.asymptote(0.9, c.mu1 / 2, 0.5)
+    low = client.theory.asymptote(0.9, c.mu1 / 2, 0.5, theory="paper")
     assert low.phase == "smooth" and low.ratio is None and low.reached == "surviving_rotation"
-    rough = client.theory.asymptote(0.9, math.inf, 0.5)
+    rough = client.theory.asymptote(0.9, math.inf, 0.5, theory="paper")
     assert rough.phase == "rough" and rough.ratio > 0
-    assert client.theory.asymptote(0.9, "inf", 0.5) == rough
+    assert client.theory.asymptote(0.9, "inf", 0.5, theory="paper") == rough
 
-    tc = client.theory.curve(0.9, 0.2, 0.5, tau_min=0.01, tau_max=50.0, n=7)
+    tc = client.theory.curve(0.9, 0.2, 0.5, tau_min=0.01, tau_max=50.0, n=7, theory="paper")
     assert isinstance(tc, roughgas.TheoryCurve) and len(tc) == 7 and tc.T.dtype == np.float64
     assert tc.tau[0] == pytest.approx(0.01) and tc.tau[-1] == pytest.approx(50.0)
     assert np.allclose(np.diff(np.log(tc.tau)), np.log(5000.0) / 6)
@@ -232,7 +233,7 @@ def test_theory_calls(client, tour):
     assert tc.T[-1] == pytest.approx(r.theory("paper").T[-1], rel=1e-6)
     assert tc.R[-1] == pytest.approx(r.theory("paper").R[-1], rel=1e-6)
 
-    d = client.theory.phase_diagram(0.5, eps_min=0.5, eps_max=0.9, eps_points=5)
+    d = client.theory.phase_diagram(0.5, eps_min=0.5, eps_max=0.9, eps_points=5, theory="paper")
     assert isinstance(d, roughgas.PhaseDiagram) and d.beta0 == 0.5
     assert d.eps.shape == d.mu1.shape == d.mu2.shape == (5,) and np.all(d.mu1 <= d.mu2)
     assert d.eps[-1] == pytest.approx(0.9) and d.mu1[-1] == pytest.approx(c.mu1)

@@ -79,7 +79,7 @@ def test_422_validation_error_names_the_field(client, small):
         client.theory.critical(eps=1.5, beta0=0.5)
     assert info.value.fields == ["eps"] and info.value.status == 422
     with pytest.raises(ValidationError) as info:
-        client.theory.curve(0.9, 0.2, 0.5, beta_min=0.0)  # a floor needs theory=consistent
+        client.theory.curve(0.9, 0.2, 0.5, beta_min=0.0, theory="paper")  # a floor needs consistent
     assert info.value.fields == ["beta_min"]
 
 
@@ -171,7 +171,8 @@ def test_timeout_from_a_server_that_does_not_answer(make_server):
     finally:
         srv.resume()
     with roughgas.Client(srv.url) as c2:
-        assert c2.health().status == "ok"
+        health = c2.health()  # answering again; no worker runs the job the POST may have queued
+        assert health.status == ("degraded" if health.queue_depth else "ok")
     c.close()
 
 
