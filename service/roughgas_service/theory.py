@@ -186,7 +186,10 @@ def _beta_of_zeta(zeta: Array, m: _Model) -> Array:
     """beta = max(beta_min, min(beta0, -1 + C zeta)), eqs. (betagamma), (betax), zeta = |cot gamma|."""
     if m.mu == math.inf:
         return np.full_like(zeta, max(m.beta_min, m.beta0))
-    return np.maximum(m.beta_min, np.minimum(m.beta0, -1.0 + m.slope * zeta))
+    # C zeta with C zeta = 0 at zeta = 0 (grazing: no normal impulse, no friction) for every
+    # finite mu, also where C overflows to inf (mu near the largest double): not inf * 0 = nan
+    friction = np.multiply(m.slope, zeta, out=np.zeros_like(zeta), where=zeta > 0.0)
+    return np.maximum(m.beta_min, np.minimum(m.beta0, -1.0 + friction))
 
 
 def beta(
@@ -451,8 +454,13 @@ def mu1(*, eps: float, beta0: float, q: float = 0.4, theory: str = "paper") -> f
 
 # ----------------------------------------------------------------------------- zeros, phases
 def _tail_sign(m: _Model) -> float:
-    """Sign of f(inf), eq. (limitunendlich); consistent: NOTES.md item 1."""
-    lim = (1.0 + m.eps) ** 2 * m.mu**2 * (1.0 if m.paper else 0.5) - (1.0 - m.eps**2) / 2.0
+    """Sign of f(inf), eq. (limitunendlich); consistent: NOTES.md item 1.
+
+    mu**2 overflows above about 1.3e154; from mu = 1e150 on the first term is at least 5e299
+    against (1 - eps^2)/2 <= 1/2, so capping mu there keeps the sign exactly (+1, as at mu = inf).
+    """
+    mu = min(m.mu, 1e150)
+    lim = (1.0 + m.eps) ** 2 * mu**2 * (1.0 if m.paper else 0.5) - (1.0 - m.eps**2) / 2.0
     return float(np.sign(lim))
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -93,3 +94,27 @@ def test_cached_theory_curves_equal_the_computed_ones_and_are_reused():
     assert analysis._theory_curves_of.cache_info().hits == before.hits + 1
     other = analysis.cached_theory_curves(params, tau[:3])
     assert other is not cached and len(other["paper"]["T"]) == 3
+
+
+@pytest.mark.parametrize("mu", [1e200, 1e308, sys.float_info.max])
+def test_summary_of_huge_finite_mu_is_the_infinite_mu_summary(mu):
+    """Issue 11 item 1: a job with mu = 1e200 ended as "summary failed: OverflowError"; its summary
+    (phase, ratio of eq. asymratioMARTINx, theory curves, deviations) is the mu = inf one."""
+    params = {"eps": 0.9, "mu": "inf", "beta0": 0.5, "q": 0.4, "beta_min": -1.0,
+              "cohesion": 0.0, "tau_min": 0.01}
+    c = theory.curve(eps=0.9, mu=math.inf, beta0=0.5, tau=TAU, theory="consistent")
+    want = analysis.summarize(_curves(c.T, c.R), params)
+    got = analysis.summarize(_curves(c.T, c.R), dict(params, mu=mu))
+    for name in analysis.THEORIES:
+        g, w = got["theory"][name], want["theory"][name]
+        assert "asymptote_error" not in g and "error" not in g
+        assert (g["phase"], g["reached"], g["agrees"], g["mu1"], g["mu2"]) == \
+            (w["phase"], w["reached"], w["agrees"], w["mu1"], w["mu2"])
+        assert g["ratio"] == pytest.approx(w["ratio"], rel=1e-13)
+        assert g["final_T"] == pytest.approx(w["final_T"], rel=1e-12)
+        assert g["final_R"] == pytest.approx(w["final_R"], rel=1e-12)
+        for key, value in w["deviation"].items():
+            assert g["deviation"][key] == pytest.approx(value, rel=1e-9, abs=1e-12)
+    huge = analysis.theory_curves(dict(params, mu=mu), TAU)
+    for name, curves in analysis.theory_curves(params, TAU).items():
+        np.testing.assert_allclose(huge[name]["R"], curves["R"], rtol=1e-12)

@@ -6,6 +6,7 @@ Equation and figure names are the paper's labels.  Random draws use fixed seeds.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable
 
 import numpy as np
@@ -465,3 +466,69 @@ def test_input_validation(fun: Callable[..., object], kwargs: dict, name: str) -
     """Every bad parameter raises ValueError whose message starts with the parameter's name."""
     with pytest.raises(ValueError, match=rf"^{name} "):
         fun(**kwargs)
+
+
+# ----------------------------------------------------------------------------- huge finite mu
+HUGE_MU = (1e200, 1e308, sys.float_info.max)
+
+
+@pytest.mark.parametrize("theory", th.THEORIES)
+@pytest.mark.parametrize("mu", HUGE_MU)
+def test_huge_finite_mu_is_the_infinite_mu_limit(theory: str, mu: float) -> None:
+    """Issue 11 item 1: eq. (gamma0x) gives zeta0 = |cot gamma0| <= 1/mu, which enters (dgl1) and
+    (asymratio8d) only through 1 + O(zeta0^2): above mu ~ 1e154 (where mu^2 overflowed) every
+    function equals its mu = inf value, including the closed-form ratio of eq. (asymratioMARTINx)."""
+    big = dict(eps=0.9, mu=mu, beta0=0.5)
+    inf = dict(big, mu=math.inf)
+    assert th.gamma0(**big) == th.gamma0(**inf) == math.pi / 2
+    gamma = np.linspace(math.pi / 2, math.pi, 9)[1:]  # grazing gamma = pi/2: the next test
+    np.testing.assert_array_equal(th.beta(gamma, **big), th.beta(gamma, **inf))
+    assert th.rhs(1.0, 0.3, **big, theory=theory) == pytest.approx(
+        th.rhs(1.0, 0.3, **inf, theory=theory), rel=1e-15)
+    x = np.array([1.0 + 1e-9, 1.5, 3.0, 1e3, 1e9])
+    np.testing.assert_allclose(th.g(x, **big, theory=theory), th.g(x, **inf, theory=theory),
+                               rtol=1e-15)
+    a_big, a_inf = th.asymptote(**big, theory=theory), th.asymptote(**inf, theory=theory)
+    assert (a_big.phase, a_big.reached, a_big.mu1, a_big.mu2) == \
+        (a_inf.phase, a_inf.reached, a_inf.mu1, a_inf.mu2) == ("rough", "constant_ratio",
+                                                               a_inf.mu1, a_inf.mu2)
+    assert a_big.zeros == pytest.approx(a_inf.zeros, rel=1e-13)
+    assert a_big.ratio == pytest.approx(a_inf.ratio, rel=1e-13)
+    tau = [0.0, 1.0, 1e3, 1e8]
+    c_big, c_inf = th.curve(**big, tau=tau, theory=theory), th.curve(**inf, tau=tau, theory=theory)
+    np.testing.assert_allclose(c_big.T, c_inf.T, rtol=1e-12)
+    np.testing.assert_allclose(c_big.R, c_inf.R, rtol=1e-12)
+    assert th.small_mu_expansion(**big).delta == th.small_mu_expansion(**inf).delta
+    if theory == "consistent":  # the roughness floor: quadrature of theory_average
+        floor = dict(theory=theory, beta_min=-0.5)
+        assert th.rhs(1.0, 0.3, **big, **floor) == pytest.approx(
+            th.rhs(1.0, 0.3, **inf, **floor), rel=1e-14)
+        np.testing.assert_allclose(th.curve(**big, tau=tau, **floor).R,
+                                   th.curve(**inf, tau=tau, **floor).R, rtol=1e-12)
+
+
+@pytest.mark.parametrize("mu", HUGE_MU)
+def test_grazing_beta_of_huge_finite_mu(mu: float) -> None:
+    """Eq. (betagamma) at gamma = pi/2 (grazing, no normal impulse): beta* = -1 for every finite mu,
+    also where C = (1+q)/q (1+eps) mu overflows to inf (not inf * 0 = nan); the floor clips it."""
+    for beta_min in (-1.0, -0.5):
+        kw = dict(eps=0.9, beta0=0.5, beta_min=beta_min)
+        assert th.beta(math.pi / 2, mu=mu, **kw) == th.beta(math.pi / 2, mu=1.0, **kw) == beta_min
+
+
+@pytest.mark.parametrize("theory", th.THEORIES)
+def test_large_mu_approaches_the_limit_monotonically(theory: str) -> None:
+    """mu = 1e3, 1e6, 1e12 approach mu = inf: the distance of the stable ratio (asymratio8d) from
+    eq. (asymratioMARTINx), of the rates (dgl1) and of gamma0 from pi/2 shrinks, to rounding at 1e12."""
+    kw = dict(eps=0.9, beta0=0.5, theory=theory)
+    limit_ratio = th.zeros(mu=math.inf, **kw)[0]
+    limit_rates = np.array(th.rhs(1.0, 0.3, mu=math.inf, **kw))
+    ratio_gap, rates_gap, angle_gap = [], [], []
+    for mu in (1e3, 1e6, 1e12):
+        ratio_gap.append(abs(th.zeros(mu=mu, **kw)[0] / limit_ratio - 1.0))
+        rates_gap.append(np.max(np.abs(np.array(th.rhs(1.0, 0.3, mu=mu, **kw)) / limit_rates - 1)))
+        angle_gap.append(th.gamma0(eps=0.9, mu=mu, beta0=0.5) - math.pi / 2)
+    for gap in (ratio_gap, rates_gap):
+        assert 1e-9 < gap[0] < 1e-5 and gap[1] < gap[0] * 1e-3 and gap[2] <= gap[1]
+        assert gap[2] < 1e-14
+    assert angle_gap[0] > angle_gap[1] > angle_gap[2] > 0.0
