@@ -26,7 +26,8 @@ CTESTS     := $(patsubst tests/kernel/%.c,$(BUILD)/tests/%,$(CTEST_SRC))
 SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: reproduce reproduce-quick docker help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean
+.PHONY: reproduce reproduce-quick docker help deps kernel venv run run-kernel test test-kernel test-python check bench validate clean \
+        fuzz fuzz-api soak
 .DELETE_ON_ERROR:
 
 help:
@@ -36,6 +37,8 @@ help:
 	@echo "make check     the kernel's C tests under AddressSanitizer and UBSan"
 	@echo "make bench     benchmarks (kernel, theory, service), one JSON line per workload"
 	@echo "make validate  slow physics validations (more seeds, the paper's N, later times)"
+	@echo "make fuzz      the fuzzers of make test, longer (make fuzz-api: the HTTP API)"
+	@echo "make soak      kill -9 of workers and server mid-sweep, then 20 clients for 60 s (minutes)"
 	@echo "make reproduce the paper's figures end to end: docs/REPRODUCTION.md (about 5 min)"
 	@echo "make reproduce-quick  the same, small and short, into docs/reproduction-quick/"
 	@echo "make docker    build the container image (needs a Docker engine)"
@@ -148,6 +151,19 @@ bench: $(BUILD)/rg-bench venv
 validate: $(CTESTS) venv
 	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)
 	$(VPY) -m pytest tests -q -m slow
+
+# schemathesis against live servers as in make test, ten times the cases per operation and each
+# client's run filled up to FUZZ_API_S seconds by repeated fuzzing; prints schemathesis' summaries
+FUZZ_API_S ?= 120
+fuzz-api: venv
+	ROUGHGAS_FUZZ_EXAMPLES=100 ROUGHGAS_FUZZ_MAX_S=$(FUZZ_API_S) \
+	  $(VPY) -m pytest tests/service/test_fuzz_api.py -q -s -p no:cacheprovider
+
+fuzz: fuzz-api
+
+# crash safety and load of a real server (loopback only, bounded): README "Reliability"
+soak: venv
+	$(VPY) tests/soak/soak.py
 
 # the paper end to end through the service (a server on data/reproduction.db, every figure's
 # sweeps, docs/REPRODUCTION.md and docs/reproduction/*.png); a rerun reuses the stored jobs
