@@ -35,7 +35,7 @@ def db_counts(server) -> dict[str, int]:
 
 def test_health(server, client):
     h = client.get("/health").json()
-    assert h["status"] == "ok" and h["kernel_version"] == kernel_version() and h["schema_version"] == 2
+    assert h["status"] == "ok" and h["kernel_version"] == kernel_version() and h["schema_version"] == 3
     assert h["workers_alive"] == 2 and len(h["workers"]) == 2
     assert set(h["jobs"]) == {"queued", "running", "done", "failed", "cancelled"}
     assert client.get("/openapi.json").status_code == 200
@@ -118,12 +118,12 @@ def test_dedup_same_sweep_twice_runs_each_job_once(client):
     b = post_sweep(client, body)
     assert a["jobs_new"] == 4 and b["jobs_new"] == 0 and b["jobs_reused"] == 4
     assert a["job_ids"] == b["job_ids"]
+    assert b["sweep"]["id"] == a["sweep"]["id"]  # the same sweep (issue 14)
     wait_sweep(client, a["sweep"]["id"])
     assert wait_sweep(client, b["sweep"]["id"])["counts"]["done"] == 4
     for jid in a["job_ids"]:
         j = client.get(f"/jobs/{jid}").json()
-        assert j["attempts"] == 0 and sorted(j["sweep_ids"]) == [a["sweep"]["id"],
-                                                                 b["sweep"]["id"]]
+        assert j["attempts"] == 0 and j["sweep_ids"] == [a["sweep"]["id"]]
     seeds = {client.get(f"/jobs/{jid}").json()["seed"] for jid in a["job_ids"]}
     assert len(seeds) == 2  # two replicas, the same two seeds at both grid points
     c = post_sweep(client, dict(body, force=True))
@@ -170,6 +170,31 @@ def test_unknown_ids_are_404(client):
     assert client.post("/jobs/999999/cancel").status_code == 404
     assert client.post("/sweeps/999999/cancel").status_code == 404
     assert client.get("/jobs/abc").status_code == 422
+
+
+PROBLEM_KEYS = {"field", "loc", "msg", "type", "allowed"}
+
+
+def test_404_bodies_have_the_shape_of_422_bodies(client):
+    """One error shape: an unknown id (or a path no route serves) answers a list of problems
+    naming the field, as bad input does."""
+    for path, field in (("/jobs/999999", "job_id"), ("/sweeps/999999/jobs", "sweep_id"),
+                        ("/jobs/999999/curve", "job_id"), ("/no/such/route", "path")):
+        r = client.get(path)
+        assert r.status_code == 404, path
+        (problem,) = r.json()["detail"]
+        assert set(problem) == PROBLEM_KEYS and problem["field"] == field, (path, problem)
+        assert "999999 not found" in problem["msg"] or field == "path"
+    r = client.post("/sweeps/999999/cancel")
+    assert r.status_code == 404 and r.json()["detail"][0]["field"] == "sweep_id"
+    bad = client.get("/jobs/abc").json()["detail"]
+    assert set(bad[0]) == PROBLEM_KEYS and bad[0]["field"] == "job_id" and bad[0]["allowed"]
+
+
+def test_the_schema_documents_every_sweep_field(client):
+    props = client.get("/openapi.json").json()["components"]["schemas"]["SweepRequest"][
+        "properties"]
+    assert props and all(p.get("description") for p in props.values())
 
 
 BAD = [  # (body, field named in the answer, status)

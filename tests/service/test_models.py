@@ -1,14 +1,17 @@
 """Request models: bounds, mu as number or "inf", cross-field rules, caps, expansion."""
 from __future__ import annotations
 
+import hashlib
 import math
 
 import pytest
 from pydantic import ValidationError
 
-from roughgas_service.models import ALLOWED, CurveQuery, FieldProblem, SweepRequest
+from roughgas_service import binding, params
+from roughgas_service.errors import InputError
+from roughgas_service.models import ALLOWED, QUERY_ALLOWED, CurveQuery, SweepRequest
 from roughgas_service.settings import Settings
-from roughgas_service.jobs import replica_seed
+from roughgas_service.jobs import canonical_json, canonical_params, replica_seed
 
 
 def fields_of(exc: ValidationError) -> set[str]:
@@ -93,7 +96,7 @@ def test_expand_grid_replicas_and_seeds():
     ({"n_particles": 8, "volume_fraction": 0.4}, {}, "volume_fraction"),
 ])
 def test_caps_and_kernel_check(body, settings, field):
-    with pytest.raises(FieldProblem) as info:
+    with pytest.raises(InputError) as info:
         SweepRequest(**body).expand(Settings(**settings), "0.1.0")
     assert info.value.field == field and field in str(info.value)
 
@@ -107,3 +110,83 @@ def test_theory_curve_query():
         CurveQuery(tau_min=10, tau_max=1)
     with pytest.raises(ValidationError):
         CurveQuery(mu="nan")
+
+
+#: requests and the identities of the jobs they expand into, computed with the code of commit
+#: fd6ff50 (before the sweep parameters were derived from the model's fields): a regression pin,
+#: so that stored jobs keep their identities.  Each entry: the request, the number of jobs, the
+#: SHA-256 of their identities joined by newlines in expansion order, and the canonical JSON of
+#: the first job's parameters (what to compare when the digest differs).
+IDENTITY_PINS = [
+    ({}, 1, "3e4cab7939af12bde8c2494d5a3db5bd7954caa33c21f204450569779e698222",
+     '{"beta0":0.44,"beta_min":-1.0,"cohesion":0.0,"eps":0.97,"equilibration":200.0,'
+     '"histogram_bins":50,"histogram_taus":[],"mu":0.092,"n_particles":3250,"q":0.4,'
+     '"samples":100,"snapshot_taus":[],"t_c":1e-05,"tau_max":10000.0,"tau_min":0.01,'
+     '"tc_mode":"smooth","volume_fraction":0.101}'),
+    ({"eps": [0.9, 1], "mu": [0.2, "inf", 0], "beta0": 0.5, "replicas": 2, "seed": 7,
+      "n_particles": 300, "tau_max": 50.0, "samples": 24}, 12,
+     "723017e327edf2825f30fb7692ceba5f3f03aa4c5ba4904642d8fc96d111ca27",
+     '{"beta0":0.5,"beta_min":-1.0,"cohesion":0.0,"eps":0.9,"equilibration":200.0,'
+     '"histogram_bins":50,"histogram_taus":[],"mu":0.2,"n_particles":300,"q":0.4,'
+     '"samples":24,"snapshot_taus":[],"t_c":1e-05,"tau_max":50.0,"tau_min":0.01,'
+     '"tc_mode":"smooth","volume_fraction":0.101}'),
+    ({"eps": [0.7], "mu": [0.1], "beta0": [0.44, -0.5], "beta_min": [-1, -0.6],
+      "cohesion": [0, 0.5], "histogram_taus": [10, 1, 10.0, 0.5], "snapshot_taus": [5],
+      "tc_mode": "rough", "t_c": 0, "q": 1, "volume_fraction": 0.05, "equilibration": 0,
+      "priority": 3, "label": "x", "force": True, "seed": 2**63 - 1, "histogram_bins": 10,
+      "tau_min": 1, "tau_max": 1000}, 8,
+     "aeee741d4362d8717f62f39f54684178d77b255438da76fc21dfe294ccbcd50f",
+     '{"beta0":0.44,"beta_min":-1.0,"cohesion":0.0,"eps":0.7,"equilibration":0.0,'
+     '"histogram_bins":10,"histogram_taus":[0.5,1.0,10.0],"mu":0.1,"n_particles":3250,'
+     '"q":1.0,"samples":100,"snapshot_taus":[5.0],"t_c":0.0,"tau_max":1000.0,"tau_min":1.0,'
+     '"tc_mode":"rough","volume_fraction":0.05}'),
+]
+
+
+@pytest.mark.parametrize("body, n_jobs, digest, first", IDENTITY_PINS)
+def test_job_identities_are_pinned(body, n_jobs, digest, first):
+    """The jobs a request expands into keep their identities (and their order) byte for byte:
+    the same request finds the jobs an older version of the service stored."""
+    specs = SweepRequest(**body).expand(Settings(), "0.1.0")
+    assert canonical_json(canonical_params(specs[0].params)) == first
+    assert len(specs) == n_jobs
+    assert hashlib.sha256("\n".join(s.identity for s in specs).encode()).hexdigest() == digest
+
+
+def test_the_grid_and_the_job_parameters_derive_from_the_fields():
+    """GRID_AXES, JOB_PARAMS, KERNEL_PARAMS, FLOAT_PARAMS and TIME_SETS are read off the fields'
+    roles and types; the expansion, the job count and the kernel's keywords follow them."""
+    assert params.GRID_AXES == ("eps", "mu", "beta0", "beta_min", "cohesion")
+    sweep_only = {"label", "replicas", "seed", "priority", "force"}
+    assert set(params.JOB_PARAMS) == set(SweepRequest.model_fields) - sweep_only
+    assert set(params.KERNEL_PARAMS) | {"seed"} == set(binding.PARAM_FIELDS)
+    assert params.KERNEL_MAX_PARTICLES == binding.MAX_PARTICLES
+    assert set(params.TIME_SETS) == {"histogram_taus", "snapshot_taus"}
+    assert {"eps", "mu", "tau_max", "volume_fraction"} <= set(params.FLOAT_PARAMS)
+    assert not {"n_particles", "samples", "tc_mode", "histogram_taus"} & set(params.FLOAT_PARAMS)
+    r = SweepRequest(eps=[0.9, 0.8, 0.7], cohesion=[0.0, 0.1], replicas=2, n_particles=300)
+    points = r.points()
+    assert r.n_jobs() == 12 and len(points) == 6
+    assert all(set(p) == set(params.JOB_PARAMS) for p in points)
+    assert [(p["eps"], p["cohesion"]) for p in points[:3]] == [(0.9, 0.0), (0.9, 0.1), (0.8, 0.0)]
+    kw = params.kernel_kwargs(points[0], seed=5)
+    assert set(kw) == set(params.KERNEL_PARAMS) | {"seed"} and kw["seed"] == 5
+    with pytest.raises(InputError) as info:
+        SweepRequest(eps=[0.5] * 200, replicas=100).check_caps(Settings())
+    assert all(f"len({a})" in info.value.message for a in params.GRID_AXES)
+
+
+def test_every_field_is_documented_and_bounded_in_one_place():
+    """Each sweep field has a description (the schema at /docs shows it) and an allowed range
+    derived from its declaration; the theory queries share the sweep fields' descriptions."""
+    schema = SweepRequest.model_json_schema()["properties"]
+    assert set(ALLOWED) == set(schema)
+    for name, prop in schema.items():
+        assert prop.get("description"), name
+    assert ALLOWED["tc_mode"] == '"smooth" or "rough"' and ALLOWED["force"] == "true or false"
+    assert ALLOWED["tau_min"] == "(0, 1e+12] and < tau_max"
+    assert ALLOWED["seed"] == f"integer in [0, {2**63 - 1}]"
+    query = CurveQuery.model_json_schema()["properties"]
+    assert query["eps"]["description"] == schema["eps"]["description"]
+    assert query["eps"]["default"] == schema["eps"]["default"][0]
+    assert QUERY_ALLOWED["eps"] == "[0, 1]" and QUERY_ALLOWED["limit"] == "integer in [1, 500]"
