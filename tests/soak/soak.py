@@ -41,10 +41,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from support.server import Server, free_port, wait_for  # noqa: E402
 
 TOKEN = "soak-token-0123456789"
-#: the sweep of the kill phase: 2 x 3 x 2 points x 6 replicas = 72 jobs of one or two seconds
+#: the sweep of the kill phase: 2 x 3 x 2 points x 8 replicas = 96 jobs of one or two seconds
 #: each, so that most kills land in a running job and the sweep outlasts the kills
 KILL_SWEEP = {"n_particles": 2000, "eps": [0.95, 0.8], "mu": [0.0, 0.2, "inf"],
-              "beta0": [0.5, -0.5], "replicas": 6, "tau_max": 1e4, "samples": 30,
+              "beta0": [0.5, -0.5], "replicas": 8, "tau_max": 1e4, "samples": 30,
               "equilibration": 50.0, "seed": 2026, "label": "soak kills"}
 #: the sweeps the load's clients post: tiny, and mostly already known (jobs reused)
 LOAD_SWEEP = {"n_particles": 100, "eps": [0.9], "mu": [0.3], "beta0": [0.5], "tau_max": 20.0,
@@ -135,12 +135,14 @@ def kill_targets(c: httpx.Client, server: Server) -> tuple[list[int], bool]:
 
 def kill_one(server: Server, rng: random.Random, log: KillLog) -> bool:
     """One kill -9 of the server (restarted; its workers follow it by PDEATHSIG), with
-    probability SERVER_SHARE, or else of a worker; False if none could be aimed (no worker
-    registered yet after a restart, or every job on its last attempt)."""
+    probability SERVER_SHARE, or else of a worker; False, and no kill, while no worker may be
+    aimed at (none registered yet after a restart, or every job on its last attempt)."""
     try:
         with server.client() as c:
             pids, server_ok = kill_targets(c, server)
     except (httpx.HTTPError, ValueError, KeyError):
+        return False
+    if not pids:
         return False
     if server_ok and rng.random() < SERVER_SHARE:
         assert server.proc is not None
@@ -149,8 +151,6 @@ def kill_one(server: Server, rng: random.Random, log: KillLog) -> bool:
         server.start(timeout=60.0)
         log.server_kills += 1
         return True
-    if not pids:
-        return False
     try:
         os.kill(rng.choice(pids), signal.SIGKILL)
     except ProcessLookupError:
@@ -169,7 +169,7 @@ def run_with_kills(db: Path, kills: int, seed: int) -> tuple[KillLog, list[dict]
             sweep_id = c.post("/sweeps", json=KILL_SWEEP).json()["sweep"]["id"]
         deadline = start + KILL_PHASE_MAX_S
         while log.kills < kills and time.monotonic() < deadline:
-            time.sleep(rng.uniform(0.3, 1.5))
+            time.sleep(rng.uniform(0.2, 1.2))
             with server.client() as c:
                 jobs = sweep_jobs(c, sweep_id)
             log.observe(jobs)
