@@ -21,8 +21,10 @@ int main(int argc, char **argv)
     if (argc > 5) p.seed = (uint64_t)atoll(argv[5]);
     rg_sim *sim = NULL;
     int rc = rg_create(&sim, &p);
+    if (rc == RG_OK)
+        rc = rg_equilibrate(sim, NULL);
     if (rc != RG_OK) {
-        fprintf(stderr, "rg_create: %s: %s\n", rg_strerror(rc), rg_errmsg(sim));
+        fprintf(stderr, "rg_create, rg_equilibrate: %s: %s\n", rg_strerror(rc), rg_errmsg(sim));
         rg_free(sim);
         return 1;
     }
@@ -31,14 +33,15 @@ int main(int argc, char **argv)
     printf("# %12s %14s %14s %12s %10s %10s %10s\n", "tau", "T", "R", "coll/part", "sliding",
            "sticking", "tc_elastic");
     for (double e = -2.0; e <= log10(tau_max) + 1e-9; e += 0.25) {
-        rc = rg_run_until(sim, pow(10.0, e), 0);
+        rc = rg_run_until(sim, pow(10.0, e), NULL);
         if (rc != RG_OK) {
             fprintf(stderr, "rg_run_until: %s: %s\n", rg_strerror(rc), rg_errmsg(sim));
             rg_free(sim);
             return 1;
         }
         rg_observables o;
-        rg_observe(sim, &o);
+        if (rg_observe(sim, &o) != RG_OK)
+            break;
         printf("  %12.5g %14.6e %14.6e %12.2f %10llu %10llu %10llu\n", o.tau, o.T, o.R,
                o.collisions_per_particle, (unsigned long long)o.sliding,
                (unsigned long long)o.sticking, (unsigned long long)o.tc_elastic);

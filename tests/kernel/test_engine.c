@@ -5,10 +5,13 @@
  * RG_TEST_QUICK=1 (make check) shortens the long runs; RG_VALIDATE=1 (make validate) lengthens
  * them and adds seeds.
  */
-#include <pthread.h>
+#include <float.h>
+#include <time.h>
 
 #include "harness.h"
 #include "internal.h" /* the calendar's bucket width, for the deep-cooling test */
+
+#include "sim_helpers.h"
 
 #define PI 3.14159265358979323846
 
@@ -22,58 +25,11 @@ static rg_params base(uint32_t n, double phi, uint64_t seed)
     return p;
 }
 
-static rg_sim *make(const rg_params *p)
-{
-    rg_sim *s = NULL;
-    int rc = rg_create(&s, p);
-    if (rc != RG_OK) {
-        fprintf(stderr, "  rg_create: %s: %s\n", rg_strerror(rc), rg_errmsg(s));
-        rg_free(s);
-        return NULL;
-    }
-    return s;
-}
-
-typedef struct state {
-    double *x, *v, *w;
-    size_t len;
-} state;
-
-static state grab(const rg_sim *s, uint32_t n)
-{
-    state st;
-    st.len = 3 * (size_t)n;
-    st.x = malloc(st.len * sizeof(double));
-    st.v = malloc(st.len * sizeof(double));
-    st.w = malloc(st.len * sizeof(double));
-    if (rg_get_state(s, st.x, st.v, st.w, st.len) != RG_OK)
-        st.len = 0;
-    return st;
-}
-
-static void drop(state *st)
-{
-    free(st->x);
-    free(st->v);
-    free(st->w);
-}
-
-/* Kinetic energy sum (m/2) v^2 + (I/2) w^2 with m = a = 1, I = q/4; and |total momentum|. */
-static void energy_momentum(const state *st, double q, double *energy, double *momentum)
-{
-    double e = 0.0, p[3] = {0.0, 0.0, 0.0};
-    for (size_t k = 0; k < st->len; k++) {
-        e += 0.5 * st->v[k] * st->v[k] + 0.125 * q * st->w[k] * st->w[k];
-        p[k % 3] += st->v[k];
-    }
-    *energy = e;
-    *momentum = sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
-}
-
 /*
  * Elastic smooth spheres (eps = 1, mu = 0) conserve the kinetic energy and the momentum in every
  * collision (eq. Deltas with eta = 0): 10^6 collisions keep them to 1e-10 and 1e-12 relative.
- * Elastic perfectly rough spheres (eps = 1, beta0 = 1, mu = inf) conserve the total energy.
+ * Elastic perfectly rough spheres (eps = 1, beta0 = 1, mu = inf) conserve the total energy
+ * (check_conservation).  No overlap.
  */
 static void conservation_case(double eps, double mu, double beta0, uint64_t collisions)
 {
@@ -82,29 +38,8 @@ static void conservation_case(double eps, double mu, double beta0, uint64_t coll
     p.mu = mu;
     p.beta0 = beta0;
     p.equilibration = 10.0;
-    rg_sim *s = make(&p);
-    CHECK(s != NULL);
-    if (s == NULL)
-        return;
-    state a = grab(s, p.n_particles);
-    double e0, p0;
-    energy_momentum(&a, p.q, &e0, &p0);
-    CHECK(rg_run_until(s, 1e300, collisions) == RG_PARTIAL);
-    rg_observables o;
-    rg_observe(s, &o);
-    CHECK(o.collisions == collisions);
-    state b = grab(s, p.n_particles);
-    double e1, p1;
-    energy_momentum(&b, p.q, &e1, &p1);
-    double scale = sqrt(2.0 * e0 * p.n_particles); /* sum |v| scale */
-    CHECK_CLOSE(e1 / e0, 1.0, 1e-10);
-    CHECK(p0 / scale < 1e-12);
-    CHECK(p1 / scale < 1e-12);
-    CHECK_CLOSE(o.T + o.R, 1.0, 1e-10);
+    rg_observables o = check_conservation(&p, collisions);
     CHECK(o.max_overlap < 1e-9);
-    drop(&a);
-    drop(&b);
-    rg_free(s);
 }
 
 static void test_conservation_smooth(void)
@@ -148,11 +83,11 @@ static void overlap_case(uint32_t n, double phi, double eps, double mu, double t
     if (s == NULL)
         return;
     rg_info info;
-    rg_get_info(s, &info);
+    CHECK(rg_get_info(s, &info) == RG_OK);
     double worst = INFINITY;
     for (double tau = 0.0; tau <= tau_max; tau = tau * 1.37 + 0.013) {
-        CHECK(rg_run_until(s, tau, 0) == RG_OK);
-        state st = grab(s, n);
+        CHECK(rg_run_until(s, tau, NULL) == RG_OK);
+        state st = grab(s, 1);
         CHECK(st.len == 3 * (size_t)n);
         for (size_t k = 0; k < st.len; k++)
             CHECK(st.x[k] >= 0.0 && st.x[k] < info.box_length);
@@ -161,7 +96,7 @@ static void overlap_case(uint32_t n, double phi, double eps, double mu, double t
     }
     CHECK(worst >= 1.0 - 1e-9);
     rg_observables o;
-    rg_observe(s, &o);
+    CHECK(rg_observe(s, &o) == RG_OK);
     CHECK(o.max_overlap < 1e-9);
     CHECK(o.collisions > 0);
     rg_free(s);
@@ -192,14 +127,14 @@ static void test_enskog_frequency(void)
     if (s == NULL)
         return;
     double tau = harness_quick() ? 10.0 : 40.0;
-    CHECK(rg_run_until(s, tau, 0) == RG_OK);
+    CHECK(rg_run_until(s, tau, NULL) == RG_OK);
     rg_observables o;
-    rg_observe(s, &o);
+    CHECK(rg_observe(s, &o) == RG_OK);
     double rate = o.collisions_per_particle / o.tau;
     printf("  Enskog: %.4f collisions per particle per tau (theory 0.75)\n", rate);
     CHECK_CLOSE(rate / 0.75, 1.0, 0.03);
     rg_info info;
-    rg_get_info(s, &info);
+    CHECK(rg_get_info(s, &info) == RG_OK);
     double g = (1.0 - 0.101 / 2.0) / pow(1.0 - 0.101, 3.0);
     CHECK_CLOSE(info.contact_g, g, 1e-14);
     CHECK_CLOSE(info.nu, 16.0 / 3.0 * sqrt(PI) * (6.0 * 0.101 / PI) * g, 1e-12);
@@ -227,9 +162,9 @@ static void test_haff(void)
         if (s == NULL)
             return;
         for (int k = 0; k < 5; k++) {
-            CHECK(rg_run_until(s, taus[k], 0) == RG_OK);
+            CHECK(rg_run_until(s, taus[k], NULL) == RG_OK);
             rg_observables o;
-            rg_observe(s, &o);
+            CHECK(rg_observe(s, &o) == RG_OK);
             mean[k] += o.T / seeds;
             CHECK(o.R == 0.0);
             CHECK(o.sliding + o.tc_elastic == o.collisions); /* mu = 0: beta* = -1 always */
@@ -265,9 +200,9 @@ static void test_deep_cooling(void)
     for (int k = 0; k < 7; k++) {
         uint64_t events = s->events;
         double now = s->now;
-        CHECK(rg_run_until(s, taus[k], 0) == RG_OK);
+        CHECK(rg_run_until(s, taus[k], NULL) == RG_OK);
         rg_observables o;
-        rg_observe(s, &o);
+        CHECK(rg_observe(s, &o) == RG_OK);
         CHECK(o.T < previous);
         previous = o.T;
         double rate = (double)(s->events - events) / (s->now - now);
@@ -301,9 +236,10 @@ static void test_prefetch_changes_nothing(void)
     CHECK(on->prefetch && off->prefetch);
     off->prefetch = 0;
     uint64_t budget = harness_quick() ? 20000 : 100000;
-    CHECK(rg_run_until(on, 1e300, budget) == RG_PARTIAL);
-    CHECK(rg_run_until(off, 1e300, budget) == RG_PARTIAL);
-    state a = grab(on, p.n_particles), b = grab(off, p.n_particles);
+    rg_budget chunk = {.max_collisions = budget};
+    CHECK(rg_run_until(on, 1e300, &chunk) == RG_PARTIAL);
+    CHECK(rg_run_until(off, 1e300, &chunk) == RG_PARTIAL);
+    state a = grab(on, 1), b = grab(off, 1);
     CHECK(a.len > 0 && a.len == b.len);
     CHECK(memcmp(a.x, b.x, a.len * sizeof(double)) == 0);
     CHECK(memcmp(a.v, b.v, a.len * sizeof(double)) == 0);
@@ -326,41 +262,25 @@ static void test_prefetch_changes_nothing(void)
 static void test_constant_beta_ratio(void)
 {
     const double q = 0.4, eps = 0.9, beta0 = 0.5;
-    double eta = q * (1.0 + beta0) / (2.0 * (1.0 + q));
-    double X = q / (2.0 * eta * eta) *
-               ((1.0 - eps * eps) / 4.0 + eta * eta * (1.0 - q * q) / (q * q) - eta * (1.0 - q) / q);
-    double k = X + sqrt(X * X + 1.0);
+    double k = constant_beta_ratio(q, eps, beta0);
     int seeds = harness_quick() ? 2 : harness_validate() ? 16 : 6;
     double sum = 0.0;
-    int count = 0;
     for (int seed = 1; seed <= seeds; seed++) {
         rg_params p = base(500, 0.1, (uint64_t)seed);
         p.eps = eps;
         p.mu = INFINITY;
         p.beta0 = beta0;
         p.equilibration = 50.0;
-        rg_sim *s = make(&p);
-        CHECK(s != NULL);
-        if (s == NULL)
-            return;
-        for (double e = 2.0; e <= 3.0 + 1e-9; e += 0.25) {
-            CHECK(rg_run_until(s, pow(10.0, e), 0) == RG_OK);
-            rg_observables o;
-            rg_observe(s, &o);
-            sum += o.R / o.T;
-            count++;
-            CHECK(o.sticking == o.collisions - o.tc_elastic);
-        }
-        rg_free(s);
+        sum += mean_ratio(&p, 2.0, 3.0, 0.25); /* the same number of times from every seed */
     }
-    printf("  constant beta: R/T %.4f, eq. (asymratioMARTINx) %.4f\n", sum / count, k);
-    CHECK_CLOSE(sum / count / k, 1.0, 0.05);
+    printf("  constant beta: R/T %.4f, eq. (asymratioMARTINx) %.4f\n", sum / seeds, k);
+    CHECK_CLOSE(sum / seeds / k, 1.0, 0.05);
 }
 
 /*
- * Determinism and chunking: the same parameters and seed give bit-identical states; running to
- * tau1 and then tau2, or in collision-budget chunks, gives exactly the state of running straight
- * to tau2.
+ * Determinism and chunking (check_chunking): the same parameters and seed give bit-identical
+ * states; running to tau1 and then tau2, or in collision-budget or event-budget chunks, gives
+ * exactly the state of running straight to tau2.
  */
 static void test_determinism_and_chunking(void)
 {
@@ -369,98 +289,19 @@ static void test_determinism_and_chunking(void)
     p.mu = 0.2;
     p.beta0 = 0.4;
     p.equilibration = 30.0;
-    const double tau2 = 50.0;
-    rg_sim *a = make(&p), *b = make(&p), *c = make(&p);
-    CHECK(a != NULL && b != NULL && c != NULL);
-    if (a == NULL || b == NULL || c == NULL)
-        goto out;
-    CHECK(rg_run_until(a, tau2, 0) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, 0) == RG_OK);
-    CHECK(rg_run_until(b, 3.7, 0) == RG_OK); /* again at the same tau: no-op */
-    CHECK(rg_run_until(b, 20.0, 0) == RG_OK);
-    CHECK(rg_run_until(b, tau2, 0) == RG_OK);
-    int rc, chunks = 0;
-    while ((rc = rg_run_until(c, tau2, 97)) == RG_PARTIAL)
-        chunks++;
-    CHECK(rc == RG_OK);
-    CHECK(chunks > 3);
-    state sa = grab(a, p.n_particles), sb = grab(b, p.n_particles), sc = grab(c, p.n_particles);
-    size_t bytes = sa.len * sizeof(double);
-    CHECK(memcmp(sa.x, sb.x, bytes) == 0 && memcmp(sa.v, sb.v, bytes) == 0 &&
-          memcmp(sa.w, sb.w, bytes) == 0);
-    CHECK(memcmp(sa.x, sc.x, bytes) == 0 && memcmp(sa.v, sc.v, bytes) == 0 &&
-          memcmp(sa.w, sc.w, bytes) == 0);
-    rg_observables oa, ob;
-    rg_observe(a, &oa);
-    rg_observe(b, &ob);
-    CHECK(oa.collisions == ob.collisions && oa.events == ob.events && oa.T == ob.T &&
-          oa.R == ob.R && oa.tau == ob.tau);
-    CHECK(oa.sliding + oa.sticking + oa.floored + oa.tc_elastic == oa.collisions);
-    drop(&sa);
-    drop(&sb);
-    drop(&sc);
-    /* a different seed gives a different state */
-    p.seed = 6;
-    rg_sim *d = make(&p);
-    CHECK(d != NULL);
-    if (d != NULL) {
-        rg_run_until(d, tau2, 0);
-        rg_observables od;
-        rg_observe(d, &od);
-        CHECK(od.T != oa.T);
-        rg_free(d);
-    }
-out:
-    rg_free(a);
-    rg_free(b);
-    rg_free(c);
+    check_chunking(p, 50.0, 1);
 }
 
 /* Two simulations on two threads at once give what each gives alone: no shared mutable state. */
-typedef struct job {
-    rg_params p;
-    double T, R;
-    uint64_t collisions;
-    int rc;
-} job;
-
-static void *run_job(void *arg)
-{
-    job *j = arg;
-    rg_sim *s = NULL;
-    j->rc = rg_create(&s, &j->p);
-    if (j->rc == RG_OK)
-        j->rc = rg_run_until(s, 30.0, 0);
-    rg_observables o;
-    if (j->rc == RG_OK && rg_observe(s, &o) == RG_OK) {
-        j->T = o.T;
-        j->R = o.R;
-        j->collisions = o.collisions;
-    }
-    rg_free(s);
-    return NULL;
-}
-
 static void test_threads(void)
 {
-    job jobs[2], alone[2];
+    rg_params p[2];
     for (int k = 0; k < 2; k++) {
-        jobs[k].p = base(500, 0.1, (uint64_t)(20 + k));
-        jobs[k].p.equilibration = 20.0;
-        jobs[k].p.mu = k == 0 ? 0.1 : INFINITY;
-        alone[k] = jobs[k];
+        p[k] = base(500, 0.1, (uint64_t)(20 + k));
+        p[k].equilibration = 20.0;
+        p[k].mu = k == 0 ? 0.1 : INFINITY;
     }
-    pthread_t th[2];
-    for (int k = 0; k < 2; k++)
-        CHECK(pthread_create(&th[k], NULL, run_job, &jobs[k]) == 0);
-    for (int k = 0; k < 2; k++)
-        pthread_join(th[k], NULL);
-    for (int k = 0; k < 2; k++) {
-        run_job(&alone[k]);
-        CHECK(jobs[k].rc == RG_OK && alone[k].rc == RG_OK);
-        CHECK(jobs[k].T == alone[k].T && jobs[k].R == alone[k].R &&
-              jobs[k].collisions == alone[k].collisions);
-    }
+    check_threads(p);
 }
 
 /* The t_c rule: with t_c larger than any time between collisions every collision is elastic. */
@@ -478,9 +319,9 @@ static void test_tc_rule(void)
         CHECK(s != NULL);
         if (s == NULL)
             return;
-        CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
+        CHECK(rg_run_until(s, 20.0, NULL) == RG_OK);
         rg_observables o;
-        rg_observe(s, &o);
+        CHECK(rg_observe(s, &o) == RG_OK);
         /* each particle's first collision after tau = 0 still follows a pre-tau-0 one */
         CHECK(o.tc_elastic == o.collisions);
         CHECK_CLOSE(o.T + o.R, 1.0, 1e-10); /* elastic, smooth or perfectly rough */
@@ -491,17 +332,114 @@ static void test_tc_rule(void)
         rg_free(s);
     }
     /* t_c = 0 switches the rule off */
-    rg_params p = base(300, 0.1, 9);
-    p.t_c = 0.0;
-    rg_sim *s = make(&p);
-    CHECK(s != NULL);
-    if (s != NULL) {
-        CHECK(rg_run_until(s, 20.0, 0) == RG_OK);
+    check_tc_off(base(300, 0.1, 9));
+}
+
+/*
+ * Huge finite mu runs as the mu = inf limit: the same seed with mu = 1e200, 1e308 and DBL_MAX
+ * ends in the bit-identical state of mu = inf, with no sliding collision.
+ */
+static void test_huge_mu_is_the_limit(void)
+{
+    const double mus[] = {INFINITY, 1e200, 1e308, DBL_MAX};
+    state ref = {0};
+    for (int k = 0; k < 4; k++) {
+        rg_params p = base(300, 0.1, 13);
+        p.mu = mus[k];
+        p.eps = 0.8;
+        p.beta0 = 0.3;
+        p.equilibration = 5.0;
+        rg_sim *s = make(&p);
+        CHECK(s != NULL);
+        if (s == NULL)
+            break;
         rg_observables o;
-        rg_observe(s, &o);
-        CHECK(o.tc_elastic == 0 && o.collisions > 0);
+        CHECK(rg_run_until(s, 10.0, NULL) == RG_OK && rg_observe(s, &o) == RG_OK);
+        CHECK(o.sliding == 0 && o.collisions > 300 && o.sticking + o.tc_elastic == o.collisions);
+        state st = grab(s, 1);
+        if (k == 0) {
+            ref = st;
+        } else {
+            size_t bytes = st.len * sizeof(double);
+            CHECK(st.len == ref.len && memcmp(st.x, ref.x, bytes) == 0 &&
+                  memcmp(st.v, ref.v, bytes) == 0 && memcmp(st.w, ref.w, bytes) == 0);
+            drop(&st);
+        }
         rg_free(s);
     }
+    drop(&ref);
+}
+
+static double seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/*
+ * Budgets count every event (roughgas.h, rg_budget), and a call returns within its budget where
+ * collisions are rare and cell crossings are not.  The issue's two hangs:
+ * - two spheres at phi = 1e-12 (box 1.0e4 a; now refused, so at the smallest phi accepted, box
+ *   2048 a): a collision needs some 1e6 crossings; each call of rg_equilibrate returns after
+ *   exactly its 10^4 events, RG_STOP_EVENTS, in well under a second;
+ * - rg_run_until(1e300) with 20000 events once T has fallen below 1e-30 (N = 100, eps = 0.5:
+ *   inelastic collapse, then the gas drifts as a whole with the round-off momentum, T ~ 1e-34 and
+ *   crossings outnumber collisions by orders of magnitude): every call returns within its 20000
+ *   events.
+ */
+static void test_budget_counts_every_event(void)
+{
+    double phi_min, phi_max;
+    CHECK(rg_volume_fraction_range(2, &phi_min, &phi_max) == RG_OK);
+    rg_params p = base(2, phi_min, 1);
+    rg_sim *s = NULL;
+    CHECK(rg_create(&s, &p) == RG_OK);
+    for (int k = 0; k < 5 && s != NULL; k++) {
+        rg_budget budget = {.max_events = 10000};
+        double t0 = seconds();
+        CHECK(rg_equilibrate(s, &budget) == RG_PARTIAL);
+        CHECK(seconds() - t0 < 1.0);
+        CHECK(budget.events == 10000 && budget.stop == RG_STOP_EVENTS && budget.collisions < 10);
+    }
+    rg_free(s);
+
+    p = base(100, 0.101, 1);
+    p.eps = 0.5;
+    p.mu = 0.0;
+    p.equilibration = 5.0;
+    s = make(&p);
+    CHECK(s != NULL);
+    if (s == NULL)
+        return;
+    rg_observables o = {.T = 1.0};
+    int calls = 0, cold_calls = 0;
+    uint64_t cold_events = 0, cold_collisions = 0;
+    while (calls < 200 && cold_calls < 40) {
+        rg_budget budget = {.max_events = 20000};
+        double t0 = seconds();
+        int rc = rg_run_until(s, 1e300, &budget);
+        double elapsed = seconds() - t0;
+        calls++;
+        if (rc != RG_PARTIAL || budget.events != 20000 || budget.stop != RG_STOP_EVENTS ||
+            !(elapsed < 1.0)) {
+            fprintf(stderr, "  call %d: rc %d (%s), %llu events, stop %d, %.3f s\n", calls, rc,
+                    rg_errmsg(s), (unsigned long long)budget.events, budget.stop, elapsed);
+            harness_failures_in_test++;
+            break;
+        }
+        if (o.T < 1e-30) {
+            cold_calls++;
+            cold_events += budget.events;
+            cold_collisions += budget.collisions;
+        }
+        CHECK(rg_observe(s, &o) == RG_OK);
+    }
+    printf("  budget: %d calls, T %.3g at tau %.3g; below T = 1e-30: %llu events for %llu "
+           "collisions\n", calls, o.T, o.tau, (unsigned long long)cold_events,
+           (unsigned long long)cold_collisions);
+    CHECK(cold_calls == 40 && cold_collisions * 10 < cold_events);
+    rg_free(s);
 }
 
 int main(void)
@@ -517,5 +455,7 @@ int main(void)
     RUN(test_determinism_and_chunking);
     RUN(test_threads);
     RUN(test_tc_rule);
+    RUN(test_budget_counts_every_event);
+    RUN(test_huge_mu_is_the_limit);
     DONE();
 }
