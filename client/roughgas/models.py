@@ -239,7 +239,7 @@ class _TheoryQuery(_Request):
     theory: TheoryName = Field(
         "consistent", description="the self-consistent variant (the default: the simulations "
         "follow it where the HCS holds), or the paper's equations as printed")
-    q: number(gt=0.0, le=1.0) = Field(0.4, description="reduced moment of inertia")
+    q: number(ge=0.001, le=2.0 / 3.0) = Field(0.4, description="reduced moment of inertia")
 
 
 class CriticalQuery(_TheoryQuery):

@@ -35,9 +35,10 @@ from .analysis import AGREES_CRITERION, CURVE_FIELDS, DEFAULT_THEORY
 from .errors import InputError, number_text
 from .jobs import (JOB_SORT_COLUMNS, JobFilters, JobSort, JobSpec, job_filters, job_sort,
                    replica_seed)
-from .params import (ALLOWED, GRID_AXES, INF_WORDS, JOB_PARAMS, MU_SCHEMA, MU_TEXT, TIME_SETS,
-                     Allowed, Param, SweepParameters, allowed_table, allowed_text, integer,
-                     kernel_kwargs, mu_out, mu_value, real, scalar_type)
+from .params import (ALLOWED, GRID_AXES, INF_WORDS, JOB_PARAMS, KERNEL_MAX_Q, KERNEL_MIN_Q,
+                     MU_SCHEMA, MU_TEXT, TIME_SETS, Allowed, Param, SweepParameters,
+                     allowed_table, allowed_text, integer, kernel_kwargs, mu_out, mu_value, real,
+                     scalar_type)
 from .settings import Settings
 
 
@@ -322,7 +323,7 @@ TheoryChoice = Annotated[TheoryName, Field(
 
 class _TheoryQuery(QueryModel):
     theory: TheoryChoice = DEFAULT_THEORY
-    q: _like("q", qreal(0.0, 1.0, lo_open=True)) = _default("q")
+    q: _like("q", qreal(KERNEL_MIN_Q, KERNEL_MAX_Q)) = _default("q")  # what a sphere allows
 
 
 class CriticalQuery(_TheoryQuery):
