@@ -35,10 +35,7 @@ def make_server(tmp_path):
 def server(tmp_path_factory):
     """One server with 2 workers and an API token, shared by a test module."""
     db = tmp_path_factory.mktemp("srv") / "roughgas.db"
-    s = Server(db, workers=2, lease_s=10.0, token=TOKEN).start()
-    yield s
-    s.stop(timeout=20.0)
-    s.kill_group()
+    yield from Server(db, workers=2, lease_s=10.0, token=TOKEN).running()
 
 
 @pytest.fixture

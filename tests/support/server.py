@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import httpx
 
@@ -113,6 +113,18 @@ class Server:
             self.proc.wait()
         self._log.close()
         return self.proc.returncode
+
+    def running(self) -> Iterator["Server"]:
+        """Start, yield, then stop (SIGTERM) and make sure nothing of its group is left: the
+        body of every shared server fixture."""
+        self.start()
+        try:
+            yield self
+        finally:
+            try:
+                self.stop(timeout=20.0)
+            finally:
+                self.kill_group()
 
     def kill_group(self) -> None:
         """SIGKILL whatever is left of the server's process group (workers included)."""

@@ -26,10 +26,7 @@ SWEEP = {"label": "browser test", "eps": [0.9], "mu": [0.02, 0.12, "inf"], "beta
 @pytest.fixture(scope="session")
 def ui_server(tmp_path_factory):
     db = tmp_path_factory.mktemp("ui") / "roughgas.db"
-    s = Server(db, workers=2, lease_s=10.0, token=TOKEN).start()
-    yield s
-    s.stop(timeout=20.0)
-    s.kill_group()
+    yield from Server(db, workers=2, lease_s=10.0, token=TOKEN).running()
 
 
 @pytest.fixture(scope="session")
