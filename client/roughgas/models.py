@@ -409,6 +409,7 @@ class HealthOut(_Out):
     workers: list[WorkerOut]
     queue_depth: int
     jobs: StateCounts
+    auth: Literal["token", "none"] | None = None
 
 
 class TheoryCurveOut(_Out):

@@ -47,7 +47,7 @@ def _check_point(point: dict[str, Any]) -> None:
 
 
 class SweepRequest(SweepParameters):
-    """POST /sweeps.  Grid axes take a list (or one value); the grid is their cross product,
+    """POST /sweeps.  Grid axes take a list of values; the grid is their cross product,
     times ``replicas``; the other settings are common to all jobs."""
 
     def check_caps(self, settings: Settings) -> None:
@@ -231,6 +231,9 @@ class HealthOut(BaseModel):
     workers: list[WorkerOut]
     queue_depth: int = Field(description="jobs queued")
     jobs: StateCounts
+    auth: Literal["token", "none"] | None = Field(
+        None, description='"token": submitting and cancelling need the bearer token; "none": '
+        "they do not (ROUGHGAS_API_TOKEN unset or empty)")
 
 
 # ------------------------------------------------------------------------- theory queries
@@ -253,12 +256,17 @@ def _default(name: str) -> Any:
 
 
 def _mu_query(v: Any) -> Any:
-    """mu from a query string: a number, or "inf"."""
+    """mu from a query string: a number, or "inf" (a number beyond the float range, 1e400, is
+    refused as it is in a JSON body: infinity is "inf")."""
     if isinstance(v, str) and v.strip().lower() not in INF_WORDS:
+        shown = v if len(v) <= 24 else v[:12] + "..."
         try:
             v = float(v)
         except ValueError:
-            raise InputError("mu", f'mu must be a number >= 0 or "inf", got {v!r}') from None
+            raise InputError("mu", f'mu must be a number >= 0 or "inf", got {shown!r}') from None
+        if math.isinf(v):
+            raise InputError("mu", f'mu must be a number >= 0 or "inf", got {shown!r}, beyond '
+                             "the range of a number") from None
     return mu_value(v)
 
 
@@ -310,7 +318,8 @@ class PhaseDiagramQuery(_TheoryQuery):
     eps_min: Annotated[qreal(0.0, 1.0), Field(description="smallest eps")] = 0.01
     eps_max: Annotated[qreal(0.0, 1.0), Allowed(note=" and >= eps_min"),
                        Field(description="largest eps")] = 0.99
-    eps_points: Annotated[qint(2, 1000), Field(description="number of eps values")] = 50
+    eps_points: Annotated[qint(2, 1000), Allowed(note=" and <= ROUGHGAS_MAX_PHASE_DIAGRAM_POINTS"),
+                          Field(description="number of eps values")] = 50
 
     @field_validator("eps_max")
     @classmethod

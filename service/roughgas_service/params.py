@@ -15,7 +15,8 @@ marker in the field's metadata.  Everything else derives from those fields:
   ``Allowed`` marker where the bounds cannot say it all ("and < tau_max");
 * ``SweepParameters.points()`` and ``n_jobs()``: the grid expansion.
 
-Numbers are strict (a JSON string or boolean where a number belongs is a type error); ``mu``
+Numbers are strict (a JSON string or boolean where a number belongs is a type error; an
+integral float where an integer belongs, 3250.0, is that integer, as JSON Schema has it); ``mu``
 takes numbers >= 0 or the string "inf" (also accepted: JSON's Infinity) and is written back as
 "inf" (the ``Mu`` type, used by the theory queries too).  NaN is rejected everywhere.
 
@@ -85,13 +86,15 @@ def real(lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False,
     return Annotated[float, Field(strict=strict, allow_inf_nan=False, **low, **high)]
 
 
+def _integral(v: Any) -> Any:
+    """An integral float (3250.0) as the int it is: JSON Schema's "integer" includes it."""
+    return int(v) if isinstance(v, float) and v.is_integer() else v
+
+
 def integer(lo: int, hi: int, *, strict: bool = True) -> Any:
-    """An int in [lo, hi]; ``strict``: a float, even an integral one, is a type error."""
-    return Annotated[int, Field(strict=strict, ge=lo, le=hi)]
-
-
-def _listify(v: Any) -> Any:
-    return [v] if not isinstance(v, (list, tuple)) else v
+    """An int in [lo, hi]; ``strict``: a string, a boolean or a float with a fractional part is
+    a type error (an integral float such as 3250.0 is the integer it is)."""
+    return Annotated[int, Field(strict=strict, ge=lo, le=hi), BeforeValidator(_integral)]
 
 
 MU_TEXT = 'a number in [0, inf) or "inf"'
@@ -130,8 +133,8 @@ Mu = Annotated[float, BeforeValidator(mu_value),
 
 
 def axis(item: Any, description: str, note: str = "") -> Any:
-    """A grid axis: a list of ``item`` values (one value is taken as a list of one)."""
-    return Annotated[list[item], AXIS, BeforeValidator(_listify),
+    """A grid axis: a list of ``item`` values (a single value is refused, as the schema says)."""
+    return Annotated[list[item], AXIS,
                      Field(min_length=1, max_length=MAX_GRID, description=description),
                      Allowed(note=note)]
 
@@ -147,7 +150,7 @@ Time = real(0.0, 1e12)
 
 # ------------------------------------------------------------------------- the parameters
 class SweepParameters(BaseModel):
-    """The parameters of a sweep.  Grid axes take a list (or one value); the grid is their
+    """The parameters of a sweep.  Grid axes take a list of values; the grid is their
     cross product, times ``replicas``; the other settings are common to all jobs."""
 
     model_config = ConfigDict(extra="forbid")

@@ -75,7 +75,7 @@ def test_allowed_ranges_are_recorded():
 
 
 def test_expand_grid_replicas_and_seeds():
-    r = SweepRequest(eps=[0.9, 0.5], mu=[0.1, "inf"], beta0=0.5, replicas=3, seed=9,
+    r = SweepRequest(eps=[0.9, 0.5], mu=[0.1, "inf"], beta0=[0.5], replicas=3, seed=9,
                      n_particles=300, priority=2)
     specs = r.expand(Settings(), "0.1.0")
     assert len(specs) == r.n_jobs() == 12
@@ -123,7 +123,7 @@ IDENTITY_PINS = [
      '"histogram_bins":50,"histogram_taus":[],"mu":0.092,"n_particles":3250,"q":0.4,'
      '"samples":100,"snapshot_taus":[],"t_c":1e-05,"tau_max":10000.0,"tau_min":0.01,'
      '"tc_mode":"smooth","volume_fraction":0.101}'),
-    ({"eps": [0.9, 1], "mu": [0.2, "inf", 0], "beta0": 0.5, "replicas": 2, "seed": 7,
+    ({"eps": [0.9, 1], "mu": [0.2, "inf", 0], "beta0": [0.5], "replicas": 2, "seed": 7,
       "n_particles": 300, "tau_max": 50.0, "samples": 24}, 12,
      "723017e327edf2825f30fb7692ceba5f3f03aa4c5ba4904642d8fc96d111ca27",
      '{"beta0":0.5,"beta_min":-1.0,"cohesion":0.0,"eps":0.9,"equilibration":200.0,'
