@@ -1,11 +1,12 @@
-"""The service's one error type for bad input: ``InputError`` names the field, says what is wrong
-and what is allowed.
+"""The service's error types: ``InputError`` (bad input) names the field, says what is wrong and
+what is allowed; ``Overloaded`` says the server will not start more work of a kind now.
 
 Models (cross-field checks and configured caps), the theory's argument checks and the kernel
 binding's parameter check all raise it; the API turns it into the same body as pydantic's own
 validation errors: ``{"detail": [{"field", "loc", "msg", "type", "allowed"}]}`` with status
 ``status`` (422 unless said otherwise).  No layer parses another layer's message text to find the
-field: the raiser knows it and says it.
+field: the raiser knows it and says it.  ``problem`` is that body's one entry, for every error
+the API answers with it (401, 404, 413, 422, 503).
 """
 from __future__ import annotations
 
@@ -27,8 +28,24 @@ class InputError(ValueError):
 
     def problem(self) -> dict[str, object]:
         """The error as one entry of a 422 body's ``detail`` list."""
-        return {"field": self.field, "loc": [self.field], "msg": str(self),
-                "type": "value_error", "allowed": self.allowed}
+        return problem(self.field, str(self), allowed=self.allowed)
+
+
+class Overloaded(Exception):
+    """The server runs as many requests of a kind (``what``) as it allows already: the API
+    answers 503 with ``Retry-After: retry_after_s`` at once instead of queueing the request."""
+
+    def __init__(self, what: str, limit: int, setting: str, retry_after_s: int = 1):
+        self.what, self.limit, self.setting, self.retry_after_s = what, limit, setting, retry_after_s
+        super().__init__(f"the server computes at most {limit} {what} at a time "
+                         f"(ROUGHGAS_{setting}) and is at that limit: retry in {retry_after_s} s")
+
+
+def problem(field: str, msg: str, kind: str = "value_error", allowed: str | None = None,
+            loc: list[str] | None = None) -> dict[str, object]:
+    """One entry of an error body's ``detail``: ``{"field", "loc", "msg", "type", "allowed"}``
+    (``loc`` defaults to [field])."""
+    return {"field": field, "loc": loc or [field], "msg": msg, "type": kind, "allowed": allowed}
 
 
 def number_text(x: float) -> str:
@@ -44,4 +61,4 @@ def interval(lo: float, hi: float, lo_open: bool = False, hi_open: bool = False)
             f"{')' if hi_open else ']'}")
 
 
-__all__ = ["InputError", "interval", "number_text"]
+__all__ = ["InputError", "Overloaded", "problem", "interval", "number_text"]

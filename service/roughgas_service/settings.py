@@ -4,13 +4,18 @@
 --port, --workers, --lease-s) override the environment by being written into it before the first
 call, so the server, its uvicorn app and the worker processes it starts all see one
 configuration.  Tests call ``get_settings.cache_clear()`` after changing the environment.
+
+Authentication: with ROUGHGAS_API_TOKEN unset, or set to an empty (or blank) string, no token is
+needed (``auth`` is "none"); since an empty variable may be a mistake (a template's
+``${ROUGHGAS_API_TOKEN:-}``), ``auth_warning`` says so, and the app logs it as a warning at start.
 """
 from __future__ import annotations
 
 import os
 from functools import lru_cache
+from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -26,7 +31,8 @@ class Settings(BaseSettings):
     lease_s: float = Field(30.0, gt=0.0, le=86400.0,
                            description="job lease in seconds; renewed between chunks")
     api_token: str | None = Field(None, description="bearer token required by every "
-                                  "mutating endpoint when set")
+                                  "mutating endpoint when set (blanks around it are ignored; "
+                                  "empty: no token, with a warning)")
     # caps
     max_jobs_per_sweep: int = Field(10_000, ge=1, le=10_000_000,
                                     description="cap on the jobs one sweep expands into")
@@ -37,6 +43,12 @@ class Settings(BaseSettings):
     max_samples: int = Field(10_000, ge=2, description="cap on samples of a sweep")
     max_snapshot_values: int = Field(4_000_000, ge=1,
                                      description="cap on n_particles x len(snapshot_taus)")
+    max_phase_diagram_points: int = Field(200, ge=2, le=1000, description="cap on eps_points "
+                                          "of /theory/phase-diagram (about 10 ms a point)")
+    max_expensive_requests: int = Field(2, ge=1, le=64, description="phase diagrams computed at "
+                                        "once; a request beyond answers 503 with Retry-After")
+    retry_after_s: int = Field(5, ge=1, le=3600, description="Retry-After of a 503 answered "
+                               "because the storage is unavailable (disk full, read-only, busy)")
     # worker behaviour
     chunk_s: float = Field(0.5, gt=0.0, le=60.0,
                            description="a kernel chunk lasts about this long at most")
@@ -44,6 +56,32 @@ class Settings(BaseSettings):
                           "(a read; the write lock is taken only when there is work)")
     heartbeat_s: float = Field(2.0, gt=0.0, le=600.0, description="worker heartbeat interval")
     busy_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="SQLite busy timeout")
+
+    @field_validator("api_token")
+    @classmethod
+    def _strip_token(cls, token: str | None) -> str | None:
+        return token.strip() if token is not None else None
+
+    @property
+    def auth(self) -> Literal["token", "none"]:
+        """"token" when mutating requests need the bearer token, "none" when they do not."""
+        return "token" if self.api_token else "none"
+
+    def auth_warning(self) -> str | None:
+        """What to warn about at start when the API is open to mutations (None when it is not,
+        or when it is on purpose: no ROUGHGAS_API_TOKEN and a loopback address)."""
+        if self.api_token:
+            return None
+        why = ("ROUGHGAS_API_TOKEN is set but empty" if self.api_token is not None else
+               "ROUGHGAS_API_TOKEN is not set" if not _loopback(self.host) else None)
+        if why is None:
+            return None
+        return (f"{why}: authentication is OFF, anyone who reaches {self.host}:{self.port} may "
+                "submit and cancel sweeps; set ROUGHGAS_API_TOKEN to a secret to require it")
+
+
+def _loopback(host: str) -> bool:
+    return host in ("localhost", "::1") or host.startswith("127.")
 
 
 @lru_cache(maxsize=1)

@@ -1,6 +1,8 @@
 """The HTTP API against a real server (uvicorn + 2 worker processes, a temporary database):
 round trip, theory endpoints, pagination, CSV, dedup, cancellation, bad input, auth, and 20
-concurrent clients."""
+concurrent clients; then the hardening of issue 11: numbers beyond the float range, chunked
+bodies, the token before the body, an unusable storage (503), lists and integers as the schema
+says them, the expensive phase diagram, and every operation's documented errors."""
 from __future__ import annotations
 
 import csv
@@ -8,6 +10,7 @@ import io
 import json
 import math
 import os
+import re
 import sqlite3
 import threading
 import time
@@ -15,10 +18,16 @@ import time
 import httpx
 import pytest
 
+from fastapi.testclient import TestClient
+
+from roughgas_service.api import create_app
 from roughgas_service.binding import kernel_version
+from roughgas_service.settings import Settings
+from roughgas_service.storage import SQLiteStorage
 
 from support.server import wait_for
 from support.sweeps import LONG, SMALL, TOKEN, post_sweep, wait_job, wait_sweep
+from test_storage import fill, small_disk  # noqa: F401 (small_disk: a fixture, a real tmpfs)
 
 #: duration of the concurrent-clients test (the issue's 30 s by default)
 CONCURRENCY_S = float(os.environ.get("ROUGHGAS_TEST_CONCURRENCY_S", "30"))
@@ -337,3 +346,283 @@ def test_twenty_concurrent_clients(server):
         wait_for(lambda: (lambda h: h["jobs"]["queued"] == 0 and h["jobs"]["running"] == 0)(
             c.get("/health").json()), 120, 0.2, "the queue to drain")
         assert c.get("/health").json()["jobs"]["failed"] == 0
+
+
+# ------------------------------------------------------------------------- hardening (issue 11)
+#: a JSON integer no float holds (1e310)
+HUGE_INT = "1" + "0" * 310
+JSON = {"content-type": "application/json"}
+PD = "/theory/phase-diagram"
+
+
+def only_problem(r: httpx.Response, status: int, field: str) -> dict:
+    """The one problem of an error answer, checked: its status, its shape and its field."""
+    assert r.status_code == status, r.text
+    (problem,) = r.json()["detail"]
+    assert set(problem) == PROBLEM_KEYS and problem["field"] == field, problem
+    return problem
+
+
+def test_numbers_beyond_the_float_range_are_422_naming_the_field(server, client):
+    """Issue 11, item 2: a JSON number no float holds (an integer of 310 digits, 1e400) was a
+    500 (mu), a 400 (beyond Python's 4300 digits) or "a valid number" refused; now one 422
+    naming the field, wherever it is, body or query string."""
+    before = db_counts(server)
+    for raw, loc in [('{"mu": [%s]}' % HUGE_INT, ["body", "mu", "0"]),
+                     ('{"eps": [0.5, -%s]}' % HUGE_INT, ["body", "eps", "1"]),
+                     ('{"seed": %s}' % HUGE_INT, ["body", "seed"]),
+                     ('{"seed": %s}' % ("9" * 5000), ["body", "seed"]),
+                     ('{"n_particles": %s}' % HUGE_INT, ["body", "n_particles"]),
+                     ('{"mu": [1e400]}', ["body", "mu", "0"]),
+                     ('{"tau_max": -1e999}', ["body", "tau_max"])]:
+        problem = only_problem(client.post("/sweeps", content=raw, headers=JSON), 422, loc[1])
+        assert problem["loc"] == loc and "beyond the range of a number" in problem["msg"]
+        assert problem["allowed"], problem
+    for path, params, field in [("/theory/curve", {"mu": HUGE_INT}, "mu"),
+                                ("/theory/asymptote", {"mu": "1e400"}, "mu"),
+                                ("/theory/curve", {"n": HUGE_INT}, "n"),
+                                ("/sweeps", {"offset": "9" * 5000}, "offset"),
+                                ("/jobs/" + "9" * 5000, {}, "job_id")]:
+        only_problem(client.get(path, params=params), 422, field)
+    assert db_counts(server) == before
+
+
+def test_a_chunked_body_over_the_cap_is_413(client):
+    """Issue 11, item 7: a body without Content-Length is capped as it streams in (it was a
+    400); one under the cap is read as any body."""
+    def chunks(total: int):
+        for _ in range(total // 8192):
+            yield b" " * 8192
+
+    r = client.post("/sweeps", content=chunks(1_600_000), headers=JSON)
+    assert r.request.headers["transfer-encoding"] == "chunked"
+    assert "bytes" in only_problem(r, 413, "body")["msg"]
+    body = json.dumps(dict(SMALL, seed=1500)).encode()
+    r = client.post("/sweeps", content=iter([body[:10], body[10:]]), headers=JSON)
+    assert r.status_code == 201, r.text
+
+
+def test_the_token_is_checked_before_the_body(server, client):
+    """Issue 11, item 8: without a valid token every mutating request is a 401, whatever its
+    body: malformed, invalid, beyond the float range, over the cap (declared or streamed)."""
+    bodies = ['{"eps": [0.5', "[1, 2]", json.dumps({"eps": [7], "bogus": 1}),
+              '{"mu": [%s]}' % HUGE_INT, json.dumps({"eps": [0.5] * 300_000})]
+    before = db_counts(server)
+    with server.client(token=False) as anon:
+        for raw in bodies:
+            only_problem(anon.post("/sweeps", content=raw, headers=JSON), 401, "authorization")
+        streamed = (b" " * 8192 for _ in range(200))
+        r = anon.post("/sweeps", content=streamed, headers=JSON)
+        assert only_problem(r, 401, "authorization") and r.headers["www-authenticate"] == "Bearer"
+        only_problem(anon.post("/jobs/999999/cancel"), 401, "authorization")  # not a 404
+    assert [client.post("/sweeps", content=raw, headers=JSON).status_code
+            for raw in bodies] == [422, 422, 422, 422, 413]
+    assert db_counts(server) == before
+
+
+def test_an_empty_token_is_no_token_said_in_the_log(make_server):
+    """Issue 11, item 8: ROUGHGAS_API_TOKEN="" (a compose file's ${ROUGHGAS_API_TOKEN:-}) needs
+    no token, and the server says so at start, as a warning."""
+    s = make_server(workers=0, env={"ROUGHGAS_API_TOKEN": ""}).start()
+    assert "WARNING ROUGHGAS_API_TOKEN is set but empty: authentication is OFF" in s.log()
+    with s.client() as c:
+        post_sweep(c, SMALL)
+
+
+def assert_storage_503(r: httpx.Response, cause: str, retry_after: str = "5") -> None:
+    problem = only_problem(r, 503, "storage")
+    assert problem["type"] == "storage_unavailable" and cause in problem["msg"], problem
+    assert r.headers["retry-after"] == retry_after
+
+
+def test_a_database_locked_beyond_the_busy_timeout_is_503(make_server):
+    """Issue 11, item 6: another process holding the write lock beyond the busy timeout makes
+    every write a 503 with Retry-After (reads go on); once it lets go, writes succeed."""
+    s = make_server(workers=0, token=TOKEN, env={"ROUGHGAS_BUSY_TIMEOUT_S": "0.3",
+                                                 "ROUGHGAS_RETRY_AFTER_S": "7"}).start()
+    other = sqlite3.connect(s.db, isolation_level=None)
+    other.execute("BEGIN IMMEDIATE")
+    try:
+        with s.client() as c:
+            before = db_counts(s)
+            for path, body in (("/sweeps", SMALL), ("/sweeps/1/cancel", None),
+                               ("/jobs/1/cancel", None)):
+                assert_storage_503(c.post(path, json=body), "locked beyond the busy timeout", "7")
+            assert c.get("/sweeps").status_code == 200 and c.get("/health").status_code == 200
+    finally:
+        other.execute("ROLLBACK")
+        other.close()
+    assert db_counts(s) == before
+    with s.client() as c:
+        post_sweep(c, SMALL)
+    assert "answered 503" in s.log() and "Traceback" not in s.log()
+
+
+def test_a_full_disk_is_503_and_everything_resumes(make_server, small_disk, tmp_path):
+    """Issue 11, item 6: a full disk (a real 1 MB tmpfs, filled) is a 503 for every write, with
+    Retry-After; reads go on, and writes succeed once space returns."""
+    s = make_server(db=small_disk / "rg.db", workers=0, token=TOKEN)
+    s.log_path = tmp_path / "server.log"  # not on the full disk
+    s.start()
+    with s.client() as c:
+        created = post_sweep(c, dict(SMALL, seed=1600))
+        filler = fill(small_disk)
+        assert_storage_503(c.post("/sweeps", json=dict(SMALL, seed=1601)), "the disk is full")
+        r = c.post(f"/sweeps/{created['sweep']['id']}/cancel")
+        assert r.status_code == 503 and r.headers["retry-after"] == "5"
+        assert c.get(f"/sweeps/{created['sweep']['id']}").json()["state"] == "queued"
+        filler.unlink()
+        post_sweep(c, dict(SMALL, seed=1601))
+        assert c.post(f"/sweeps/{created['sweep']['id']}/cancel").json()["state"] == "cancelled"
+    assert "Traceback" not in s.log()
+
+
+def test_a_read_only_database_is_503_for_writes(tmp_path):
+    """Issue 11, item 6: a database opened read-only (mode=ro) refuses every write as a 503;
+    the app reads from it as usual."""
+    path = tmp_path / "rg.db"
+    SQLiteStorage(path).close()
+    app = create_app(Settings(db=str(path)), SQLiteStorage(path, read_only=True))
+    with TestClient(app) as c:
+        assert_storage_503(c.post("/sweeps", json=SMALL), "the database is read-only")
+        assert c.get("/sweeps").json()["total"] == 0
+
+
+def test_one_value_where_a_list_belongs_is_refused_as_the_schema_says(client):
+    """Issue 11, item 9: the grid axes are arrays in the schema, and a single value is refused
+    (it was silently taken as a list of one); an integral float for an integer field is the
+    integer (JSON Schema's "integer" includes 3250.0), a fractional one is refused."""
+    props = client.get("/openapi.json").json()["components"]["schemas"]["SweepRequest"][
+        "properties"]
+    for axis, value in (("eps", 0.5), ("mu", 0.1), ("beta0", 0.5), ("beta_min", -1.0),
+                        ("cohesion", 0.0)):
+        assert props[axis]["type"] == "array"
+        r = client.post("/sweeps", json=dict(SMALL, **{axis: value}))
+        assert only_problem(r, 422, axis)["type"] == "list_type"
+    assert all(props[f]["type"] == "integer" for f in ("n_particles", "samples", "seed"))
+    spec = post_sweep(client, dict(SMALL, n_particles=300.0, samples=24.0, seed=1700.0))[
+        "sweep"]["spec"]
+    assert (spec["n_particles"], spec["samples"]) == (300, 24) and spec["seed"] == 1700
+    only_problem(client.post("/sweeps", json=dict(SMALL, samples=24.5)), 422, "samples")
+
+
+def test_the_phase_diagram_is_capped_cached_and_bounded(make_server):
+    """Issue 11, item 11: eps_points is capped (ROUGHGAS_MAX_PHASE_DIAGRAM_POINTS, 200), a
+    diagram asked again is answered from the cache, and beyond ROUGHGAS_MAX_EXPENSIVE_REQUESTS
+    diagrams computed at once (1 here) one more is a 503 at once while a cached one is answered."""
+    s = make_server(workers=0, env={"ROUGHGAS_MAX_EXPENSIVE_REQUESTS": "1"}).start()
+    with s.client() as c, s.client() as other:
+        problem = only_problem(c.get(PD, params={"eps_points": 1000}), 422, "eps_points")
+        assert "ROUGHGAS_MAX_PHASE_DIAGRAM_POINTS" in problem["msg"]
+        assert problem["allowed"] == "integer in [2, 200]"
+        query = {"beta0": 0.3, "eps_points": 200}
+        t0 = time.monotonic()
+        first = c.get(PD, params=query).json()
+        computed = time.monotonic() - t0
+        t0 = time.monotonic()
+        assert c.get(PD, params=query).json() == first
+        assert time.monotonic() - t0 < computed / 5
+        answers: list[httpx.Response] = []
+        slow = threading.Thread(target=lambda: answers.append(
+            other.get(PD, params={"beta0": 0.4, "eps_points": 200})))
+        slow.start()
+        time.sleep(min(0.3, computed / 4))
+        t0 = time.monotonic()
+        busy = c.get(PD, params={"beta0": 0.5, "eps_points": 200})
+        assert time.monotonic() - t0 < 1.0 and slow.is_alive()
+        assert only_problem(busy, 503, "server")["type"] == "overloaded"
+        assert busy.headers["retry-after"] == "1"
+        assert c.get(PD, params=query).json() == first  # cached: answered under load
+        slow.join()
+        assert answers[0].status_code == 200 and len(answers[0].json()["eps"]) == 200
+
+
+def _url(path: str, ids: dict[str, object]) -> str:
+    return re.sub(r"\{(\w+)\}", lambda m: str(ids[m.group(1)]), path)
+
+
+def _unusable(server, c: httpx.Client, method: str, path: str, url: str,
+              body: dict | None) -> list[httpx.Response]:
+    """The 503s a test can cause: a write while another process holds the lock beyond the busy
+    timeout; a phase diagram while another one is being computed (one slot)."""
+    if method == "post":
+        other = sqlite3.connect(server.db, isolation_level=None)
+        other.execute("BEGIN IMMEDIATE")
+        try:
+            return [c.request("POST", url, json=body)]
+        finally:
+            other.execute("ROLLBACK")
+            other.close()
+    if path != PD:
+        return []
+    with server.client() as slow_client:
+        slow = threading.Thread(target=slow_client.get, args=(PD,),
+                                kwargs={"params": {"beta0": 0.21, "eps_points": 200}})
+        slow.start()
+        time.sleep(0.2)
+        answer = c.get(PD, params={"beta0": 0.22, "eps_points": 200})
+        slow.join()
+    return [answer]
+
+
+def _provoked(server, c: httpx.Client, anon: httpx.Client, method: str, path: str,
+              op: dict, ids: dict[str, object]) -> list[httpx.Response]:
+    """The answers of one operation to everything that may go wrong: with and without the
+    token, an id that does not exist, each parameter invalid, a body that is not the model or
+    is over the cap (a body sent to an operation without one is not read), an unusable store."""
+    url, body = _url(path, ids), (SMALL if "requestBody" in op else None)
+
+    def send(client: httpx.Client, to: str = url, **kw) -> httpx.Response:
+        return client.request(method.upper(), to, **({"json": body} | kw))
+
+    answers = [send(c), send(anon), send(c, _url(path, dict.fromkeys(ids, 999_999)))]
+    for p in op.get("parameters", []):
+        if p["in"] == "path":
+            answers.append(send(c, _url(path, dict(ids, **{p["name"]: "not-a-value"}))))
+        else:
+            answers.append(send(c, params={p["name"]: "not-a-value"}))
+    big = b" " * 2_000_000
+    answers += ([send(c, content=b"[1]", headers=JSON), send(c, content=big, headers=JSON)]
+                if body is not None else [send(c, content=big)])
+    return answers + _unusable(server, c, method, path, url, body)
+
+
+def _assert_documented(r: httpx.Response, where: str, responses: dict) -> None:
+    """An answer whose code, body and headers the operation documents."""
+    documented = responses.get(str(r.status_code))
+    assert documented is not None, (where, r.status_code, r.text[:300])
+    if r.status_code < 400:
+        return
+    schema = documented["content"]["application/json"]["schema"]
+    detail = r.json()["detail"]
+    if schema.get("$ref", "").endswith("/HTTPValidationError"):
+        assert detail and all(set(p) == PROBLEM_KEYS for p in detail), (where, detail)
+    else:
+        assert schema["properties"]["detail"]["type"] == "string" and isinstance(detail, str)
+    for header in documented.get("headers", {}):
+        assert header.lower() in r.headers, (where, r.status_code, header)
+
+
+def test_every_operation_documents_the_errors_it_answers(make_server):
+    """Issue 11, item 9: walk the OpenAPI document and provoke, for every operation, what may
+    go wrong: every answer's code is documented with its body model and headers, and every
+    documented error is answered, but for the 503 of a read, which only an I/O error causes."""
+    s = make_server(workers=0, token=TOKEN, env={"ROUGHGAS_BUSY_TIMEOUT_S": "0.3",
+                                                 "ROUGHGAS_MAX_EXPENSIVE_REQUESTS": "1"}).start()
+    with s.client() as c, s.client(token=False) as anon:
+        doc = c.get("/openapi.json").json()
+        assert set(doc["components"]["schemas"]["ValidationError"]["required"]) == PROBLEM_KEYS
+        created = post_sweep(c, dict(LONG, seed=1800))
+        c.post(f"/sweeps/{created['sweep']['id']}/cancel")  # its job: cancelled, never done
+        ids = {"job_id": created["job_ids"][0], "sweep_id": created["sweep"]["id"]}
+        for path, ops in doc["paths"].items():
+            for method, op in ops.items():
+                where = f"{method.upper()} {path}"
+                answers = _provoked(s, c, anon, method, path, op, ids)
+                for r in answers:
+                    _assert_documented(r, where, op["responses"])
+                answered = {r.status_code for r in answers if r.status_code >= 400}
+                documented = {int(code) for code in op["responses"] if int(code) >= 400}
+                unprovoked = {503} if method == "get" and path != PD else set()
+                assert documented - answered <= unprovoked, (where, documented, answered)
+    assert "Traceback" not in s.log()

@@ -70,3 +70,26 @@ def test_every_setting_is_a_server_flag(monkeypatch, tmp_path, capsys):
     usage = capsys.readouterr().out
     for name in Settings.model_fields:
         assert "--" + name.replace("_", "-") in usage and "ROUGHGAS_" + name.upper() in usage
+
+
+def test_an_empty_token_needs_no_token_and_says_so(monkeypatch):
+    """Issue 11, item 8: ROUGHGAS_API_TOKEN="" (or blank) is no token, with a warning to log;
+    blanks around a token are not part of it; no token on a loopback address is on purpose."""
+    monkeypatch.setenv("ROUGHGAS_API_TOKEN", "")
+    s = Settings()
+    assert s.api_token == "" and s.auth == "none"
+    assert s.auth_warning().startswith("ROUGHGAS_API_TOKEN is set but empty: authentication "
+                                       "is OFF, anyone who reaches 127.0.0.1:8000 may submit")
+    assert Settings(api_token=" \t").auth == "none" and Settings(api_token=" \t").auth_warning()
+    token = Settings(api_token=" secret\n")
+    assert (token.api_token, token.auth, token.auth_warning()) == ("secret", "token", None)
+    monkeypatch.delenv("ROUGHGAS_API_TOKEN")
+    assert Settings().auth == "none" and Settings().auth_warning() is None
+    assert "ROUGHGAS_API_TOKEN is not set" in Settings(host="0.0.0.0").auth_warning()
+
+
+def test_the_caps_of_expensive_reads_and_the_retry_delay():
+    s = Settings()
+    assert (s.max_phase_diagram_points, s.max_expensive_requests, s.retry_after_s) == (200, 2, 5)
+    with pytest.raises(Exception, match="max_expensive_requests"):
+        Settings(max_expensive_requests=0)

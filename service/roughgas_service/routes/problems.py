@@ -1,27 +1,46 @@
 """Error bodies: every error the API answers is ``{"detail": [problem, ...]}`` with a problem
-``{"field", "loc", "msg", "type", "allowed"}`` (409 excepted: its detail is one sentence).
+``{"field", "loc", "msg", "type", "allowed"}`` (``Problem``; 409 excepted: its detail is one
+sentence), and the OpenAPI document lists them, operation by operation.
 
 One source per kind of error: an ``InputError`` raised anywhere (models, theory, binding, the
 routes' 404s) is its own problem (``InputError.problem``); pydantic's own validation errors are
 converted by ``problem_of``.  What is allowed, when the error does not say it, is looked up in
 the tables derived from the fields' declarations (models.ALLOWED for the body,
-models.QUERY_ALLOWED for query strings and path parameters).  A request body over ROUGHGAS_MAX_REQUEST_BYTES is refused with 413 by
-``BodyLimit``.  Responses are JSON that never fails on inf or NaN (``SafeJSONResponse``).
+models.QUERY_ALLOWED for query strings and path parameters).  ``StorageUnavailable`` raised
+anywhere under a route (disk full, read-only or busy database...) is a 503 with Retry-After, and
+so is ``Overloaded`` (an expensive read beyond ROUGHGAS_MAX_EXPENSIVE_REQUESTS).  The token
+(401), the body size (413) and a body's JSON are checked before the route by gate.RequestGate.
+Responses are JSON that never fails on inf or NaN (``SafeJSONResponse``).
+
+The document (``document_errors``): each operation lists the codes its route can answer, read off
+the route itself (``errors_of``): 401 for a dependency on deps.require_token, 503 for one on the
+storage or the expensive-read slots, 404 and 409 when its function calls deps.found or
+deps.require_done, 413 and 422 for a body, 422 for any parameter.  A route added to any router
+is documented the same way without declaring anything.  The bodies are documented under
+FastAPI's own names for its 422 body (``HTTPValidationError``, ``ValidationError``), which now
+describe the problems this API answers.
 """
 from __future__ import annotations
 
 import json
-from typing import Any
+import logging
+from typing import Any, Callable
 
 import numpy as np
-from fastapi import Request
+from fastapi import FastAPI, Request
 from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.routing import APIRoute
+from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from ..errors import InputError
+from ..errors import InputError, Overloaded, problem
 from ..models import ALLOWED, QUERY_ALLOWED, json_float
+from ..storage import StorageUnavailable
+from .deps import app_storage, expensive_slots, found, require_done, require_token
+
+log = logging.getLogger("roughgas.api")
 
 #: where pydantic's loc says a value came from
 _PLACES = ("body", "query", "path")
@@ -111,55 +130,167 @@ async def on_http_error(request: Request, exc: StarletteHTTPException):
     return await http_exception_handler(request, exc)
 
 
+#: StorageUnavailable.kind -> what a client is told (the database's path is not)
+STORAGE_CAUSES = {"full": "the disk is full", "read-only": "the database is read-only",
+                  "cannot-open": "the database cannot be opened",
+                  "permission": "access to the database is denied",
+                  "io": "an I/O error on the database",
+                  "busy": "the database was locked beyond the busy timeout"}
+
+
+def on_storage_unavailable(request: Request, exc: StorageUnavailable) -> SafeJSONResponse:
+    """503: the storage cannot be used now; nothing was changed, the request may be sent again
+    as it is after Retry-After seconds (ROUGHGAS_RETRY_AFTER_S)."""
+    log.warning("%s %s answered 503: %s", request.method, request.url.path, exc)
+    retry = request.app.state.settings.retry_after_s
+    cause = STORAGE_CAUSES.get(exc.kind, exc.kind)
+    return problems(503, problem("storage", f"storage: the service cannot use its storage now "
+                                 f"({cause}); nothing was changed: retry in {retry} s",
+                                 "storage_unavailable"),
+                    headers={"Retry-After": str(retry)})
+
+
+def on_overloaded(request: Request, exc: Overloaded) -> SafeJSONResponse:
+    return problems(503, problem("server", f"server: {exc}", "overloaded",
+                                 f"at most {exc.limit} at a time"),
+                    headers={"Retry-After": str(exc.retry_after_s)})
+
+
 #: the exception handlers create_app installs
 HANDLERS = {RequestValidationError: on_validation_error, InputError: on_input_error,
-            StarletteHTTPException: on_http_error}
+            StarletteHTTPException: on_http_error, StorageUnavailable: on_storage_unavailable,
+            Overloaded: on_overloaded}
 
 
-# ------------------------------------------------------------------------- body size
-class _TooLarge(Exception):
-    pass
+# ------------------------------------------------------------------------- the document
+class Problem(BaseModel):
+    """One problem of an error body."""
+    field: str = Field(description="the field, parameter or header it is about (\"body\" for "
+                       "the body as a whole, \"path\" for a path no route serves, \"storage\" "
+                       "and \"server\" for a 503)")
+    loc: list[str] = Field(description="where: \"body\", \"query\" or \"path\", then the "
+                           "field and the index of a list item (the field alone for a check "
+                           "of the route's own)")
+    msg: str = Field(description="what is wrong, beginning with the field's name")
+    type: str = Field(description="the kind of problem (pydantic's error types, value_error, "
+                      "json_invalid, number_too_large, storage_unavailable, overloaded...)")
+    allowed: str | None = Field(description="what the field accepts, when it says something")
 
 
-class BodyLimit:
-    """ASGI middleware: 413 for request bodies over ``limit`` bytes (Content-Length or
-    streamed)."""
+class Problems(BaseModel):
+    """The body of every error but 409: a list of problems."""
+    detail: list[Problem]
 
-    def __init__(self, app, limit: int):
-        self.app, self.limit = app, limit
 
-    async def __call__(self, scope, receive, send):
-        if scope["type"] != "http":
-            return await self.app(scope, receive, send)
-        for name, value in scope.get("headers", []):
-            if name == b"content-length":
-                try:
-                    too_big = int(value) > self.limit
-                except ValueError:
-                    too_big = False
-                if too_big:
-                    return await self._reject(send)
-        seen = 0
+class Conflict(BaseModel):
+    """The body of a 409: one sentence."""
+    detail: str
 
-        async def limited():
-            nonlocal seen
-            message = await receive()
-            if message["type"] == "http.request":
-                seen += len(message.get("body", b""))
-                if seen > self.limit:
-                    raise _TooLarge()
-            return message
 
-        try:
-            await self.app(scope, limited, send)
-        except _TooLarge:
-            await self._reject(send)
+#: status -> (description, body model, response headers) of every error the API answers
+ERRORS: dict[int, tuple[str, type[BaseModel], dict[str, str]]] = {
+    401: ("no valid 'Authorization: Bearer <token>' header (ROUGHGAS_API_TOKEN is set); "
+          "checked before the body is read", Problems, {"WWW-Authenticate": "Bearer"}),
+    404: ("no record of that id", Problems, {}),
+    409: ("the job is not done: its results are stored when it is", Conflict, {}),
+    413: ("the request body exceeds ROUGHGAS_MAX_REQUEST_BYTES", Problems, {}),
+    422: ("invalid input: each problem names the field and what is allowed", Problems, {}),
+    503: ("the storage is unavailable (disk full, read-only or busy database), or the server "
+          "computes as many expensive reads as it allows; nothing was changed: send the request "
+          "again after Retry-After seconds", Problems, {"Retry-After": "seconds to wait"}),
+}
+#: a route answers the error of each of these it depends on or its function calls
+ERRORS_OF: dict[Callable[..., Any], int] = {require_token: 401, app_storage: 503,
+                                             expensive_slots: 503, found: 404,
+                                             require_done: 409}
 
-    async def _reject(self, send):
-        body = json.dumps({"detail": [InputError(
-            "body", f"request body exceeds {self.limit} bytes (ROUGHGAS_MAX_REQUEST_BYTES)",
-            f"at most {self.limit} bytes", status=413).problem()]}).encode()
-        await send({"type": "http.response.start", "status": 413,
-                    "headers": [(b"content-type", b"application/json"),
-                                (b"content-length", str(len(body)).encode())]})
-        await send({"type": "http.response.body", "body": body})
+
+def dependency_calls(dependant) -> set[Callable[..., Any]]:
+    """The callables of a FastAPI dependant and of all its dependencies."""
+    calls, stack = set(), [dependant]
+    while stack:
+        node = stack.pop()
+        if node.call is not None:
+            calls.add(node.call)
+        stack.extend(node.dependencies)
+    return calls
+
+
+def _has_parameters(dependant) -> bool:
+    stack = [dependant]
+    while stack:
+        node = stack.pop()
+        if (node.path_params or node.query_params or node.header_params or node.cookie_params
+                or node.body_params):
+            return True
+        stack.extend(node.dependencies)
+    return False
+
+
+def _calls_in_function(function: Callable[..., Any]) -> list[Any]:
+    """The module-level objects a function's code names (the helpers it calls)."""
+    code, names = getattr(function, "__code__", None), getattr(function, "__globals__", {})
+    return [names[n] for n in (code.co_names if code else ()) if n in names]
+
+
+def errors_of(route: APIRoute) -> set[int]:
+    """The error codes ``route`` can answer."""
+    used = [*dependency_calls(route.dependant), *_calls_in_function(route.endpoint)]
+    codes = {code for helper, code in ERRORS_OF.items() if any(u is helper for u in used)}
+    if route.body_field is not None:
+        codes |= {413, 422}
+    if _has_parameters(route.dependant):
+        codes.add(422)
+    return codes
+
+
+#: where the document keeps its schemas
+REF = "#/components/schemas/"
+
+
+def _error_schemas() -> dict[str, Any]:
+    """Problem and Problems under FastAPI's names for its 422 body."""
+    body = Problems.model_json_schema(ref_template=REF + "{model}")
+    body.pop("$defs", None)
+    body["properties"]["detail"]["items"] = {"$ref": REF + "ValidationError"}
+    return {"ValidationError": Problem.model_json_schema(), "HTTPValidationError": body}
+
+
+def _error_response(status: int) -> dict[str, Any]:
+    description, model, headers = ERRORS[status]
+    schema = ({"$ref": REF + "HTTPValidationError"} if model is Problems else
+              model.model_json_schema())
+    response: dict[str, Any] = {"description": description,
+                                "content": {"application/json": {"schema": schema}}}
+    if headers:
+        response["headers"] = {name: {"description": text, "schema": {"type": "string"}}
+                               for name, text in headers.items()}
+    return response
+
+
+def add_error_responses(document: dict[str, Any], routes) -> None:
+    """Every operation of ``document`` lists the errors of its route (errors_of)."""
+    document.setdefault("components", {}).setdefault("schemas", {}).update(_error_schemas())
+    for route in routes:
+        if not isinstance(route, APIRoute) or not route.include_in_schema:
+            continue
+        for method in route.methods:
+            operation = document["paths"].get(route.path_format, {}).get(method.lower())
+            if operation is None:
+                continue
+            responses = operation.setdefault("responses", {})
+            responses.update({str(code): _error_response(code) for code in errors_of(route)})
+            operation["responses"] = dict(sorted(responses.items()))
+
+
+def document_errors(app: FastAPI, routes) -> None:
+    """Make ``app.openapi()`` list the errors of every operation of ``routes`` (built once, on
+    first use)."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            add_error_responses(build(), routes)
+        return app.openapi_schema
+
+    app.openapi = openapi

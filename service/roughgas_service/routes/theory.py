@@ -1,15 +1,25 @@
 """/theory/*: the HCS theory as pure functions of the query string (theory.py); a bad argument
-is an InputError, answered as a 422 problem by the app's handler."""
+is an InputError, answered as a 422 problem by the app's handler.
+
+The phase diagram is the one expensive read (about 10 ms a point): its size is capped
+(ROUGHGAS_MAX_PHASE_DIAGRAM_POINTS), its results are cached by their validated query (a pure
+function: the same query is the same answer), and at most ROUGHGAS_MAX_EXPENSIVE_REQUESTS are
+computed at once; one more answers 503 with Retry-After at once (deps.Slots), a cached one is
+answered whatever the load.
+"""
 from __future__ import annotations
 
-from typing import Annotated
+import functools
+from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Query
 
 from .. import theory
+from ..errors import InputError
 from ..models import (AsymptoteOut, AsymptoteQuery, CriticalOut, CriticalQuery, CurveQuery,
                       PhaseDiagramOut, PhaseDiagramQuery, TheoryCurveOut)
+from .deps import SettingsDep, Slots, SlotsDep
 
 router = APIRouter(prefix="/theory", tags=["theory"])
 
@@ -36,8 +46,22 @@ def theory_asymptote(p: Annotated[AsymptoteQuery, Query()]):
 
 
 @router.get("/phase-diagram", response_model=PhaseDiagramOut)
-def theory_phase_diagram(p: Annotated[PhaseDiagramQuery, Query()]):
-    grid = np.linspace(p.eps_min, p.eps_max, p.eps_points)
-    d = theory.phase_diagram(beta0=p.beta0, eps=grid, q=p.q, theory=p.theory)
-    return {"theory": p.theory, "beta0": p.beta0, "eps": d.eps.tolist(),
+def theory_phase_diagram(p: Annotated[PhaseDiagramQuery, Query()], settings: SettingsDep,
+                         slots: SlotsDep):
+    most = settings.max_phase_diagram_points
+    if p.eps_points > most:
+        raise InputError("eps_points", f"{p.eps_points} exceeds the cap {most} "
+                         "(ROUGHGAS_MAX_PHASE_DIAGRAM_POINTS)", f"integer in [2, {most}]")
+    return phase_diagram(slots, p.theory, p.beta0, p.q, p.eps_min, p.eps_max, p.eps_points)
+
+
+@functools.lru_cache(maxsize=256)
+def phase_diagram(slots: Slots, theory_name: str, beta0: float, q: float, eps_min: float,
+                  eps_max: float, eps_points: int) -> dict[str, Any]:
+    """The phase diagram's body, computed in one of ``slots`` (Overloaded when none is free;
+    an error is not cached)."""
+    with slots.taken("phase diagrams"):
+        grid = np.linspace(eps_min, eps_max, eps_points)
+        d = theory.phase_diagram(beta0=beta0, eps=grid, q=q, theory=theory_name)
+    return {"theory": theory_name, "beta0": beta0, "eps": d.eps.tolist(),
             "mu1": d.mu1.tolist(), "mu2": d.mu2.tolist()}
