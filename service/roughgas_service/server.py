@@ -13,6 +13,10 @@ starting).  On SIGTERM/SIGINT uvicorn stops serving, then every worker gets SIGT
 back to the queue at its next chunk and exits (SIGKILL after a grace period).  On Linux the
 workers also get SIGTERM if this process dies without that (prctl PR_SET_PDEATHSIG, set by each
 worker at start-up when ROUGHGAS_PARENT_PID names its supervisor).
+
+A database that cannot be used (a read-only file system, a folder that cannot be created, a full
+disk) or a setting out of range stops the server before it starts anything: one line on stderr,
+"roughgas-server: cannot start: ...", and exit status 1.
 """
 from __future__ import annotations
 
@@ -26,7 +30,18 @@ import sys
 import threading
 import time
 
+from pydantic import ValidationError
+
 log = logging.getLogger("roughgas.server")
+
+
+def one_line(exc: Exception) -> str:
+    """A start-up error in one line: a storage that cannot be used as it says, a setting out of
+    range as ROUGHGAS_<NAME>: the reason."""
+    if isinstance(exc, ValidationError):
+        return "; ".join(f"ROUGHGAS_{'_'.join(map(str, e['loc'])).upper()}: {e['msg']}"
+                         for e in exc.errors())
+    return str(exc)
 
 
 def die_with_parent(parent_pid: int) -> None:
@@ -152,11 +167,15 @@ def main(argv: list[str] | None = None) -> int:
 
     from .api import create_app
     from .settings import get_settings
-    from .storage import SQLiteStorage
+    from .storage import SQLiteStorage, StorageUnavailable
 
     get_settings.cache_clear()
-    settings = get_settings()
-    storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)  # migrates
+    try:
+        settings = get_settings()
+        storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)  # migrates
+    except (StorageUnavailable, ValidationError) as exc:
+        print(f"roughgas-server: cannot start: {one_line(exc)}", file=sys.stderr)
+        return 1
     app = create_app(settings, storage)
 
     stopping = threading.Event()
