@@ -12,6 +12,7 @@
 
 #include "roughgas.h"
 #include "collide.h"
+#include "dsmc.h"
 #include "queue.h"
 
 #define RG_MSG_LEN 256
@@ -87,6 +88,8 @@ static inline uint32_t rg_cell_index(uint32_t m, const uint32_t c[3])
 
 struct rg_sim {
     int status;                 /* RG_OK, or the error of a failed creation              */
+    int equilibrating;          /* 1 from rg_create until rg_equilibrate has finished    */
+    uint64_t equilibration_collisions; /* the collisions equilibration makes            */
     char msg[RG_MSG_LEN];       /* detail text of the last error                         */
     rg_params params;
     uint32_t n;
@@ -111,6 +114,8 @@ struct rg_sim {
     double contact_g;
     double max_overlap;
     int prefetch;               /* fetch the data of events due soon (large N)           */
+    rg_dsmc *dsmc;              /* RG_METHOD_DSMC: its state (p, pred, cells, queue unused);
+                                   NULL for RG_METHOD_EDMD                                 */
 
     uint64_t collisions, events, sliding, sticking, floored, tc_elastic;
 };
@@ -121,6 +126,48 @@ int rg_fail(rg_sim *sim, int code, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
+
+/*
+ * One collision of spheres i and j at time t, the same for both methods: the rule in force, or
+ * the t_c rule when either sphere's previous collision (*t_last_i, *t_last_j) is less than t_c
+ * ago; the collision is counted by its branch and both times of previous collision become t.
+ * n is the unit vector from j to i (rg_rule_apply).
+ */
+static inline void rg_sim_collide(rg_sim *s, const double n[3], double t, double vi[3],
+                                  double vj[3], double wi[3], double wj[3], double *t_last_i,
+                                  double *t_last_j)
+{
+    const rg_rule *rule = s->active;
+    int tc = s->t_c > 0.0 && (t - *t_last_i < s->t_c || t - *t_last_j < s->t_c);
+    if (tc)
+        rule = &s->rule_tc;
+    double beta, cos_gamma;
+    int branch = rg_rule_apply(rule, n, vi, vj, wi, wj, &beta, &cos_gamma);
+    if (tc)
+        s->tc_elastic++;
+    else if (branch == RG_BRANCH_SLIDING)
+        s->sliding++;
+    else if (branch == RG_BRANCH_STICKING)
+        s->sticking++;
+    else
+        s->floored++;
+    s->collisions++;
+    *t_last_i = t;
+    *t_last_j = t;
+}
+
+/* Fetch the cache line at addr ahead of its use (a hint: no effect on results). */
+#if defined(__GNUC__)
+#define RG_PREFETCH(addr) __builtin_prefetch(addr)
+#else
+#define RG_PREFETCH(addr) ((void)(addr))
+#endif
+
+/* count + budget, saturated; a budget of 0 is no limit */
+static inline uint64_t rg_budget_target(uint64_t count, uint64_t budget)
+{
+    return budget == 0 || budget > UINT64_MAX - count ? UINT64_MAX : count + budget;
+}
 
 /* memory.c: a 64-byte aligned array, 2 MiB aligned on huge pages when it is that large; free() it */
 void *rg_alloc_array(size_t bytes);
@@ -143,10 +190,12 @@ size_t rg_cells_bytes(uint32_t m, uint32_t n); /* heads of m^3 cells, links of n
 
 /* init.c */
 int rg_init_state(rg_sim *sim, gsl_rng *rng);
+void rg_draw_velocities(gsl_rng *rng, double *v, size_t stride, uint32_t n);
 
 /* engine.c */
 void rg_engine_file(rg_sim *sim, uint32_t i);
 void rg_engine_start(rg_sim *sim);
-int rg_engine_run(rg_sim *sim, double t_stop, uint64_t max_collisions, int *partial);
+int rg_engine_run(rg_sim *sim, double t_stop, uint64_t max_events, uint64_t max_collisions,
+                  int *stop);
 
 #endif /* RG_INTERNAL_H */

@@ -116,7 +116,9 @@ def test_theory_curve_query():
 #: fd6ff50 (before the sweep parameters were derived from the model's fields): a regression pin,
 #: so that stored jobs keep their identities.  Each entry: the request, the number of jobs, the
 #: SHA-256 of their identities joined by newlines in expansion order, and the canonical JSON of
-#: the first job's parameters (what to compare when the digest differs).
+#: the first job's parameters (what to compare when the digest differs).  (The third request had
+#: q = 1 until the kernel's range became q in [0.001, 2/3]; its pin for q = 0.5 was computed with
+#: the same code of fd6ff50.)
 IDENTITY_PINS = [
     ({}, 1, "3e4cab7939af12bde8c2494d5a3db5bd7954caa33c21f204450569779e698222",
      '{"beta0":0.44,"beta_min":-1.0,"cohesion":0.0,"eps":0.97,"equilibration":200.0,'
@@ -132,13 +134,13 @@ IDENTITY_PINS = [
      '"tc_mode":"smooth","volume_fraction":0.101}'),
     ({"eps": [0.7], "mu": [0.1], "beta0": [0.44, -0.5], "beta_min": [-1, -0.6],
       "cohesion": [0, 0.5], "histogram_taus": [10, 1, 10.0, 0.5], "snapshot_taus": [5],
-      "tc_mode": "rough", "t_c": 0, "q": 1, "volume_fraction": 0.05, "equilibration": 0,
+      "tc_mode": "rough", "t_c": 0, "q": 0.5, "volume_fraction": 0.05, "equilibration": 0,
       "priority": 3, "label": "x", "force": True, "seed": 2**63 - 1, "histogram_bins": 10,
       "tau_min": 1, "tau_max": 1000}, 8,
-     "aeee741d4362d8717f62f39f54684178d77b255438da76fc21dfe294ccbcd50f",
+     "7e81282aeecbd89d396fd1c4c2eae9d3a56385f90b3d86151dc2d8a15c3a4d66",
      '{"beta0":0.44,"beta_min":-1.0,"cohesion":0.0,"eps":0.7,"equilibration":0.0,'
      '"histogram_bins":10,"histogram_taus":[0.5,1.0,10.0],"mu":0.1,"n_particles":3250,'
-     '"q":1.0,"samples":100,"snapshot_taus":[5.0],"t_c":0.0,"tau_max":1000.0,"tau_min":1.0,'
+     '"q":0.5,"samples":100,"snapshot_taus":[5.0],"t_c":0.0,"tau_max":1000.0,"tau_min":1.0,'
      '"tc_mode":"rough","volume_fraction":0.05}'),
 ]
 
@@ -161,6 +163,7 @@ def test_the_grid_and_the_job_parameters_derive_from_the_fields():
     assert set(params.JOB_PARAMS) == set(SweepRequest.model_fields) - sweep_only
     assert set(params.KERNEL_PARAMS) | {"seed"} == set(binding.PARAM_FIELDS)
     assert params.KERNEL_MAX_PARTICLES == binding.MAX_PARTICLES
+    assert (params.KERNEL_MIN_Q, params.KERNEL_MAX_Q) == binding.LIMITS["q"]
     assert set(params.TIME_SETS) == {"histogram_taus", "snapshot_taus"}
     assert {"eps", "mu", "tau_max", "volume_fraction"} <= set(params.FLOAT_PARAMS)
     assert not {"n_particles", "samples", "tc_mode", "histogram_taus"} & set(params.FLOAT_PARAMS)
@@ -173,7 +176,14 @@ def test_the_grid_and_the_job_parameters_derive_from_the_fields():
     assert set(kw) == set(params.KERNEL_PARAMS) | {"seed"} and kw["seed"] == 5
     with pytest.raises(InputError) as info:
         SweepRequest(eps=[0.5] * 200, replicas=100).check_caps(Settings())
-    assert all(f"len({a})" in info.value.message for a in params.GRID_AXES)
+    # the grid's axes by name, with their lengths and product, then the replicas (issue 14)
+    grid = " x ".join(params.GRID_AXES)
+    assert f"grid {grid} = 200 x 1 x 1 x 1 x 1 = 200 points x replicas 100 = 20000 jobs > " \
+        "10000" in info.value.message and info.value.field == "replicas"
+    with pytest.raises(InputError) as info:
+        SweepRequest(eps=[0.5] * 200, mu=[0.1] * 60).check_caps(Settings())
+    assert "= 200 x 60 x 1 x 1 x 1 = 12000 points x replicas 1 = 12000 jobs > 10000" in \
+        info.value.message and info.value.field == "eps"  # the grid alone is too large
 
 
 def test_every_field_is_documented_and_bounded_in_one_place():

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import signal
 import sqlite3
+import subprocess
 import threading
 import time
 
@@ -19,7 +20,7 @@ from roughgas_service.settings import Settings
 from roughgas_service.storage import SQLiteStorage
 from roughgas_service.worker import Worker, sample_times
 
-from support.server import wait_for
+from support.server import BIN, wait_for
 from support.sweeps import LONG, SMALL, post_sweep, wait_job, wait_sweep
 
 
@@ -99,12 +100,13 @@ def _long_job(store):
     return w, job
 
 
-def test_cancellation_stops_within_one_chunk(store):
-    w, job = _long_job(store)
+def _cancel_when(store, w, job, ready) -> tuple[str, float]:
+    """Run the claimed job and cancel it from another thread once ready() is true: its end
+    state and the seconds from the cancel to run_job's return."""
     marks = {}
 
     def cancel():
-        wait_for(lambda: store.get_job(job.id).progress_tau > 1.0, 60, what="progress")
+        wait_for(ready, 60, what="the moment to cancel")
         marks["cancel"] = time.monotonic()
         store.cancel_job(job.id)
 
@@ -113,11 +115,83 @@ def test_cancellation_stops_within_one_chunk(store):
     state = w.run_job(job)
     stopped = time.monotonic()
     t.join()
+    return state, stopped - marks["cancel"]
+
+
+def _spy_renewals(store, monkeypatch) -> list[tuple[float, float]]:
+    """(time, progress tau) of every lease renewal from now on."""
+    renewals: list[tuple[float, float]] = []
+    renew = store.renew
+    monkeypatch.setattr(store, "renew", lambda *a: renewals.append((time.monotonic(), a[3])) or
+                        renew(*a))
+    return renewals
+
+
+def test_cancellation_stops_within_one_chunk(store):
+    w, job = _long_job(store)
+    state, took = _cancel_when(store, w, job, lambda: store.get_job(job.id).progress_tau > 1.0)
     assert state == "cancelled"
-    assert stopped - marks["cancel"] < w.settings.chunk_s + 0.5
+    assert took < w.settings.chunk_s + 0.5
     j = store.get_job(job.id)
     assert j.state == "cancelled" and j.progress_tau < LONG["tau_max"]
     assert store.get_curve(job.id) is None
+
+
+def test_equilibration_runs_in_chunks_that_renew_the_lease(store, monkeypatch):
+    """Equilibration is chunked like the run (no helper thread): the lease is renewed with
+    progress 0 again and again before tau = 0, never more than a lease apart."""
+    submit(store, **dict(SMALL, n_particles=2000, equilibration=300.0, tau_max=1.0))
+    renewals = _spy_renewals(store, monkeypatch)
+    state, _ = run_one(store, Settings(lease_s=2.0, chunk_s=0.02))
+    assert state == "done"
+    before_tau0 = [t for t, tau in renewals if tau == 0.0]
+    assert len(before_tau0) > 5, len(before_tau0)
+    assert max(np.diff([t for t, _ in renewals])) < 2.0
+
+
+#: a job whose equilibration lasts about a minute here (3e7 collisions of 3e5 particles)
+BIG = dict(SMALL, n_particles=300_000, equilibration=200.0, tau_max=1.0, samples=4)
+
+
+def test_cancel_during_equilibration_stops_within_two_seconds(store, monkeypatch):
+    """A job cancelled while it equilibrates stops at the next chunk, not at the end of the
+    equilibration (before the chunked equilibration a 2M-particle job kept its worker 154 s)."""
+    submit(store, **BIG)
+    w = Worker(store, Settings(lease_s=10.0), "w")
+    job = store.claim(w.id, 10.0, w.kernel_version)
+    renewals = _spy_renewals(store, monkeypatch)
+    state, took = _cancel_when(store, w, job, lambda: len(renewals) >= 3)
+    assert state == "cancelled" and {tau for _, tau in renewals} == {0.0}  # still equilibrating
+    assert took < 2.0 + w.settings.chunk_s
+    assert store.get_job(job.id).state == "cancelled"
+
+
+def test_sigterm_stops_a_worker_process_promptly(tmp_path):
+    """SIGTERM to a real roughgas-worker in the middle of an equilibration: the job goes back to
+    the queue unchanged and the process exits within a chunk or so, long before the
+    supervisor's 10 s grace period would SIGKILL it."""
+    db = tmp_path / "sigterm.db"
+    store = SQLiteStorage(db)
+    jid = submit(store, **BIG).job_ids[0]
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")}
+    proc = subprocess.Popen([str(BIN / "roughgas-worker"), "--db", str(db), "--lease-s", "30"],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        wait_for(lambda: store.get_job(jid).state == "running", 60, what="the job to start")
+        time.sleep(1.5)  # well into the equilibration (about a minute)
+        assert store.get_job(jid).progress_tau == 0.0
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        rc = proc.wait(timeout=20)
+        took = time.monotonic() - sent
+    finally:
+        proc.kill()
+        proc.wait()
+    assert rc == 0, proc.stderr.read().decode()
+    assert took < 3.0, took
+    j = store.get_job(jid)
+    assert j.state == "queued" and j.attempts == 0 and j.lease_owner is None
+    store.close()
 
 
 def test_graceful_stop_releases_the_job(store):
@@ -142,7 +216,7 @@ def test_kernel_error_fails_the_job_with_the_kernel_message(store):
     state, jid = run_one(store)
     j = store.get_job(jid)
     assert state == "failed" and j.state == "failed" and j.attempts == 1
-    assert "volume_fraction: must be in (0, " in j.error
+    assert "volume_fraction: must be in [" in j.error
 
 
 def test_worker_loop_runs_the_queue(store):
@@ -242,7 +316,10 @@ def test_server_stop_and_restart_mid_sweep_loses_nothing(make_server, tmp_path, 
     process alone (its workers get SIGTERM from the kernel and hand their jobs back);
     kill9_all: SIGKILL of the server and its workers (their leases expire, attempts + 1)."""
     db = tmp_path / "restart.db"
-    body = dict(LONG, eps=[0.999, 0.9985, 0.998, 0.9975], tau_max=LONG["tau_max"] / 5)
+    # kill9_all needs a job still running at the kill: its jobs are 5 times longer (seconds
+    # each), so the one seen running has most of its run ahead when the signal lands
+    body = dict(LONG, eps=[0.999, 0.9985, 0.998, 0.9975],
+                tau_max=LONG["tau_max"] / (1 if how == "kill9_all" else 5))
     lease = 2.0 if how == "kill9_all" else 30.0
     srv = make_server(db=db, workers=2, lease_s=lease).start()
     with srv.client() as c:
@@ -260,13 +337,20 @@ def test_server_stop_and_restart_mid_sweep_loses_nothing(make_server, tmp_path, 
     else:
         srv.kill_group()
     wait_for(lambda: not any(_pid_alive(p) for p in workers), 20, what="the workers to exit")
+    # what the jobs were at the stop, read from the database now that nothing runs: a job seen
+    # running above may have finished (or a queued one started) before the signal landed
     conn = sqlite3.connect(db)
-    states = dict(conn.execute("SELECT id, state FROM jobs").fetchall())
+    at_stop = {i: (state, finished) for i, state, finished in conn.execute(
+        "SELECT id, state, finished_at FROM jobs").fetchall()}
     conn.close()
+    states = {i: state for i, (state, _) in at_stop.items()}
     if how != "kill9_all":  # handed back to the queue, not left to expire
         assert "running" not in states.values()
-    done_before = {i for i, j in before.items() if j["state"] == "done"}
-    running_before = {i for i, j in before.items() if j["state"] == "running"}
+    else:  # the case under test: a job killed mid-run, left for its lease to expire
+        assert "running" in states.values(), states
+    done_before = {i for i, state in states.items() if state == "done"}
+    assert done_before >= {i for i, j in before.items() if j["state"] == "done"}
+    running_before = {i for i, state in states.items() if state == "running"}
 
     srv2 = make_server(db=db, workers=2, lease_s=lease).start()
     with srv2.client() as c:
@@ -276,7 +360,7 @@ def test_server_stop_and_restart_mid_sweep_loses_nothing(make_server, tmp_path, 
         after = {j["id"]: j for j in c.get(f"/sweeps/{sid}/jobs").json()["items"]}
         assert sorted(after) == sorted(ids)
         for i in done_before:  # finished jobs were not run again
-            assert after[i]["finished_at"] == before[i]["finished_at"]
+            assert after[i]["finished_at"] == pytest.approx(at_stop[i][1], abs=1e-6)
             assert after[i]["attempts"] == 0
         for i in set(ids) - done_before:
             want = 1 if how == "kill9_all" and i in running_before else 0

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from fastapi.routing import APIRoute
 
-from . import health, jobs, sweeps, theory
+from . import docs, health, jobs, sweeps, theory
 
-ROUTERS = (health.router, sweeps.router, jobs.router, theory.router)
+ROUTERS = (health.router, sweeps.router, jobs.router, theory.router, docs.router)
 
 
 def api_routes() -> tuple[APIRoute, ...]:
