@@ -526,16 +526,18 @@ def test_the_token_is_checked_before_the_body(server, client):
         r = anon.post("/sweeps", content=streamed, headers=JSON)
         assert only_problem(r, 401, "authorization") and r.headers["www-authenticate"] == "Bearer"
         only_problem(anon.post("/jobs/999999/cancel"), 401, "authorization")  # not a 404
+        assert anon.get("/health").json()["auth"] == "token"
     assert [client.post("/sweeps", content=raw, headers=JSON).status_code
             for raw in bodies] == [422, 422, 422, 422, 413]
     assert db_counts(server) == before
 
 
-def test_an_empty_token_is_no_token_said_in_the_log(make_server):
+def test_an_empty_token_is_no_token_said_in_the_log_and_in_health(make_server):
     """Issue 11, item 8: ROUGHGAS_API_TOKEN="" (a compose file's ${ROUGHGAS_API_TOKEN:-}) needs
-    no token, and the server says so at start, as a warning."""
+    no token, and the server says so at start, as a warning, and in /health (auth "none")."""
     s = make_server(workers=0, env={"ROUGHGAS_API_TOKEN": ""}).start()
     assert "WARNING ROUGHGAS_API_TOKEN is set but empty: authentication is OFF" in s.log()
+    assert s.health()["auth"] == "none"
     with s.client() as c:
         post_sweep(c, SMALL)
 

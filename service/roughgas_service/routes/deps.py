@@ -1,10 +1,11 @@
 """What every route may ask for: the catalogue and the settings of the app (``StorageDep``,
 ``SettingsDep``), the bearer token of a mutating request (``Auth``), a slot for an expensive
-computation (``SlotsDep``), and the two answers for a record that is not there (``found``: 404)
-or not finished (``require_done``: 409).
+computation (``SlotsDep``), and the answers for a record that is not there (``found``: 404) or
+not in the state an answer needs (``conflict``, ``require_done``: 409).
 
 The errors a route can answer follow from these: problems.document_errors reads them off each
-route (its dependencies, and the helpers its function calls) into the OpenAPI document, and
+route (its dependencies, and the helpers its function calls: a 409 raised as ``conflict`` is
+documented, one raised as a bare HTTPException is not) into the OpenAPI document, and
 gate.RequestGate checks the token of a route that depends on ``require_token`` before its body
 is read.
 """
@@ -103,8 +104,13 @@ def found(record: Record | None, kind: str, record_id: int) -> Record:
     return record
 
 
+def conflict(detail: str) -> HTTPException:
+    """The 409 of a record not in the state an answer needs (``raise conflict(...)``); its
+    detail is one sentence."""
+    return HTTPException(409, detail=detail)
+
+
 def require_done(job: JobRecord, what: str, stored: bool = True) -> None:
     """409 unless ``job`` is done and its ``what`` ("curve is", "histograms are") ``stored``."""
     if job.state != "done" or not stored:
-        raise HTTPException(409, detail=f"job {job.id} is {job.state}: its {what} stored when "
-                                        "it is done")
+        raise conflict(f"job {job.id} is {job.state}: its {what} stored when it is done")

@@ -20,4 +20,4 @@ def health(store: StorageDep, settings: SettingsDep):
             "workers_alive": len(now.workers),
             "workers": [{"id": w.id, "pid": w.pid, "host": w.host, "last_seen": w.last_seen,
                          "job_id": w.job_id} for w in now.workers],
-            "queue_depth": now.jobs.get("queued", 0), "jobs": now.jobs}
+            "queue_depth": now.jobs.get("queued", 0), "jobs": now.jobs, "auth": settings.auth}

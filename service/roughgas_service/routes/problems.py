@@ -14,8 +14,8 @@ Responses are JSON that never fails on inf or NaN (``SafeJSONResponse``).
 
 The document (``document_errors``): each operation lists the codes its route can answer, read off
 the route itself (``errors_of``): 401 for a dependency on deps.require_token, 503 for one on the
-storage or the expensive-read slots, 404 and 409 when its function calls deps.found or
-deps.require_done, 413 and 422 for a body, 422 for any parameter.  A route added to any router
+storage or the expensive-read slots, 404 and 409 when its function calls deps.found,
+deps.conflict or deps.require_done, 413 and 422 for a body, 422 for any parameter.  A route added to any router
 is documented the same way without declaring anything.  The bodies are documented under
 FastAPI's own names for its 422 body (``HTTPValidationError``, ``ValidationError``), which now
 describe the problems this API answers.
@@ -38,7 +38,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from ..errors import InputError, Overloaded, problem
 from ..models import ALLOWED, QUERY_ALLOWED, json_float
 from ..storage import StorageUnavailable
-from .deps import app_storage, expensive_slots, found, require_done, require_token
+from .deps import app_storage, conflict, expensive_slots, found, require_done, require_token
 
 log = logging.getLogger("roughgas.api")
 
@@ -202,7 +202,7 @@ ERRORS: dict[int, tuple[str, type[BaseModel], dict[str, str]]] = {
 #: a route answers the error of each of these it depends on or its function calls
 ERRORS_OF: dict[Callable[..., Any], int] = {require_token: 401, app_storage: 503,
                                              expensive_slots: 503, found: 404,
-                                             require_done: 409}
+                                             require_done: 409, conflict: 409}
 
 
 def dependency_calls(dependant) -> set[Callable[..., Any]]:

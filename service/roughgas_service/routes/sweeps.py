@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import APIRouter, Query, Response
 
 from .. import export
 from ..binding import kernel_version
 from ..models import (JobPage, ListQuery, SweepCancelOut, SweepCreatedOut, SweepCurvesOut,
                       SweepCurvesQuery, SweepId, SweepOut, SweepPage, SweepRequest)
-from .deps import Auth, SettingsDep, StorageDep, found
+from .deps import Auth, SettingsDep, StorageDep, conflict, found
 from .problems import SafeJSONResponse
 from .views import job_out, page, sweep_cancel_out, sweep_out
 
@@ -72,8 +72,8 @@ def sweep_curves(sweep_id: SweepId, q: Annotated[SweepCurvesQuery, Query()], sto
     curves = {j.id: c for j in jobs if j.state == "done"
               and (c := store.get_curve(j.id)) is not None}
     if not curves:
-        raise HTTPException(409, detail=f"sweep {sweep_id} has no done job yet (jobs by state: "
-                            + ", ".join(f"{k} {v}" for k, v in sweep.counts.items() if v) + ")")
+        raise conflict(f"sweep {sweep_id} has no done job yet (jobs by state: "
+                       + ", ".join(f"{k} {v}" for k, v in sweep.counts.items() if v) + ")")
     table = export.curves_table(sweep, jobs, curves, q.theory, export.server_context())
     left_out = {"X-Roughgas-Jobs-Left-Out": str(len(jobs) - len(curves))}
     name = f"sweep-{sweep_id}-curves"
