@@ -27,7 +27,8 @@ SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 CTEST_HDR  := $(wildcard tests/kernel/*.h)
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-python check bench validate clean fuzz fuzz-kernel fuzz-quick
+.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-python check bench validate clean fuzz fuzz-kernel fuzz-quick \
+        fuzz-api soak
 .DELETE_ON_ERROR:
 
 help:
@@ -38,6 +39,8 @@ help:
 	@echo "make fuzz      the fuzzers for FUZZ_SECONDS (600) each; make fuzz-kernel: the kernel's alone"
 	@echo "make bench     benchmarks (kernel, theory, service), one JSON line per workload"
 	@echo "make validate  slow physics validations (more seeds, the paper's N, later times)"
+	@echo "make fuzz-api  the HTTP API's fuzz of make test, ten times the cases, for FUZZ_SECONDS"
+	@echo "make soak      kill -9 of workers and server mid-sweep, then 20 clients for 60 s (minutes)"
 	@echo "make reproduce the paper's figures end to end: docs/REPRODUCTION.md (about 5 min)"
 	@echo "make reproduce-quick  the same, small and short, into docs/reproduction-quick/"
 	@echo "make docker    build the container image (needs a Docker engine)"
@@ -164,6 +167,14 @@ fuzz-quick: $(BUILD)/san-tests/test_fuzz
 FUZZ_SECONDS ?= 600
 fuzz: fuzz-kernel
 
+# the HTTP API's fuzz of make test (schemathesis against live servers) with ten times the cases
+# per operation, each of its three clients' runs filled up to FUZZ_SECONDS / 3 by repeated
+# fuzzing; prints schemathesis' summaries
+fuzz: fuzz-api
+fuzz-api: venv
+	ROUGHGAS_FUZZ_EXAMPLES=100 ROUGHGAS_FUZZ_MAX_S=$$(( $(FUZZ_SECONDS) / 3 )) \
+	  $(VPY) -m pytest tests/service/test_fuzz_api.py -q -s -p no:cacheprovider
+
 # The kernel fuzz for FUZZ_SECONDS: libFuzzer (clang -fsanitize=fuzzer, with ASan and UBSan,
 # corpus in build/fuzz/corpus) when clang can build it (clang and libclang-rt-dev are installed
 # through apt-get when missing and we are root), otherwise test_fuzz's random run under the
@@ -209,6 +220,10 @@ bench: $(BUILD)/rg-bench venv
 validate: $(CTESTS) venv
 	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)
 	$(VPY) -m pytest tests -q -m slow
+
+# crash safety and load of a real server (loopback only, bounded): README "Reliability"
+soak: venv
+	$(VPY) tests/soak/soak.py
 
 # the paper end to end through the service (a server on data/reproduction.db, every figure's
 # sweeps, docs/REPRODUCTION.md and docs/reproduction/*.png); a rerun reuses the stored jobs

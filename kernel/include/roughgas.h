@@ -95,6 +95,17 @@ typedef struct rg_budget {
 /* How a collision that falls under the t_c rule is made elastic (see rg_params.t_c). */
 enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
 
+/*
+ * The simulation method (rg_params.method).
+ *   RG_METHOD_EDMD  event-driven molecular dynamics of N spheres in a periodic box (the default).
+ *   RG_METHOD_DSMC  direct simulation Monte Carlo of the homogeneous Boltzmann-Enskog equation:
+ *                   N particles carry velocities and angular velocities only, pairs collide at
+ *                   the Enskog rate (relative normal speed times g(a) of the volume fraction)
+ *                   with the same collision rule; no positions, no spatial correlations.  See
+ *                   docs/DSMC.md.
+ */
+enum { RG_METHOD_EDMD = 0, RG_METHOD_DSMC = 1 };
+
 /* The fixed bounds of the parameter ranges below. */
 #define RG_MAX_PARTICLES 268435456u /* indices are 32-bit                                */
 #define RG_MAX_BOX 2048.0           /* largest box edge L, units of a                    */
@@ -104,6 +115,11 @@ enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
 #define RG_MAX_T_C 1e6
 #define RG_MAX_EQUILIBRATION 1e6
 #define RG_MAX_SEED 4294967295u     /* mt19937 is seeded with 32 bits                    */
+
+/* The volume fractions of the DSMC method: every value the event-driven method allows for some N,
+   [phi_min(2), pi/6] (it has no box; phi enters only through g(a) and nu, see rg_params). */
+#define RG_DSMC_PHI_MIN (3.14159265358979323846 / (3.0 * RG_MAX_BOX * RG_MAX_BOX * RG_MAX_BOX))
+#define RG_DSMC_PHI_MAX (3.14159265358979323846 / 6.0)
 
 /*
  * Simulation parameters.  Fill with rg_params_default() and change what you need.  Every value
@@ -120,7 +136,8 @@ enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
  *                    overlap tolerance; and a dilute gas's cell crossings per collision stay
  *                    bounded); phi_max the largest value for which the initial simple-cubic
  *                    lattice (the smallest with >= N sites) keeps the spheres apart and the
- *                    box edge is >= 3 a                                                 (0.101)
+ *                    box edge is >= 3 a.  DSMC: [RG_DSMC_PHI_MIN, RG_DSMC_PHI_MAX] =
+ *                    [1.2191e-10, pi/6] whatever N; it enters only through g(a) and nu    (0.101)
  *   q                4 I/(m a^2), [RG_MIN_Q = 0.001, RG_MAX_Q = 2/3]: 0.4 for a homogeneous
  *                    sphere, 2/3 for a thin shell, the most a sphere's mass can be spread
  *                    out; below 0.001 the rotational energy (of order q) is negligible and
@@ -139,9 +156,12 @@ enum { RG_TC_SMOOTH = 0, RG_TC_ROUGH = 1 };
  *                    ago; 0 = off                                                       (1e-5)
  *   tc_mode          RG_TC_SMOOTH (beta = -1) or RG_TC_ROUGH (beta = +1)          (SMOOTH)
  *   equilibration    collisions per particle of smooth elastic equilibration before
- *                    tau = 0 (rg_equilibrate), [0, RG_MAX_EQUILIBRATION = 1e6]           (200)
+ *                    tau = 0 (rg_equilibrate), [0, RG_MAX_EQUILIBRATION = 1e6]; DSMC ignores
+ *                    it: its initial state, Maxwell velocities at T_tr = 1 exactly, is already
+ *                    the stationary state of smooth elastic collisions                   (200)
  *   seed             seed of the GSL mt19937 generator, [0, RG_MAX_SEED = 2^32 - 1]
  *                    (GSL replaces 0 by its default seed 4357)                             (1)
+ *   method           {RG_METHOD_EDMD, RG_METHOD_DSMC}                                    (EDMD)
  *
  * Parameter errors.  Every RG_ERR_PARAM detail text (rg_params_check's and rg_collide's msg,
  * rg_errmsg after rg_create) reads
@@ -164,6 +184,7 @@ typedef struct rg_params {
     int tc_mode;
     double equilibration;
     uint64_t seed;
+    int method;
 } rg_params;
 
 /* Observables at the handle's current time.  Counters count collisions since tau = 0. */
@@ -174,7 +195,8 @@ typedef struct rg_observables {
     double collisions_per_particle;/* 2 * collisions / N since tau = 0                     */
     uint64_t collisions;           /* collisions since tau = 0                             */
     uint64_t events;               /* all events since tau = 0 (collisions, cell crossings,
-                                      stale predictions)                                   */
+                                      stale predictions; DSMC: candidate pairs drawn,
+                                      those of the next, pending collision included)       */
     uint64_t sliding;              /* collisions on the Coulomb branch beta = beta*        */
     uint64_t sticking;             /* collisions with beta = beta0                         */
     uint64_t floored;              /* collisions raised to beta_min (counted apart from
@@ -187,10 +209,11 @@ typedef struct rg_observables {
 /* Fixed facts about a handle, set at creation. */
 typedef struct rg_info {
     uint32_t n_particles;
-    double box_length;       /* edge of the periodic cube, units of a                          */
+    double box_length;       /* edge of the periodic cube, units of a (DSMC: the cube that
+                                holds N spheres at the volume fraction; nothing is placed)    */
     double nu;               /* nu of the reduced time, tau = nu sqrt(T_tr(0)) t                 */
     double contact_g;        /* Carnahan-Starling g(a)                                           */
-    uint32_t cells_per_edge; /* cell-list resolution                                            */
+    uint32_t cells_per_edge; /* cell-list resolution (0 for DSMC: no cells)                      */
     size_t bytes;            /* heap memory held by the handle                                   */
 } rg_info;
 
@@ -220,8 +243,9 @@ void rg_params_default(rg_params *params);
 RG_NODISCARD int rg_params_check(const rg_params *params, char *msg, size_t msg_len);
 
 /*
- * The volume fractions allowed for n_particles, exactly as rg_params_check applies them:
- * [*min, *max] = [phi_min(N), phi_max(N)] (see rg_params).  Returns RG_OK, RG_ERR_PARAM when
+ * The volume fractions allowed for n_particles, exactly as rg_params_check applies them to the
+ * event-driven method: [*min, *max] = [phi_min(N), phi_max(N)] (see rg_params; the DSMC method's
+ * range is [RG_DSMC_PHI_MIN, RG_DSMC_PHI_MAX] for every N).  Returns RG_OK, RG_ERR_PARAM when
  * n_particles is out of [2, RG_MAX_PARTICLES] (then *min and *max are NaN), RG_ERR_ARG (NULL).
  */
 RG_NODISCARD int rg_volume_fraction_range(uint32_t n_particles, double *min, double *max);
@@ -252,7 +276,9 @@ void rg_free(rg_sim *sim);
  * the previous call stopped, so any sequence of calls gives the bit-identical state.  Returns
  * RG_PARTIAL while the equilibration is not finished, RG_OK once it is (and at once, using
  * nothing, on an equilibrated handle), RG_ERR_ARG (NULL handle), RG_ERR_STATE (failed handle),
- * RG_ERR_NUMERIC.
+ * RG_ERR_NUMERIC.  DSMC: there is nothing to equilibrate (its Maxwell velocities at T_tr = 1 are
+ * the stationary state of smooth elastic collisions), so the first call starts the clock and
+ * returns RG_OK, using nothing.
  */
 RG_NODISCARD int rg_equilibrate(rg_sim *sim, rg_budget *budget);
 
@@ -281,8 +307,9 @@ RG_NODISCARD int rg_get_info(const rg_sim *sim, rg_info *out);
  * Copy the state at the current time into caller buffers of len doubles each, laid out
  * x0 y0 z0 x1 ... (3 N doubles).  Positions lie in [0, box_length), velocities are in units of
  * sqrt(T_tr(0)/m) and angular velocities in sqrt(T_tr(0)/m)/a (during equilibration T_tr(0) is
- * the preparation's, 1).  Any of the three pointers may be NULL to skip it.  Returns RG_OK,
- * RG_ERR_BUFFER when len < 3 N, RG_ERR_ARG, RG_ERR_STATE (failed handle).
+ * the preparation's, 1).  Any of the three pointers may be NULL to skip it.  The DSMC method has
+ * no positions: positions must be NULL there (RG_ERR_ARG, detail text naming "positions").
+ * Returns RG_OK, RG_ERR_BUFFER when len < 3 N, RG_ERR_ARG, RG_ERR_STATE (failed handle).
  */
 RG_NODISCARD int rg_get_state(const rg_sim *sim, double *positions, double *velocities,
                               double *angular, size_t len);

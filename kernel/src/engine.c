@@ -329,26 +329,10 @@ static void collide(rg_sim *s, uint32_t i, uint32_t j, double t)
         s->max_overlap = 1.0 - dist;
     double n[3] = {r[0] / dist, r[1] / dist, r[2] / dist};
 
-    const rg_rule *rule = s->active;
     rg_prediction *qi = &s->pred[i], *qj = &s->pred[j];
-    int tc = s->t_c > 0.0 && (t - qi->t_last < s->t_c || t - qj->t_last < s->t_c);
-    if (tc)
-        rule = &s->rule_tc;
-    double beta, cos_gamma;
-    int branch = rg_rule_apply(rule, n, pi->v, pj->v, qi->w, qj->w, &beta, &cos_gamma);
-    if (tc)
-        s->tc_elastic++;
-    else if (branch == RG_BRANCH_SLIDING)
-        s->sliding++;
-    else if (branch == RG_BRANCH_STICKING)
-        s->sticking++;
-    else
-        s->floored++;
-    s->collisions++;
+    rg_sim_collide(s, n, t, pi->v, pj->v, qi->w, qj->w, &qi->t_last, &qj->t_last);
     pi->ncoll++;
     pj->ncoll++;
-    qi->t_last = t;
-    qj->t_last = t;
     qi->last_partner = j;
     qj->last_partner = i;
 
@@ -387,12 +371,6 @@ void rg_engine_file(rg_sim *s, uint32_t i)
     s->p[i].cell = rg_pack_cell(c);
     rg_cells_insert(&s->cells, i, idx);
 }
-
-#if defined(__GNUC__)
-#define RG_PREFETCH(addr) __builtin_prefetch(addr)
-#else
-#define RG_PREFETCH(addr) ((void)(addr))
-#endif
 
 /*
  * At large N every event's particles, partners and cells are cache misses, and the event loop is
@@ -447,12 +425,6 @@ static inline void prefetch_soon(const rg_sim *s)
     }
 }
 
-/* count + budget, saturated; a budget of 0 is no limit */
-static uint64_t budget_target(uint64_t count, uint64_t budget)
-{
-    return budget == 0 || budget > UINT64_MAX - count ? UINT64_MAX : count + budget;
-}
-
 /*
  * Process every event at or before t_stop, or until max_events events or max_collisions
  * collisions (0 = no limit), whichever comes first.  *stop gets RG_STOP_TARGET when t_stop was
@@ -462,8 +434,8 @@ static uint64_t budget_target(uint64_t count, uint64_t budget)
 int rg_engine_run(rg_sim *s, double t_stop, uint64_t max_events, uint64_t max_collisions,
                   int *stop)
 {
-    const uint64_t collision_target = budget_target(s->collisions, max_collisions);
-    const uint64_t event_target = budget_target(s->events, max_events);
+    const uint64_t collision_target = rg_budget_target(s->collisions, max_collisions);
+    const uint64_t event_target = rg_budget_target(s->events, max_events);
     *stop = RG_STOP_TARGET;
     for (;;) {
         double te = rg_queue_top_key(&s->queue);

@@ -23,6 +23,7 @@ void rg_params_default(rg_params *p)
     p->tc_mode = RG_TC_SMOOTH;
     p->equilibration = 200.0;
     p->seed = 1;
+    p->method = RG_METHOD_EDMD;
 }
 
 /* Carnahan-Starling pair correlation at contact, g(a) = (1 - phi/2)/(1 - phi)^3. */
@@ -133,10 +134,19 @@ int rg_check_rule_params(const rg_params *p, char *msg, size_t len)
 
 static int check_volume_fraction(const rg_params *p, char *msg, size_t len)
 {
+    char a[32], b[32];
+    if (p->method == RG_METHOD_DSMC) {
+        if (p->volume_fraction >= RG_DSMC_PHI_MIN && p->volume_fraction <= RG_DSMC_PHI_MAX)
+            return RG_OK;
+        return bad(msg, len,
+                   "volume_fraction: must be in [%s, %s] for method = %d (dsmc), got %g; the "
+                   "range of the event-driven method over all N (DSMC places nothing)",
+                   inward(a, RG_DSMC_PHI_MIN, 1), inward(b, RG_DSMC_PHI_MAX, 0), RG_METHOD_DSMC,
+                   p->volume_fraction);
+    }
     double lo = phi_min(p->n_particles), hi = rg_phi_max(p->n_particles);
     if (p->volume_fraction >= lo && p->volume_fraction <= hi)
         return RG_OK;
-    char a[32], b[32];
     return bad(msg, len,
                "volume_fraction: must be in [%s, %s] for n_particles = %u, got %g; the box edge "
                "(pi N/(6 phi))^(1/3) must lie in [3 a, %g a] and the initial lattice must keep "
@@ -156,6 +166,9 @@ int rg_params_check(const rg_params *p, char *msg, size_t len)
     if (!valid_n(p->n_particles))
         return bad(msg, len, "n_particles: must be in [2, %u], got %u", RG_MAX_PARTICLES,
                    p->n_particles);
+    if (p->method != RG_METHOD_EDMD && p->method != RG_METHOD_DSMC)
+        return bad(msg, len, "method: must be in {%d, %d} (%d = edmd, %d = dsmc), got %d",
+                   RG_METHOD_EDMD, RG_METHOD_DSMC, RG_METHOD_EDMD, RG_METHOD_DSMC, p->method);
     int rc = check_volume_fraction(p, msg, len);
     if (rc != RG_OK)
         return rc;

@@ -15,7 +15,8 @@ marker in the field's metadata.  Everything else derives from those fields:
   ``Allowed`` marker where the bounds cannot say it all ("and < tau_max");
 * ``SweepParameters.points()`` and ``n_jobs()``: the grid expansion.
 
-Numbers are strict (a JSON string or boolean where a number belongs is a type error); ``mu``
+Numbers are strict (a JSON string or boolean where a number belongs is a type error; an
+integral float where an integer belongs, 3250.0, is that integer, as JSON Schema has it); ``mu``
 takes numbers >= 0 or the string "inf" (also accepted: JSON's Infinity) and is written back as
 "inf" (the ``Mu`` type, used by the theory queries too).  NaN is rejected everywhere.
 
@@ -41,6 +42,9 @@ from .errors import InputError, interval
 #: the kernel's largest number of particles (RG_MAX_PARTICLES of roughgas.h; a test checks that
 #: the binding agrees): the bound of n_particles, below the configured ROUGHGAS_MAX_N_PARTICLES
 KERNEL_MAX_PARTICLES = 268_435_456
+#: the kernel's range of q = 4 I/(m a^2) (RG_MIN_Q, RG_MAX_Q: a thin spherical shell has 2/3,
+#: nothing more is a sphere; the same test checks them)
+KERNEL_MIN_Q, KERNEL_MAX_Q = 0.001, 2.0 / 3.0
 #: the most values one grid axis takes
 MAX_GRID = 10_000
 
@@ -85,13 +89,15 @@ def real(lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False,
     return Annotated[float, Field(strict=strict, allow_inf_nan=False, **low, **high)]
 
 
+def _integral(v: Any) -> Any:
+    """An integral float (3250.0) as the int it is: JSON Schema's "integer" includes it."""
+    return int(v) if isinstance(v, float) and v.is_integer() else v
+
+
 def integer(lo: int, hi: int, *, strict: bool = True) -> Any:
-    """An int in [lo, hi]; ``strict``: a float, even an integral one, is a type error."""
-    return Annotated[int, Field(strict=strict, ge=lo, le=hi)]
-
-
-def _listify(v: Any) -> Any:
-    return [v] if not isinstance(v, (list, tuple)) else v
+    """An int in [lo, hi]; ``strict``: a string, a boolean or a float with a fractional part is
+    a type error (an integral float such as 3250.0 is the integer it is)."""
+    return Annotated[int, Field(strict=strict, ge=lo, le=hi), BeforeValidator(_integral)]
 
 
 MU_TEXT = 'a number in [0, inf) or "inf"'
@@ -130,8 +136,8 @@ Mu = Annotated[float, BeforeValidator(mu_value),
 
 
 def axis(item: Any, description: str, note: str = "") -> Any:
-    """A grid axis: a list of ``item`` values (one value is taken as a list of one)."""
-    return Annotated[list[item], AXIS, BeforeValidator(_listify),
+    """A grid axis: a list of ``item`` values (a single value is refused, as the schema says)."""
+    return Annotated[list[item], AXIS,
                      Field(min_length=1, max_length=MAX_GRID, description=description),
                      Allowed(note=note)]
 
@@ -147,7 +153,7 @@ Time = real(0.0, 1e12)
 
 # ------------------------------------------------------------------------- the parameters
 class SweepParameters(BaseModel):
-    """The parameters of a sweep.  Grid axes take a list (or one value); the grid is their
+    """The parameters of a sweep.  Grid axes take a list of values; the grid is their
     cross product, times ``replicas``; the other settings are common to all jobs."""
 
     model_config = ConfigDict(extra="forbid")
@@ -169,8 +175,9 @@ class SweepParameters(BaseModel):
                          " and <= ROUGHGAS_MAX_N_PARTICLES") = 3250
     volume_fraction: setting(real(0.0, math.pi / 6, lo_open=True), KERNEL,
                              "volume fraction phi = (pi/6) N / V",
-                             " and <= phi_max(n_particles)") = 0.101
-    q: setting(real(0.0, 1.0, lo_open=True), KERNEL,
+                             " and within the kernel's range for n_particles: box edge <= "
+                             "2048 a, lattice spheres apart (phi_max)") = 0.101
+    q: setting(real(KERNEL_MIN_Q, KERNEL_MAX_Q), KERNEL,
                "4 I / (m a^2), the moment of inertia; 0.4 for homogeneous spheres") = 0.4
     tau_min: setting(real(0.0, 1e12, lo_open=True), JOB,
                      "first of the log-spaced sample times (reduced time tau)",
@@ -330,4 +337,4 @@ __all__ = ["SweepParameters", "Param", "Allowed", "Mu", "MU_TEXT", "MU_SCHEMA", 
            "mu_value", "mu_out", "real",
            "integer", "axis", "setting", "scalar_type", "kernel_kwargs", "allowed_text",
            "allowed_table", "ALLOWED", "GRID_AXES", "JOB_PARAMS", "KERNEL_PARAMS",
-           "FLOAT_PARAMS", "TIME_SETS", "KERNEL_MAX_PARTICLES", "MAX_GRID"]
+           "FLOAT_PARAMS", "TIME_SETS", "KERNEL_MAX_PARTICLES", "KERNEL_MIN_Q", "KERNEL_MAX_Q", "MAX_GRID"]

@@ -103,10 +103,11 @@ static double fuzz_double(fuzz_input *in, const double *edges, size_t n_edges, d
 
 #define FUZZ_PARAMS_FMT                                                                          \
     "N=%u phi=%a q=%a eps=%a mu=%a beta0=%a beta_min=%a C=%a t_c=%a tc_mode=%d equil=%a "        \
-    "seed=%llu"
+    "seed=%llu method=%d"
 #define FUZZ_PARAMS_ARGS(p)                                                                      \
     (p).n_particles, (p).volume_fraction, (p).q, (p).eps, (p).mu, (p).beta0, (p).beta_min,      \
-        (p).cohesion, (p).t_c, (p).tc_mode, (p).equilibration, (unsigned long long)(p).seed
+        (p).cohesion, (p).t_c, (p).tc_mode, (p).equilibration, (unsigned long long)(p).seed,   \
+        (p).method
 
 /*
  * Wall time allowed to one call (RG_FUZZ_CALL_S, default 10 s): a hang detector.  A call is
@@ -132,7 +133,7 @@ static int fuzz_message_ok(const char *msg)
 {
     static const char *fields[] = {"n_particles", "volume_fraction", "q", "eps", "mu",
                                    "beta0", "beta_min", "cohesion", "t_c", "tc_mode",
-                                   "equilibration", "seed"};
+                                   "equilibration", "seed", "method"};
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
         size_t n = strlen(fields[k]);
         if (strncmp(msg, fields[k], n) == 0 && strncmp(msg + n, ": must be in ", 13) == 0)
@@ -191,6 +192,9 @@ static rg_params fuzz_params(fuzz_input *in)
     const double eq_edges[] = {0.0, RG_MAX_EQUILIBRATION};
     p.equilibration = fuzz_double(in, eq_edges, 2, 0.0, 2.0);
     p.seed = fuzz_wild(in) ? fuzz_take(in, 8) : fuzz_take(in, 2);
+    unsigned method = (unsigned)fuzz_take(in, 1); /* a quarter DSMC; wild: -1 .. 2 */
+    p.method = fuzz_wild(in) ? (int)(method % 4) - 1 : method % 4 == 0 ? RG_METHOD_DSMC
+                                                                        : RG_METHOD_EDMD;
     return p;
 }
 
@@ -209,8 +213,13 @@ static void fuzz_check_state(rg_sim *s, const rg_params *p)
     size_t len = 3 * (size_t)p->n_particles;
     double *x = malloc(len * sizeof *x), *v = malloc(len * sizeof *v), *w = malloc(len * sizeof *w);
     FUZZ_REQUIRE(x != NULL && v != NULL && w != NULL, "no memory");
-    FUZZ_REQUIRE(rg_get_state(s, x, v, w, len - 1) == RG_ERR_BUFFER, "short buffer");
-    FUZZ_REQUIRE(rg_get_state(s, x, v, w, len) == RG_OK, "state");
+    if (p->method == RG_METHOD_DSMC) { /* no positions: refused; the loop below checks 0 */
+        FUZZ_REQUIRE(rg_get_state(s, x, v, w, len) == RG_ERR_ARG, "DSMC positions");
+        memset(x, 0, len * sizeof *x);
+    }
+    double *xs = p->method == RG_METHOD_DSMC ? NULL : x;
+    FUZZ_REQUIRE(rg_get_state(s, xs, v, w, len - 1) == RG_ERR_BUFFER, "short buffer");
+    FUZZ_REQUIRE(rg_get_state(s, xs, v, w, len) == RG_OK, "state");
     for (size_t i = 0; i < len; i++)
         FUZZ_REQUIRE(x[i] >= 0.0 && x[i] < info.box_length && isfinite(v[i]) && isfinite(w[i]),
                      "x %g v %g w %g (L %g): " FUZZ_PARAMS_FMT, x[i], v[i], w[i],

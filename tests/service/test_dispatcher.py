@@ -218,6 +218,7 @@ def test_scheduler_away_jobs_stay_queued_and_resume_when_it_is_back(make_server,
             time.sleep(2.0)
             job = c.get(f"/jobs/{jid}").json()
             assert (job["state"], job["attempts"], job["error"]) == ("queued", 0, None)
+            assert srv.health()["status"] == "degraded"  # a job waits, nothing can run it
             cl.start()  # the scheduler comes (back): work resumes
             wait_job(c, jid, lambda j: j["state"] == "done", 60, "the job to run")
             # the scheduler goes away in the middle of a job: back to the queue, not failed
@@ -230,6 +231,7 @@ def test_scheduler_away_jobs_stay_queued_and_resume_when_it_is_back(make_server,
             cl.start()
             job = wait_job(c, jid, lambda j: j["state"] == "done", 120, "the job to finish")
             assert job["attempts"] == 0 and srv.health()["executor"]["scheduler_reachable"]
+            assert srv.health()["status"] == "ok"
     finally:
         cl.stop()
 

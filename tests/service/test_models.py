@@ -75,7 +75,7 @@ def test_allowed_ranges_are_recorded():
 
 
 def test_expand_grid_replicas_and_seeds():
-    r = SweepRequest(eps=[0.9, 0.5], mu=[0.1, "inf"], beta0=0.5, replicas=3, seed=9,
+    r = SweepRequest(eps=[0.9, 0.5], mu=[0.1, "inf"], beta0=[0.5], replicas=3, seed=9,
                      n_particles=300, priority=2)
     specs = r.expand(Settings(), "0.1.0")
     assert len(specs) == r.n_jobs() == 12
@@ -125,7 +125,7 @@ IDENTITY_PINS = [
      '"histogram_bins":50,"histogram_taus":[],"mu":0.092,"n_particles":3250,"q":0.4,'
      '"samples":100,"snapshot_taus":[],"t_c":1e-05,"tau_max":10000.0,"tau_min":0.01,'
      '"tc_mode":"smooth","volume_fraction":0.101}'),
-    ({"eps": [0.9, 1], "mu": [0.2, "inf", 0], "beta0": 0.5, "replicas": 2, "seed": 7,
+    ({"eps": [0.9, 1], "mu": [0.2, "inf", 0], "beta0": [0.5], "replicas": 2, "seed": 7,
       "n_particles": 300, "tau_max": 50.0, "samples": 24}, 12,
      "723017e327edf2825f30fb7692ceba5f3f03aa4c5ba4904642d8fc96d111ca27",
      '{"beta0":0.5,"beta_min":-1.0,"cohesion":0.0,"eps":0.9,"equilibration":200.0,'
@@ -163,6 +163,7 @@ def test_the_grid_and_the_job_parameters_derive_from_the_fields():
     assert set(params.JOB_PARAMS) == set(SweepRequest.model_fields) - sweep_only
     assert set(params.KERNEL_PARAMS) | {"seed"} == set(binding.PARAM_FIELDS)
     assert params.KERNEL_MAX_PARTICLES == binding.MAX_PARTICLES
+    assert (params.KERNEL_MIN_Q, params.KERNEL_MAX_Q) == binding.LIMITS["q"]
     assert set(params.TIME_SETS) == {"histogram_taus", "snapshot_taus"}
     assert {"eps", "mu", "tau_max", "volume_fraction"} <= set(params.FLOAT_PARAMS)
     assert not {"n_particles", "samples", "tc_mode", "histogram_taus"} & set(params.FLOAT_PARAMS)
@@ -175,7 +176,14 @@ def test_the_grid_and_the_job_parameters_derive_from_the_fields():
     assert set(kw) == set(params.KERNEL_PARAMS) | {"seed"} and kw["seed"] == 5
     with pytest.raises(InputError) as info:
         SweepRequest(eps=[0.5] * 200, replicas=100).check_caps(Settings())
-    assert all(f"len({a})" in info.value.message for a in params.GRID_AXES)
+    # the grid's axes by name, with their lengths and product, then the replicas (issue 14)
+    grid = " x ".join(params.GRID_AXES)
+    assert f"grid {grid} = 200 x 1 x 1 x 1 x 1 = 200 points x replicas 100 = 20000 jobs > " \
+        "10000" in info.value.message and info.value.field == "replicas"
+    with pytest.raises(InputError) as info:
+        SweepRequest(eps=[0.5] * 200, mu=[0.1] * 60).check_caps(Settings())
+    assert "= 200 x 60 x 1 x 1 x 1 = 12000 points x replicas 1 = 12000 jobs > 10000" in \
+        info.value.message and info.value.field == "eps"  # the grid alone is too large
 
 
 def test_every_field_is_documented_and_bounded_in_one_place():
