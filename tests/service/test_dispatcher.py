@@ -147,14 +147,14 @@ def test_priorities_order_the_claims_and_the_dask_queue(dask_server, tmp_path):
         low = post_sweep(c, body)
         wait_for(lambda: c.get(f"/sweeps/{low['sweep']['id']}").json()["counts"]["running"]
                  == 8, 60, 0.02, "8 jobs in flight")
-        posted = time.time()
         high = post_sweep(c, dict(body, eps=[0.8, 0.81], priority=5))
         for s in (low, high):
             wait_sweep(c, s["sweep"]["id"], 120)
         jobs = {j: c.get(f"/jobs/{j}").json() for j in low["job_ids"] + high["job_ids"]}
     started = {j: job["summary"]["run"]["task_started"] for j, job in jobs.items()}
-    in_flight = {j for j in low["job_ids"] if jobs[j]["started_at"] < posted}  # claimed before
-    assert len(in_flight) >= 8
+    first_claim = min(jobs[j]["started_at"] for j in high["job_ids"])
+    in_flight = {j for j in low["job_ids"] if jobs[j]["started_at"] < first_claim}
+    assert len(in_flight) >= 8  # claimed before the second sweep's first job
     later = [started[j] for j in low["job_ids"] if j not in in_flight]
     first_high, last_high = min(started[j] for j in high["job_ids"]), \
         max(started[j] for j in high["job_ids"])
