@@ -39,8 +39,9 @@ from .encoding import decode_float, encode_float, plain
 __all__ = ["Bounds", "GRID_AXIS", "Float", "State", "TheoryName", "SweepRequest", "StateCounts",
            "SweepOut", "SweepCreatedOut", "SweepCancelOut", "SweepCurvesOut", "Page", "SweepPage", "Progress", "JobOut", "JobPage",
            "TheoryPair", "SimulationCurve", "CurveOut", "HistogramOut", "HistogramsOut",
-           "SnapshotOut", "SnapshotsOut", "WorkerOut", "HealthOut", "TheoryCurveOut",
-           "CriticalOut", "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery", "AsymptoteQuery",
+           "SnapshotOut", "SnapshotsOut", "WorkerOut", "ExecutorOut", "HealthOut",
+           "TheoryCurveOut", "CriticalOut", "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery",
+           "AsymptoteQuery",
            "CurveQuery", "PhaseDiagramQuery", "Problem", "REQUEST_MODELS", "QUERY_MODELS",
            "RESPONSE_MODELS", "allowed", "grid_axes"]
 
@@ -417,6 +418,22 @@ class WorkerOut(_Out):
     job_id: int | None
 
 
+class ExecutorOut(_Out):
+    """Where the server runs jobs: local worker processes or a Dask cluster (its fields)."""
+    kind: Literal["local", "dask"]
+    dispatcher_alive: bool | None = None
+    dispatcher_id: str | None = None
+    cluster: str | None = None
+    scheduler: str | None = None
+    scheduler_reachable: bool | None = None
+    dashboard: str | None = None
+    workers: int | None = None
+    threads: int | None = None
+    in_flight: int | None = None
+    capacity: int | None = None
+    error: str | None = None
+
+
 class HealthOut(_Out):
     status: Literal["ok", "degraded"]
     version: str
@@ -428,6 +445,7 @@ class HealthOut(_Out):
     queue_depth: int
     jobs: StateCounts
     auth: Literal["token", "none"] | None = None
+    executor: ExecutorOut
 
 
 class TheoryCurveOut(_Out):
@@ -521,4 +539,4 @@ QUERY_MODELS: tuple[type[_TheoryQuery], ...] = (CurveQuery, CriticalQuery, Asymp
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
     StateCounts, SweepOut, SweepCreatedOut, SweepCancelOut, SweepCurvesOut, SweepPage, Progress, JobOut, JobPage, TheoryPair,
     SimulationCurve, CurveOut, HistogramOut, HistogramsOut, SnapshotOut, SnapshotsOut, WorkerOut,
-    HealthOut, TheoryCurveOut, CriticalOut, AsymptoteOut, PhaseDiagramOut)
+    ExecutorOut, HealthOut, TheoryCurveOut, CriticalOut, AsymptoteOut, PhaseDiagramOut)

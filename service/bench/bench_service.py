@@ -34,7 +34,7 @@ import httpx
 import numpy as np
 
 from roughgas_service.binding import Simulation
-from roughgas_service.worker import sample_times
+from roughgas_service.runner import sample_times
 
 PAPER = {"n_particles": 3250, "volume_fraction": 0.101, "eps": [0.97], "mu": [0.092],
          "beta0": [0.44], "samples": 100, "tau_min": 0.01}
@@ -47,10 +47,13 @@ def free_port() -> int:
 
 
 class Server:
-    def __init__(self, workers: int, folder: str):
+    """A roughgas-server subprocess with ``workers`` workers (or the dispatcher, with
+    ROUGHGAS_EXECUTOR=dask in ``env``), up when that many are alive."""
+
+    def __init__(self, workers: int, folder: str, env: dict[str, str] | None = None):
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
-        env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")}
+        env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")} | (env or {})
         env["ROUGHGAS_LOG_LEVEL"] = "warning"
         self.log = open(Path(folder) / f"server-{self.port}.log", "wb")
         self.proc = subprocess.Popen(

@@ -260,6 +260,23 @@ class WorkerOut(BaseModel):
     job_id: int | None
 
 
+class ExecutorOut(BaseModel):
+    """Where jobs run (executors/status.py); the fields after ``kind`` are the Dask executor's."""
+    kind: Literal["local", "dask"]
+    dispatcher_alive: bool | None = None
+    dispatcher_id: str | None = None
+    cluster: str | None = Field(None, description="the scheduler address given, local or "
+                                "jobqueue:<class>")
+    scheduler: str | None = None
+    scheduler_reachable: bool | None = None
+    dashboard: str | None = Field(None, description="the Dask dashboard")
+    workers: int | None = Field(None, description="Dask workers")
+    threads: int | None = Field(None, description="threads of the Dask workers")
+    in_flight: int | None = Field(None, description="Dask tasks submitted and not finished")
+    capacity: int | None = Field(None, description="tasks in flight at most")
+    error: str | None = Field(None, description="why the scheduler is unreachable")
+
+
 class HealthOut(BaseModel):
     status: Literal["ok", "degraded"] = Field(description='"degraded" when jobs are queued or '
                                               'running and no worker is alive, else "ok"')
@@ -274,6 +291,7 @@ class HealthOut(BaseModel):
     auth: Literal["token", "none"] | None = Field(
         None, description='"token": submitting and cancelling need the bearer token; "none": '
         "they do not (ROUGHGAS_API_TOKEN unset or empty)")
+    executor: ExecutorOut
 
 
 # ------------------------------------------------------------------------- theory queries

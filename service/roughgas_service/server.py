@@ -7,7 +7,9 @@ Each flag mirrors a setting of settings.Settings and its variable (ROUGHGAS_DB, 
 ROUGHGAS_PORT, ROUGHGAS_WORKERS, ROUGHGAS_LEASE_S, ROUGHGAS_API_TOKEN, the caps ...); a flag wins
 and is written into the environment, so the worker processes see the same configuration.  The default is 127.0.0.1:8000 with one worker per core.
 
-The workers are separate processes (``python -m roughgas_service.worker``).  A supervisor thread
+The workers are separate processes (``python -m roughgas_service.worker``); with
+ROUGHGAS_EXECUTOR=dask one ``roughgas-dispatcher`` process takes their place and runs the jobs on
+a Dask cluster (executors/dispatcher.py).  A supervisor thread
 of this process polls them and restarts any that died (with a back-off when one dies right after
 starting).  On SIGTERM/SIGINT uvicorn stops serving, then every worker gets SIGTERM, hands its job
 back to the queue at its next chunk and exits (SIGKILL after a grace period).  On Linux the
@@ -29,6 +31,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
 from pydantic import ValidationError
 
@@ -56,6 +59,20 @@ def die_with_parent(parent_pid: int) -> None:
         return
     if os.getppid() != parent_pid:
         os.kill(os.getpid(), signal.SIGTERM)
+
+
+def stop_on_signals(target: Any) -> None:
+    """SIGTERM and SIGINT set ``target.stop_requested`` (a worker or a dispatcher then stops at
+    its next chunk or round); a process started by roughgas-server (ROUGHGAS_PARENT_PID) also
+    gets SIGTERM when the server dies, however it dies."""
+    def stop(signum, frame):  # noqa: ARG001
+        target.stop_requested = True
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    parent = os.environ.get("ROUGHGAS_PARENT_PID")
+    if parent:
+        die_with_parent(int(parent))
 
 
 class Supervisor:
@@ -166,14 +183,18 @@ def main(argv: list[str] | None = None) -> int:
     import uvicorn
 
     from .api import create_app
+    from .errors import InputError
     from .settings import get_settings
     from .storage import SQLiteStorage, StorageUnavailable
 
     get_settings.cache_clear()
     try:
         settings = get_settings()
+        if settings.executor == "dask":  # a clear error now, not a dispatcher restarting
+            from .executors.cluster import ClusterSource
+            ClusterSource(settings)
         storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)  # migrates
-    except (StorageUnavailable, ValidationError) as exc:
+    except (StorageUnavailable, ValidationError, InputError) as exc:
         print(f"roughgas-server: cannot start: {one_line(exc)}", file=sys.stderr)
         return 1
     app = create_app(settings, storage)
@@ -186,10 +207,15 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
 
-    supervisor = Supervisor(settings.workers,
-                            [sys.executable, "-m", "roughgas_service.worker"])
-    log.info("roughgas-server on http://%s:%d, db %s, %d workers, lease %gs", settings.host,
-             settings.port, settings.db, settings.workers, settings.lease_s)
+    if settings.executor == "dask":  # one dispatcher feeds the Dask cluster (executors/)
+        supervisor = Supervisor(1, [sys.executable, "-m",
+                                    "roughgas_service.executors.dispatcher"])
+    else:
+        supervisor = Supervisor(settings.workers,
+                                [sys.executable, "-m", "roughgas_service.worker"])
+    log.info("roughgas-server on http://%s:%d, db %s, %s executor, %d processes, lease %gs",
+             settings.host, settings.port, settings.db, settings.executor, supervisor.count,
+             settings.lease_s)
     supervisor.start()
     try:
         config = uvicorn.Config(app, host=settings.host, port=settings.port,
