@@ -38,7 +38,8 @@ from typing import Any, Callable
 import numpy as np
 
 from . import analysis
-from .binding import PARAM_FIELDS, Simulation, kernel_build, kernel_version
+from .binding import Simulation, kernel_build, kernel_version
+from .params import kernel_kwargs
 from .storage import Histogram, JobResult, Snapshot
 
 log = logging.getLogger("roughgas.runner")
@@ -52,12 +53,6 @@ def sample_times(tau_min: float, tau_max: float, samples: int) -> np.ndarray:
     grid = np.logspace(math.log10(tau_min), math.log10(tau_max), int(samples))
     grid[0], grid[-1] = tau_min, tau_max
     return np.concatenate([[0.0], grid])
-
-
-def kernel_kwargs(params: dict[str, Any], seed: int) -> dict[str, Any]:
-    kw = {k: params[k] for k in PARAM_FIELDS if k in params}
-    kw["seed"] = int(seed)
-    return kw
 
 
 class Stopped(Exception):

@@ -17,7 +17,10 @@ other shells (``roughgas-worker --db PATH``).  One job at a time:
    on the same tau grid and ``analysis.summarize``'s summary.
 
 Errors: a KernelError (deterministic: a rerun would fail the same way) fails the job at once with
-the kernel's message; any other exception requeues it (attempts + 1, failed after 3).
+the kernel's message; any other exception requeues it (attempts + 1, failed after 3).  A storage
+outage (StorageUnavailable: disk full, read-only, locked) is no error of the job: every queue
+call waits it out and is retried (PatientQueue), so no attempt is spent and work resumes when the
+disk does.
 """
 from __future__ import annotations
 
@@ -30,12 +33,13 @@ import time
 import traceback
 import uuid
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Callable
 
 from .binding import KernelError, kernel_version
 from .jobs import decode_params
 from .runner import Stopped, execute
 from .settings import Settings, get_settings
-from .storage import JobQueue, JobRecord, JobResult, SQLiteStorage
+from .storage import JobQueue, JobRecord, JobResult, SQLiteStorage, StorageUnavailable
 
 log = logging.getLogger("roughgas.worker")
 
@@ -43,6 +47,44 @@ log = logging.getLogger("roughgas.worker")
 WAKE_S = 0.005
 #: progress renewals closer together than this are skipped (not the first, not the last stop)
 RENEW_MIN_S = 0.02
+
+
+class PatientQueue:
+    """A JobQueue that waits out ``StorageUnavailable`` (disk full, read-only, locked): every
+    call is retried, with a backoff from ``first_wait_s`` doubling to ``max_wait_s``, until it
+    goes through, so a job's lease renewal or its results wait for the disk instead of failing
+    the job and spending one of its attempts.  The outage is logged once, and its end once.
+    When ``stopping()`` says so (SIGTERM), a call that cannot go through raises as it is."""
+
+    def __init__(self, queue: JobQueue, stopping: Callable[[], bool],
+                 first_wait_s: float = 0.1, max_wait_s: float = 5.0):
+        self.queue, self.stopping = queue, stopping
+        self.first_wait_s, self.max_wait_s = first_wait_s, max_wait_s
+
+    def __getattr__(self, name: str) -> Any:
+        method = getattr(self.queue, name)
+        if not callable(method):
+            return method
+
+        def patiently(*args: Any, **kwargs: Any) -> Any:
+            wait, waited = self.first_wait_s, False
+            while True:
+                try:
+                    out = method(*args, **kwargs)
+                except StorageUnavailable as exc:
+                    if self.stopping():
+                        raise
+                    if not waited:
+                        log.warning("%s; %s waits and retries", exc, name)
+                        waited = True
+                    time.sleep(wait)
+                    wait = min(self.max_wait_s, 2.0 * wait)
+                    continue
+                if waited:
+                    log.warning("storage available again: %s went through", name)
+                return out
+
+        return patiently
 
 
 class Worker:
@@ -53,7 +95,8 @@ class Worker:
                  min_budget: int = 2_000):
         """``initial_budget`` and ``min_budget``: the event budget of a job's first kernel call,
         and the least one (the budget adapts to about 0.8 chunk_s per call, runner.Chunks)."""
-        self.storage = storage
+        #: every queue call waits out a storage outage (PatientQueue) instead of failing the job
+        self.storage = PatientQueue(storage, lambda: self.stop_requested)
         self.initial_budget, self.min_budget = int(initial_budget), int(min_budget)
         self.settings = settings or get_settings()
         self.id = worker_id or f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"

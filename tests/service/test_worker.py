@@ -17,9 +17,9 @@ from roughgas_service.binding import kernel_version
 from roughgas_service.jobs import JobSpec, decode_params
 from roughgas_service.models import SweepRequest
 from roughgas_service.settings import Settings
-from roughgas_service.storage import SQLiteStorage
+from roughgas_service.storage import SQLiteStorage, StorageUnavailable
 from roughgas_service.runner import sample_times
-from roughgas_service.worker import Worker
+from roughgas_service.worker import PatientQueue, Worker
 
 from support.server import BIN, wait_for
 from support.sweeps import (LONG, SMALL, post_and_wait_mid_sweep, post_sweep, wait_job,
@@ -368,3 +368,57 @@ def test_server_stop_and_restart_mid_sweep_loses_nothing(make_server, tmp_path, 
     assert conn.execute("SELECT COUNT(*) FROM jobs").fetchone()[0] == 4
     assert conn.execute("SELECT COUNT(DISTINCT job_id) FROM curves").fetchone()[0] == 4
     conn.close()
+
+
+class _Outage:
+    """A JobQueue over a real store whose named calls raise StorageUnavailable ``times`` times
+    each before they go through (what a full disk does: nothing is written, the call can be
+    retried as it is)."""
+
+    def __init__(self, store, calls: tuple[str, ...], times: int):
+        self.store, self.left = store, {name: times for name in calls}
+        self.refused: dict[str, int] = {name: 0 for name in calls}
+
+    def __getattr__(self, name):
+        method = getattr(self.store, name)
+        if name not in self.left:
+            return method
+
+        def maybe(*args, **kwargs):
+            if self.left[name] > 0:
+                self.left[name] -= 1
+                self.refused[name] += 1
+                raise StorageUnavailable(str(self.store.path), "full", "database or disk is full")
+            return method(*args, **kwargs)
+        return maybe
+
+
+def test_a_storage_outage_is_waited_out_without_spending_attempts(store):
+    """Issue 11, item 6: claim, renew, heartbeat and complete refused 3 times each (a full
+    disk); the worker waits and retries, and the job ends done on its first attempt."""
+    created = submit(store, **SMALL)
+    outage = _Outage(store, ("claim", "renew", "heartbeat", "complete"), times=3)
+    worker = Worker(outage, Settings(lease_s=10.0), "patient")
+    worker.storage.first_wait_s = 0.01
+    assert worker.run_forever(max_jobs=1) == 1
+    job = store.get_job(created.job_ids[0])
+    assert job.state == "done" and job.attempts == 0 and job.error is None
+    assert outage.refused == {"claim": 3, "renew": 3, "heartbeat": 3, "complete": 3}
+
+
+def test_a_stop_during_an_outage_gives_up_the_call():
+    calls = []
+
+    def refuse():
+        calls.append(1)
+        raise StorageUnavailable("db", "read-only", "attempt to write a readonly database")
+
+    class Queue:
+        renew = staticmethod(refuse)
+
+    stop = {"now": False}
+    patient = PatientQueue(Queue(), lambda: stop["now"], first_wait_s=0.001)
+    stop["now"] = True
+    with pytest.raises(StorageUnavailable):
+        patient.renew()
+    assert calls == [1]
