@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import time
 from pathlib import Path
 from typing import Any
 
@@ -54,9 +55,19 @@ class DaskCluster:
         self.workers.append(proc)
         return proc
 
-    def client(self) -> Any:
+    def client(self, tries: int = 3) -> Any:
+        """A Dask client of the scheduler.  The tests open many in quick succession (polling
+        what runs), and distributed's handshake now and then trips over a message of the
+        scheduler's (an AssertionError in Client._ensure_connected): a fresh connection works,
+        so the handshake is tried up to ``tries`` times."""
         from distributed import Client
-        return Client(self.address, timeout=30, set_as_default=False)
+        for attempt in range(tries):
+            try:
+                return Client(self.address, timeout=30, set_as_default=False)
+            except (AssertionError, OSError):
+                if attempt == tries - 1:
+                    raise
+                time.sleep(0.2)
 
     def wait_workers(self, n: int, timeout: float = 60.0) -> None:
         with self.client() as c:
