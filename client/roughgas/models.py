@@ -179,7 +179,8 @@ class _Out(BaseModel):
 # ------------------------------------------------------------------------- requests
 class SweepRequest(_Request):
     """POST /sweeps: the sweep parameters.  The grid is the product of the grid axes (eps x mu x
-    beta0 x beta_min x cohesion) times ``replicas``; every other field is common to all jobs.
+    beta0 x beta_min x cohesion x method) times ``replicas``; every other field is common to
+    all jobs.
     Defaults are the server's (the paper's soda-lime glass).  Time is tau, in units of the
     initial mean collision time."""
 
@@ -196,6 +197,10 @@ class SweepRequest(_Request):
         "beta0 (-1: no floor)")
     cohesion: axis(ge=0.0, le=1e6) = Field(
         [0.0], description="cohesion of the cohesion-modified Coulomb law (0: none)")
+    method: axis(Literal["edmd", "dsmc"]) = Field(
+        ["edmd"], description="simulation method: edmd (event-driven molecular dynamics) or "
+        "dsmc (Monte Carlo of the homogeneous Boltzmann-Enskog equation); both: every point "
+        "with each")
     n_particles: integer(ge=2, le=2**28) = Field(
         3250, description="spheres per run (the server may cap it lower)")
     volume_fraction: number(gt=0.0, le=math.pi / 6) = Field(
@@ -515,6 +520,8 @@ def allowed(model: type[BaseModel], name: str) -> str | None:
     if field is None:
         return None
     item = list_item(field.annotation)
+    if item is not None and typing.get_origin(item) is Literal:
+        return "each value " + " or ".join(f'"{c}"' for c in typing.get_args(item))
     if item is not None:
         bounds = _bounds(typing.get_args(item)[1:])
         text = bounds.text() if bounds is not None else None

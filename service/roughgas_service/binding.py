@@ -43,6 +43,9 @@ from .errors import InputError
 _MSG_LEN = 512
 
 TC_MODES = {"smooth": lib.RG_TC_SMOOTH, "rough": lib.RG_TC_ROUGH}
+METHODS = {"edmd": lib.RG_METHOD_EDMD, "dsmc": lib.RG_METHOD_DSMC}
+#: the rg_params fields that are C enums: field -> {name: value}
+ENUM_FIELDS = {"tc_mode": TC_MODES, "method": METHODS}
 BRANCHES = {lib.RG_BRANCH_STICKING: "sticking", lib.RG_BRANCH_SLIDING: "sliding",
             lib.RG_BRANCH_FLOORED: "floored"}
 MAX_PARTICLES = int(lib.RG_MAX_PARTICLES)
@@ -59,7 +62,7 @@ MAX_BOX = float(lib.RG_MAX_BOX)
 
 #: the rg_params fields, in the order of the C struct, with the kernel's defaults filled in below
 PARAM_FIELDS = ("n_particles", "volume_fraction", "q", "eps", "mu", "beta0", "beta_min",
-                "cohesion", "t_c", "tc_mode", "equilibration", "seed")
+                "cohesion", "t_c", "tc_mode", "equilibration", "seed", "method")
 
 
 STOPS = {lib.RG_STOP_TARGET: "target", lib.RG_STOP_EVENTS: "events",
@@ -127,7 +130,8 @@ def default_params() -> dict[str, Any]:
     p = ffi.new("rg_params *")
     lib.rg_params_default(p)
     out = {f: getattr(p, f) for f in PARAM_FIELDS}
-    out["tc_mode"] = {v: k for k, v in TC_MODES.items()}[out["tc_mode"]]
+    for name, names in ENUM_FIELDS.items():
+        out[name] = {v: k for k, v in names.items()}[out[name]]
     return out
 
 
@@ -168,6 +172,19 @@ def _real(name: str, value: Any) -> float:
                                f"got {value!r}", name, allowed) from None
 
 
+def _enum(name: str, value: Any) -> int:
+    """An enum field (ENUM_FIELDS) given by its name ("smooth", "dsmc") or its C value (the
+    kernel checks the value's range)."""
+    names = ENUM_FIELDS[name]
+    if isinstance(value, str):
+        if value not in names:
+            allowed = "{" + ", ".join(repr(k) for k in names) + "}"
+            raise KernelParamError(lib.RG_ERR_PARAM, f"{name}: must be in {allowed}, got "
+                                   f"{value!r}", name, allowed)
+        return int(names[value])
+    return int(value)
+
+
 def _fill_params(kwargs: dict[str, Any]):
     unknown = set(kwargs) - set(PARAM_FIELDS)
     if unknown:
@@ -178,14 +195,8 @@ def _fill_params(kwargs: dict[str, Any]):
     for name, value in kwargs.items():
         if value is None:
             continue
-        if name == "tc_mode":
-            if isinstance(value, str):
-                if value not in TC_MODES:
-                    raise KernelParamError(lib.RG_ERR_PARAM, "tc_mode: must be in {'smooth', "
-                                           f"'rough'}}, got {value!r}", "tc_mode",
-                                           "{'smooth', 'rough'}")
-                value = TC_MODES[value]
-            p.tc_mode = int(value)
+        if name in ENUM_FIELDS:
+            setattr(p, name, _enum(name, value))
         elif name in INTEGER_FIELDS:
             setattr(p, name, _integer(name, value))
         else:
@@ -259,8 +270,9 @@ class BudgetUse:
 class Simulation:
     """One kernel handle (rg_sim).  Keyword arguments mirror rg_params; omitted ones take the
     kernel's defaults (``default_params()``).  ``mu`` may be ``math.inf`` (constant beta0),
-    ``tc_mode`` is "smooth" or "rough".  Creation raises KernelParamError naming the field for an
-    invalid parameter.  With ``equilibrate=True`` (the default) creation also equilibrates, so the
+    ``tc_mode`` is "smooth" or "rough", ``method`` "edmd" (event-driven) or "dsmc" (particles
+    without positions).  Creation raises KernelParamError naming the field for an invalid
+    parameter.  With ``equilibrate=True`` (the default) creation also equilibrates, so the
     clock stands at tau = 0; with ``equilibrate=False`` call ``equilibrate(max_events)`` until it
     returns True before ``run_until`` or ``observe`` (both raise KernelError RG_ERR_STATE before)."""
 
@@ -405,11 +417,19 @@ class Simulation:
         """Angular velocities at the current time, (N, 3) float64 in sqrt(T_tr(0)/m)/a, a copy."""
         return self._state("angular")
 
-    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(positions, velocities, angular velocities), each (N, 3), from one rg_get_state call."""
+    @property
+    def has_positions(self) -> bool:
+        """Whether particles have positions: not under DSMC (a homogeneous gas)."""
+        return self.params["method"] not in ("dsmc", lib.RG_METHOD_DSMC)
+
+    def state(self) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """(positions, velocities, angular velocities), each (N, 3), from one rg_get_state call;
+        positions None when the method has none (``has_positions``)."""
         n = self.n_particles
-        arrays = [np.empty((n, 3), dtype=np.float64) for _ in range(3)]
-        bufs = [ffi.cast("double *", ffi.from_buffer(a)) for a in arrays]
+        arrays = [np.empty((n, 3), dtype=np.float64) if i or self.has_positions else None
+                  for i in range(3)]
+        bufs = [ffi.NULL if a is None else ffi.cast("double *", ffi.from_buffer(a))
+                for a in arrays]
         self._check(lib.rg_get_state(self._handle(), bufs[0], bufs[1], bufs[2], 3 * n))
         return arrays[0], arrays[1], arrays[2]
 
@@ -503,4 +523,4 @@ def collide_many(n, v1, v2, w1, w2, *, eps: float, mu: float, beta0: float, q: f
 __all__ = ["Simulation", "Observables", "Info", "BudgetUse", "CollisionInfo", "Collisions",
            "KernelError", "KernelParamError", "param_error", "collide", "collide_many",
            "check_params", "volume_fraction_range", "default_params", "kernel_version",
-           "kernel_build", "TC_MODES", "BRANCHES", "STOPS", "MAX_PARTICLES", "LIMITS", "MAX_BOX"]
+           "kernel_build", "TC_MODES", "METHODS", "BRANCHES", "STOPS", "MAX_PARTICLES", "LIMITS", "MAX_BOX"]

@@ -7,7 +7,8 @@ progress and state through them.
 
 ``job_identity(params, seed, kernel_version)`` is the SHA-256 of the canonical JSON of the three
 (``canonical_params``: floats as Python floats with -0.0 -> 0.0, infinity as the string "inf",
-lists of times sorted and deduplicated, keys sorted).  Jobs of equal identity are one job
+lists of times sorted and deduplicated, keys sorted, a parameter added later (params.py's
+LATER_DEFAULTS: ``method``) left out while it has its default).  Jobs of equal identity are one job
 (DESIGN.md: the same identity is never run twice unless forced; storage applies the rule).
 ``param_hash`` is the SHA-256 of the canonical parameters alone: the replicas of one grid point
 share it.
@@ -19,7 +20,8 @@ state follows from its job counts and its cancelled flag (``sweep_state``; stora
 form it filters by in step with it, and a test checks both on every combination).
 
 Sweep identity.  ``sweep_identity(spec, seed)`` is the SHA-256 of the canonical spec (the request
-as stored, sets of times sorted) without ``force`` and ``priority``, and of the seed.  ``force`` is
+as stored, sets of times sorted) without ``force`` and ``priority`` (nor a parameter added later
+while it has only its default: ``"method": ["edmd"]``), and of the seed.  ``force`` is
 an instruction (make new jobs), not content; ``priority`` is a scheduling setting that the latest
 post of a sweep may change.  The label is part of it: a sweep posted under another label is
 another sweep (its jobs are reused all the same).  Storage returns the existing sweep to a post of
@@ -48,7 +50,7 @@ import numpy as np
 from .errors import InputError
 # from the sweep parameters' declarations: FLOAT_PARAMS are floats even when written as integers
 # (eps=1 and eps=1.0 are one point), TIME_SETS sets of times (order and repeats do not matter)
-from .params import FLOAT_PARAMS, TIME_SETS
+from .params import FLOAT_PARAMS, LATER_DEFAULTS, TIME_SETS
 
 
 #: the states of a job, in lifecycle order (queued -> running -> done | failed | cancelled)
@@ -81,15 +83,11 @@ def canonical_value(v: Any, nan_ok: bool = False) -> Any:
 
 
 def canonical_params(params: dict[str, Any]) -> dict[str, Any]:
-    """The canonical form of a job's parameters (see the module docstring); JSON-serialisable."""
-    out: dict[str, Any] = {}
-    for k, v in params.items():
-        if k in FLOAT_PARAMS and not isinstance(v, str) and v is not None:
-            v = float(v)
-        if k in TIME_SETS and v is not None:
-            v = sorted({float(x) + 0.0 for x in v})
-        out[k] = canonical_value(v)
-    return dict(sorted(out.items()))
+    """The canonical form of a job's parameters (see the module docstring); JSON-serialisable.
+    A parameter added later is left out while it has the value its absence means
+    (params.LATER_DEFAULTS: ``method`` "edmd"), so earlier jobs keep their identity."""
+    return {k: canonical_param(k, v) for k, v in sorted(params.items())
+            if not (k in LATER_DEFAULTS and v == LATER_DEFAULTS[k])}
 
 
 def canonical_json(obj: Any) -> str:
@@ -159,7 +157,8 @@ SWEEP_IDENTITY_EXCLUDES = ("force", "priority", "seed")
 def sweep_identity(spec: Mapping[str, Any], seed: int) -> str:
     """SHA-256 of the canonical JSON of the spec without SWEEP_IDENTITY_EXCLUDES (the sets of
     times in TIME_SETS sorted and deduplicated, as job identity has them) and of the seed."""
-    content = {k: v for k, v in spec.items() if k not in SWEEP_IDENTITY_EXCLUDES}
+    content = {k: v for k, v in spec.items() if k not in SWEEP_IDENTITY_EXCLUDES
+               and not (k in LATER_DEFAULTS and list(v or ()) == [LATER_DEFAULTS[k]])}
     for k in TIME_SETS:
         if isinstance(content.get(k), (list, tuple)):
             content[k] = sorted({float(x) + 0.0 for x in content[k]})
@@ -229,7 +228,11 @@ def param_path(name: str) -> str:
 def canonical_param(name: str, value: Any) -> Any:
     """``value`` of parameter ``name`` as canonical_params stores it (eps=1 -> 1.0, inf -> "inf",
     a set of times sorted)."""
-    return canonical_params({name: value})[name]
+    if name in FLOAT_PARAMS and not isinstance(value, str) and value is not None:
+        value = float(value)
+    if name in TIME_SETS and value is not None:
+        value = sorted({float(x) + 0.0 for x in value})
+    return canonical_value(value)
 
 
 def _bound(name: str, x: Any) -> float | None:

@@ -35,7 +35,7 @@ from .analysis import AGREES_CRITERION, CURVE_FIELDS, DEFAULT_THEORY
 from .errors import InputError, number_text
 from .jobs import (JOB_SORT_COLUMNS, JobFilters, JobSort, JobSpec, job_filters, job_sort,
                    replica_seed)
-from .params import (ALLOWED, GRID_AXES, INF_WORDS, JOB_PARAMS, KERNEL_MAX_Q, KERNEL_MIN_Q,
+from .params import (ALLOWED, GRID_AXES, INF_WORDS, JOB_DEFAULTS, JOB_PARAMS, KERNEL_MAX_Q, KERNEL_MIN_Q,
                      MU_SCHEMA, MU_TEXT, TIME_SETS, Allowed, Param, SweepParameters,
                      allowed_table, allowed_text, integer, kernel_kwargs, mu_out, mu_value, real,
                      scalar_type)
@@ -60,9 +60,13 @@ class SweepRequest(SweepParameters):
         """InputError if the request exceeds a configured cap (ROUGHGAS_MAX_*)."""
         if self.n_jobs() > settings.max_jobs_per_sweep:
             raise self._too_many_jobs(settings.max_jobs_per_sweep)
-        if self.n_particles > settings.max_n_particles:
-            raise _cap("n_particles", self.n_particles, settings.max_n_particles,
-                       "MAX_N_PARTICLES", f"integer in [2, {settings.max_n_particles}]")
+        caps = {"edmd": (settings.max_n_particles, "MAX_N_PARTICLES"),
+                "dsmc": (settings.max_n_particles_dsmc, "MAX_N_PARTICLES_DSMC")}
+        for method in self.method:
+            most, env = caps[method]
+            if self.n_particles > most:
+                raise _cap("n_particles", self.n_particles, most, env,
+                           f"integer in [2, {most}] for method {method}")
         if self.tau_max > settings.max_tau_max:
             raise _cap("tau_max", self.tau_max, settings.max_tau_max, "MAX_TAU_MAX",
                        f"(0, {settings.max_tau_max:g}]")
@@ -78,9 +82,10 @@ class SweepRequest(SweepParameters):
 
     def _too_many_jobs(self, most: int) -> InputError:
         """The error of a sweep over the cap of ``most`` jobs: the grid axes with their lengths
-        and product, times the replicas ("grid eps x mu x beta0 x beta_min x cohesion = 3 x 2 x
-        1 x 1 x 1 = 6 points x replicas 4 = 24 jobs > 20").  It names the longest axis when the
-        grid alone is over the cap, else ``replicas`` (with the most this grid allows)."""
+        and product, times the replicas ("grid eps x mu x beta0 x beta_min x cohesion x method =
+        3 x 2 x 1 x 1 x 1 x 1 = 6 points x replicas 4 = 24 jobs > 20").  It names the longest
+        axis when the grid alone is over the cap, else ``replicas`` (with the most this grid
+        allows)."""
         lengths = {a: len(getattr(self, a)) for a in GRID_AXES}
         points = math.prod(lengths.values())
         message = (f"too many jobs: grid {' x '.join(lengths)} = "
@@ -433,10 +438,6 @@ SweepId = Annotated[int, Path(ge=1, le=2**63 - 1, description="sweep id")]
 
 
 # ------------------------------------------------------------------------- job search
-#: per job parameter, the value its absence means in a job stored before the parameter existed:
-#: the declared default (a grid axis's first value)
-PARAM_DEFAULTS = {name: _SWEEP[name].default[0] if name in GRID_AXES else _SWEEP[name].default
-                  for name in JOB_PARAMS}
 SORT_TEXT = (f"KEY or -KEY (descending), KEY one of {', '.join(JOB_SORT_COLUMNS)} or a job "
              f"parameter ({', '.join(JOB_PARAMS)}); then by id; jobs without a value last")
 
@@ -516,13 +517,13 @@ class _JobSearch(PageQuery):
     @field_validator("sort")
     @classmethod
     def _sortable(cls, v: str) -> str:
-        job_sort(v, PARAM_DEFAULTS)
+        job_sort(v, JOB_DEFAULTS)
         return v
 
     def search(self) -> tuple[JobFilters, JobSort]:
         """The filters and the order for Catalog.find_jobs (jobs.job_filters, jobs.job_sort)."""
         flat = self.model_dump(exclude_none=True, exclude={"limit", "offset", "sort"})
-        return job_filters(flat, PARAM_DEFAULTS), job_sort(self.sort, PARAM_DEFAULTS)
+        return job_filters(flat, JOB_DEFAULTS), job_sort(self.sort, JOB_DEFAULTS)
 
 
 #: GET /jobs: a filter on every job parameter (from params.py: a new parameter is a new

@@ -11,6 +11,9 @@ marker in the field's metadata.  Everything else derives from those fields:
 * ``KERNEL_PARAMS`` and ``kernel_kwargs``: the job parameters the kernel takes (rg_params);
 * ``FLOAT_PARAMS`` and ``TIME_SETS``: how jobs.canonical_params writes them (floats even when
   written as integers; sets of times sorted and deduplicated);
+* ``LATER_DEFAULTS``: the job parameters added after jobs were first stored (``method``), with
+  the value their absence means: jobs.canonical_params and jobs.sweep_identity leave such a
+  parameter out while it has that value, so every earlier identity stays what it was;
 * ``ALLOWED``: field -> the allowed range as text (for error bodies), from the bounds and an
   ``Allowed`` marker where the bounds cannot say it all ("and < tau_max");
 * ``SweepParameters.points()`` and ``n_jobs()``: the grid expansion.
@@ -54,11 +57,13 @@ MAX_GRID = 10_000
 class Param:
     """The role of a sweep field that is a job parameter: ``axis``, a list of values spanning
     one axis of the grid; ``kernel``, passed to the kernel as the rg_params field of the same
-    name; ``times``, a set of times (order and repeats do not matter).  A field without a Param
-    belongs to the sweep, not to its jobs."""
+    name; ``times``, a set of times (order and repeats do not matter); ``later``, added after
+    jobs were first stored (see LATER_DEFAULTS).  A field without a Param belongs to the sweep,
+    not to its jobs."""
     axis: bool = False
     kernel: bool = False
     times: bool = False
+    later: bool = False
 
 
 AXIS = Param(axis=True, kernel=True)
@@ -135,9 +140,9 @@ Mu = Annotated[float, BeforeValidator(mu_value),
                Field(json_schema_extra=MU_SCHEMA), Allowed(text=MU_TEXT)]
 
 
-def axis(item: Any, description: str, note: str = "") -> Any:
+def axis(item: Any, description: str, note: str = "", role: Param = AXIS) -> Any:
     """A grid axis: a list of ``item`` values (a single value is refused, as the schema says)."""
-    return Annotated[list[item], AXIS,
+    return Annotated[list[item], role,
                      Field(min_length=1, max_length=MAX_GRID, description=description),
                      Allowed(note=note)]
 
@@ -170,9 +175,15 @@ class SweepParameters(BaseModel):
                    "-1 = off", note=" and <= every beta0") = [-1.0]
     cohesion: axis(real(0.0, 1e6), "cohesion C = F0 a c^(-4/5) / m in units of "
                    "velocity^(6/5) (paper section 4); 0 = off") = [0.0]
+    method: axis(Literal["edmd", "dsmc"], "simulation method: event-driven molecular dynamics "
+                 "(edmd), or direct simulation Monte Carlo of the homogeneous Boltzmann-Enskog "
+                 'equation with the same collision rule (dsmc, docs/DSMC.md); ["edmd", "dsmc"] '
+                 "runs both on every point", role=Param(axis=True, kernel=True, later=True)
+                 ) = ["edmd"]
     # common to all jobs
     n_particles: setting(integer(2, KERNEL_MAX_PARTICLES), KERNEL, "number of spheres N",
-                         " and <= ROUGHGAS_MAX_N_PARTICLES") = 3250
+                         " and <= ROUGHGAS_MAX_N_PARTICLES (edmd) or "
+                         "ROUGHGAS_MAX_N_PARTICLES_DSMC (dsmc)") = 3250
     volume_fraction: setting(real(0.0, math.pi / 6, lo_open=True), KERNEL,
                              "volume fraction phi = (pi/6) N / V",
                              " and within the kernel's range for n_particles: box edge <= "
@@ -273,6 +284,19 @@ TIME_SETS = _names(lambda role, f: role.times)
 FLOAT_PARAMS = _names(lambda role, f: not role.times and scalar_type(f) is float)
 
 
+def _job_default(name: str) -> Any:
+    """A job parameter's default: the field's default, its single value for a grid axis."""
+    default = SweepParameters.model_fields[name].default
+    return default[0] if _role(name).axis else default
+
+
+#: job parameter -> its default (a grid axis's first value): in a search, the value a job
+#: stored without the parameter has
+JOB_DEFAULTS = {n: _job_default(n) for n in JOB_PARAMS}
+#: the parameters added later (module docstring) -> the value their absence means
+LATER_DEFAULTS = {n: JOB_DEFAULTS[n] for n in _names(lambda role, f: role.later)}
+
+
 def kernel_kwargs(params: Mapping[str, Any], seed: int | None = None) -> dict[str, Any]:
     """The kernel's keyword arguments (binding.Simulation, binding.check_params) for a job's
     parameters: its KERNEL_PARAMS, and ``seed`` when given."""
@@ -336,5 +360,5 @@ ALLOWED = allowed_table(SweepParameters)
 __all__ = ["SweepParameters", "Param", "Allowed", "Mu", "MU_TEXT", "MU_SCHEMA", "INF_WORDS",
            "mu_value", "mu_out", "real",
            "integer", "axis", "setting", "scalar_type", "kernel_kwargs", "allowed_text",
-           "allowed_table", "ALLOWED", "GRID_AXES", "JOB_PARAMS", "KERNEL_PARAMS",
+           "allowed_table", "ALLOWED", "GRID_AXES", "JOB_PARAMS", "KERNEL_PARAMS", "JOB_DEFAULTS", "LATER_DEFAULTS",
            "FLOAT_PARAMS", "TIME_SETS", "KERNEL_MAX_PARTICLES", "KERNEL_MIN_Q", "KERNEL_MAX_Q", "MAX_GRID"]

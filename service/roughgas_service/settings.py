@@ -37,7 +37,11 @@ class Settings(BaseSettings):
     max_jobs_per_sweep: int = Field(10_000, ge=1, le=10_000_000,
                                     description="cap on the jobs one sweep expands into")
     max_n_particles: int = Field(2_000_000, ge=2, le=268_435_456,
-                                 description="cap on n_particles of a sweep")
+                                 description="cap on n_particles of an event-driven (edmd) "
+                                 "sweep")
+    max_n_particles_dsmc: int = Field(10_000_000, ge=2, le=268_435_456,
+                                      description="cap on n_particles of a sweep with method "
+                                      "dsmc (64 bytes a particle, no positions)")
     max_tau_max: float = Field(1e12, gt=0.0, description="cap on tau_max of a sweep")
     max_request_bytes: int = Field(1_048_576, ge=1024, description="cap on a request body")
     max_samples: int = Field(10_000, ge=2, description="cap on samples of a sweep")

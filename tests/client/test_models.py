@@ -349,7 +349,8 @@ def test_every_request_field_is_described():
     assert cm.allowed(cm.SweepRequest, "mu") == 'each value in [0, inf) or "inf"'
     assert cm.allowed(cm.SweepRequest, "n_particles") == "integer in [2, 268435456]"
     assert cm.allowed(cm.SweepRequest, "tc_mode") == '"smooth" or "rough"'
-    assert cm.grid_axes() == ["eps", "mu", "beta0", "beta_min", "cohesion"]
+    assert cm.allowed(cm.SweepRequest, "method") == 'each value "edmd" or "dsmc"'
+    assert cm.grid_axes() == ["eps", "mu", "beta0", "beta_min", "cohesion", "method"]
 
 
 def test_normalization():

@@ -117,6 +117,22 @@ def test_sweep_identity_is_the_spec_without_force_and_priority_and_the_seed():
     assert len(base) == 64 and int(base, 16) >= 0
 
 
+def test_a_parameter_added_later_leaves_identities_alone_at_its_default():
+    """``method`` came after jobs were stored (params.LATER_DEFAULTS): at "edmd" it is not part
+    of the job's canonical parameters nor of the sweep's identity, so every earlier identity
+    stays; "dsmc", or both methods, make other jobs and another sweep."""
+    point = {"eps": 0.9, "mu": 0.1, "n_particles": 300}
+    assert canonical_params(dict(point, method="edmd")) == canonical_params(point)
+    assert "method" not in canonical_params(dict(point, method="edmd"))
+    assert canonical_params(dict(point, method="dsmc"))["method"] == "dsmc"
+    assert job_identity(dict(point, method="edmd"), 3, "k") == job_identity(point, 3, "k")
+    assert job_identity(dict(point, method="dsmc"), 3, "k") != job_identity(point, 3, "k")
+    base = sweep_identity(SPEC, 7)
+    assert sweep_identity(dict(SPEC, method=["edmd"]), 7) == base
+    assert sweep_identity(dict(SPEC, method=["dsmc"]), 7) != base
+    assert sweep_identity(dict(SPEC, method=["edmd", "dsmc"]), 7) != base
+
+
 # ------------------------------------------------------------------------- search filters
 @pytest.mark.parametrize("name", ["eps'); DROP TABLE jobs; --", "a.b", "a[0]", "$.eps", "1eps",
                                   "", "eps ", "é", "x" * 65, 3])

@@ -90,6 +90,9 @@ def test_expand_grid_replicas_and_seeds():
     ({"eps": [0.1 * i for i in range(10)], "mu": [0.1] * 2, "replicas": 3},
      {"max_jobs_per_sweep": 50}, "replicas"),
     ({"n_particles": 5000}, {"max_n_particles": 4000}, "n_particles"),
+    ({"n_particles": 5000, "method": ["dsmc"]}, {"max_n_particles_dsmc": 4000}, "n_particles"),
+    ({"n_particles": 5000, "method": ["dsmc", "edmd"]}, {"max_n_particles": 4000},
+     "n_particles"),
     ({"tau_max": 1e6}, {"max_tau_max": 1e5}, "tau_max"),
     ({"samples": 500}, {"max_samples": 100}, "samples"),
     ({"snapshot_taus": [1, 2]}, {"max_snapshot_values": 5000}, "snapshot_taus"),
@@ -99,6 +102,23 @@ def test_caps_and_kernel_check(body, settings, field):
     with pytest.raises(InputError) as info:
         SweepRequest(**body).expand(Settings(**settings), "0.1.0")
     assert info.value.field == field and field in str(info.value)
+
+
+def test_dsmc_has_its_own_particle_cap_and_volume_fractions():
+    """A DSMC gas has no positions (64 bytes a particle): ROUGHGAS_MAX_N_PARTICLES_DSMC (10^7
+    by default) caps it instead of the event-driven cap (2 * 10^6), and its volume fraction is
+    not limited by a lattice (the kernel's check, with the method, decides)."""
+    dsmc = SweepRequest(method=["dsmc"], n_particles=5_000_000)
+    dsmc.check_caps(Settings())
+    with pytest.raises(InputError, match="MAX_N_PARTICLES_DSMC"):
+        SweepRequest(method=["dsmc"], n_particles=20_000_000).check_caps(Settings())
+    with pytest.raises(InputError, match=r"ROUGHGAS_MAX_N_PARTICLES\)"):
+        SweepRequest(method=["edmd"], n_particles=5_000_000).check_caps(Settings())
+    # 8 spheres at phi 0.4 do not fit a box for the event-driven method; DSMC takes them
+    SweepRequest(method=["dsmc"], n_particles=8, volume_fraction=0.4).expand(Settings(), "k")
+    specs = SweepRequest(method=["edmd", "dsmc"], eps=[0.9, 0.8]).expand(Settings(), "k")
+    assert [s.params["method"] for s in specs] == ["edmd", "dsmc", "edmd", "dsmc"]
+    assert len({s.identity for s in specs}) == 4
 
 
 def test_theory_curve_query():
@@ -158,7 +178,7 @@ def test_job_identities_are_pinned(body, n_jobs, digest, first):
 def test_the_grid_and_the_job_parameters_derive_from_the_fields():
     """GRID_AXES, JOB_PARAMS, KERNEL_PARAMS, FLOAT_PARAMS and TIME_SETS are read off the fields'
     roles and types; the expansion, the job count and the kernel's keywords follow them."""
-    assert params.GRID_AXES == ("eps", "mu", "beta0", "beta_min", "cohesion")
+    assert params.GRID_AXES == ("eps", "mu", "beta0", "beta_min", "cohesion", "method")
     sweep_only = {"label", "replicas", "seed", "priority", "force"}
     assert set(params.JOB_PARAMS) == set(SweepRequest.model_fields) - sweep_only
     assert set(params.KERNEL_PARAMS) | {"seed"} == set(binding.PARAM_FIELDS)
@@ -178,11 +198,11 @@ def test_the_grid_and_the_job_parameters_derive_from_the_fields():
         SweepRequest(eps=[0.5] * 200, replicas=100).check_caps(Settings())
     # the grid's axes by name, with their lengths and product, then the replicas (issue 14)
     grid = " x ".join(params.GRID_AXES)
-    assert f"grid {grid} = 200 x 1 x 1 x 1 x 1 = 200 points x replicas 100 = 20000 jobs > " \
+    assert f"grid {grid} = 200 x 1 x 1 x 1 x 1 x 1 = 200 points x replicas 100 = 20000 jobs > " \
         "10000" in info.value.message and info.value.field == "replicas"
     with pytest.raises(InputError) as info:
         SweepRequest(eps=[0.5] * 200, mu=[0.1] * 60).check_caps(Settings())
-    assert "= 200 x 60 x 1 x 1 x 1 = 12000 points x replicas 1 = 12000 jobs > 10000" in \
+    assert "= 200 x 60 x 1 x 1 x 1 x 1 = 12000 points x replicas 1 = 12000 jobs > 10000" in \
         info.value.message and info.value.field == "eps"  # the grid alone is too large
 
 

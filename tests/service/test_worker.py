@@ -95,6 +95,33 @@ def test_job_records_everything_and_a_chunked_rerun_is_identical(store):
     assert created.job_ids != again.job_ids
 
 
+def test_a_dsmc_job_records_velocities_without_positions(store):
+    """method "dsmc" runs through the same worker and runner: curves (T decays from 1, the
+    collision counters add up), histograms and velocity snapshots; a chunked rerun is
+    bit-identical, and the job differs from the event-driven one of the same point."""
+    body = dict(SMALL, eps=[0.9], mu=[0.1], beta0=[0.5], method=["dsmc"], n_particles=2000,
+                histogram_taus=[1.0], snapshot_taus=[5.0], histogram_bins=20)
+    submit(store, **body)
+    state, jid = run_one(store)
+    assert state == "done", store.get_job(jid).error
+    curve = store.get_curve(jid)
+    assert curve["T"][0] == pytest.approx(1.0) and curve["T"][-1] < 0.5
+    assert curve["sliding"][-1] + curve["sticking"][-1] + curve["floored"][-1] + \
+        curve["tc_elastic"][-1] == curve["collisions"][-1]
+    assert [h.quantity for h in store.get_histograms(jid)] == ["ln_w", "v"]
+    snap = store.get_snapshots(jid)[0]
+    assert snap.v.shape == (2000, 3) and np.all(np.isfinite(snap.w))
+    assert store.get_job(jid).params["method"] == "dsmc"
+    submit(store, **dict(body, force=True))
+    state, jid2 = run_one(store, Settings(lease_s=10.0, chunk_s=1e-4), initial_budget=97,
+                          min_budget=97)
+    assert state == "done"
+    for k, column in store.get_curve(jid2).items():
+        np.testing.assert_array_equal(column, curve[k])
+    edmd = submit(store, **dict(body, method=["edmd"]))
+    assert edmd.new == 1
+
+
 def _long_job(store):
     submit(store, **dict(LONG))
     w = Worker(store, Settings(lease_s=10.0), "w")

@@ -31,6 +31,7 @@ import numpy as np
 from ..jobs import (FINISHED, JOB_STATES, JobFilters, JobSort, JobSpec, canonical_json,
                     canonical_value, job_progress, service_status, sweep_identity,
                     sweep_progress, sweep_state)
+from ..params import LATER_DEFAULTS
 from .job_queue import MAX_ATTEMPTS
 from .records import (Histogram, JobRecord, JobResult, LeaseStatus, ServiceHealth, Snapshot,
                       StorageUnavailable, SweepCancelled, SweepCreated, SweepRecord, WorkerRecord)
@@ -81,10 +82,18 @@ _JOB_COLUMNS = ("id, identity, param_hash, params, seed, kernel_version, state, 
                 "summary, created_at, started_at, finished_at, updated_at")
 
 
+def _with_later_defaults(params: dict[str, Any]) -> dict[str, Any]:
+    for name, default in LATER_DEFAULTS.items():
+        params.setdefault(name, default)
+    return params
+
+
 def _job(row: sqlite3.Row) -> JobRecord:
+    """The record of a jobs row; its params with every parameter added later (LATER_DEFAULTS)
+    that the row leaves out at its default written in (method "edmd")."""
     return JobRecord(
         id=row["id"], identity=row["identity"], param_hash=row["param_hash"],
-        params=json.loads(row["params"]), seed=row["seed"], kernel_version=row["kernel_version"],
+        params=_with_later_defaults(json.loads(row["params"])), seed=row["seed"], kernel_version=row["kernel_version"],
         state=row["state"], attempts=row["attempts"], priority=row["priority"],
         lease_owner=row["lease_owner"], lease_expires=row["lease_expires"],
         progress_tau=row["progress_tau"], progress_collisions=row["progress_collisions"],

@@ -1,0 +1,131 @@
+"""The Boltzmann-level reference of an event-driven run, and the split of its deviation from
+theory.  Pure functions of parameters and numpy arrays (no I/O, no SQL).
+
+A DSMC job (method "dsmc", docs/DSMC.md) solves the homogeneous Boltzmann-Enskog equation with
+the collision rule of the event-driven method (EDMD).  Its T(tau) and R(tau) carry the theory's
+molecular chaos but not its Gaussian closure; the EDMD run has neither assumption.  So, at every
+sample time, the deviation of a simulation from a theory factors exactly as
+
+    T_sim / T_theory - 1 = (1 + closure) (1 + spatial) - 1,
+    closure = T_dsmc / T_theory - 1   (theory against DSMC: the Gaussian closure's error),
+    spatial = T_sim / T_dsmc - 1      (DSMC against EDMD: velocity correlations, clustering),
+
+and the same for R.  ``split`` returns both parts, with the DSMC curve's standard error.
+
+Which DSMC jobs are the reference of an EDMD job (``match_key``): those of the same collision
+rule, every kernel parameter equal except the ones the homogeneous Boltzmann-Enskog T(tau) does
+not depend on (``UNMATCHED``): the method itself, the number of particles (only the noise
+depends on it), the volume fraction (tau counts Enskog collision times, which absorb the
+Enskog factor chi(phi)) and the equilibration (DSMC starts from the Maxwellian equilibrium that
+the EDMD equilibration produces).  The replicas of all matching DSMC jobs are combined
+(``reference``): the mean of T and R at each of the EDMD job's sample times, interpolated
+linearly in log tau - log T where a DSMC grid differs, with the standard error of that mean.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .jobs import canonical_param
+from .params import KERNEL_PARAMS
+
+#: kernel parameters a DSMC reference need not share with the EDMD job (module docstring)
+UNMATCHED = ("method", "n_particles", "volume_fraction", "equilibration")
+#: the parameters a DSMC reference shares with the EDMD job: the collision rule
+MATCHED = tuple(p for p in KERNEL_PARAMS if p not in UNMATCHED)
+#: the reference's curves are combined from these columns
+QUANTITIES = ("T", "R")
+
+
+def match_key(params: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
+    """The parameters a DSMC reference must share with a job (MATCHED), canonical (eps=1 is 1.0,
+    mu inf is "inf"): two jobs are each other's reference when their keys are equal and their
+    methods differ."""
+    return tuple((name, canonical_param(name, params[name])) for name in MATCHED
+                 if name in params)
+
+
+def _on_grid(tau: np.ndarray, tau_ref: np.ndarray, y_ref: np.ndarray) -> np.ndarray:
+    """y_ref (given at the increasing times tau_ref) at the times tau: the value itself at a
+    time of tau_ref, otherwise linear in (ln tau, ln y) between the neighbouring samples with
+    tau > 0 (in (ln tau, y) where some y <= 0); NaN outside them."""
+    out = np.full(tau.shape, np.nan)
+    positive = tau_ref > 0
+    t_ref, y_pos = tau_ref[positive], y_ref[positive]
+    if t_ref.size:
+        inside = (tau >= t_ref[0]) & (tau <= t_ref[-1])
+        x = np.log(tau[inside])
+        out[inside] = (np.exp(np.interp(x, np.log(t_ref), np.log(y_pos))) if np.all(y_pos > 0)
+                       else np.interp(x, np.log(t_ref), y_pos))
+    exact = np.isin(tau, tau_ref)
+    out[exact] = y_ref[np.searchsorted(tau_ref, tau[exact])]
+    return out
+
+
+def reference(tau: Sequence[float], runs: Sequence[Mapping[str, Sequence[float]]]
+              ) -> dict[str, Any] | None:
+    """The DSMC reference on the sample times ``tau`` from the curves of the matching DSMC jobs
+    (each with "tau", "T", "R"): {"tau", "T", "R", "T_se", "R_se", "replicas"}; T and R the mean
+    over the runs, *_se the standard error of that mean (NaN with one run), NaN where no run
+    covers a time.  None without runs."""
+    if not runs:
+        return None
+    grid = np.asarray(tau, dtype=float)
+    out: dict[str, Any] = {"tau": grid, "replicas": len(runs)}
+    for q in QUANTITIES:
+        values = np.array([_on_grid(grid, np.asarray(r["tau"], dtype=float),
+                                    np.asarray(r[q], dtype=float)) for r in runs])
+        out[q] = values.mean(axis=0)
+        out[f"{q}_se"] = (values.std(axis=0, ddof=1) / math.sqrt(len(runs)) if len(runs) > 1
+                          else np.full(grid.shape, np.nan))
+    return out
+
+
+def _relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(b > 0, a / b - 1.0, np.nan)
+
+
+def _final_and_max(d: np.ndarray) -> dict[str, float | None]:
+    finite = d[np.isfinite(d)]
+    return {"final": float(finite[-1]) if finite.size else None,
+            "max_abs": float(np.max(np.abs(finite))) if finite.size else None}
+
+
+def split(curve: Mapping[str, Sequence[float]], ref: Mapping[str, Any],
+          theory: Mapping[str, Mapping[str, Any]], tau_from: float) -> dict[str, Any]:
+    """The split of a simulation's deviation from each theory (module docstring) at the
+    samples with tau >= ``tau_from``: per theory of ``theory`` (theory name -> {"T", "R"} on the
+    curve's grid, or {"error"}), per quantity, {"closure": {"final", "max_abs"}, "spatial":
+    {...}, "total": {...}}; "spatial" once more at the top level with the DSMC reference's
+    relative standard error at the last sample ("reference_se_final": how much of a spatial
+    part is noise).  The values at "final" are those of the last sample where all three exist."""
+    tau = np.asarray(curve["tau"], dtype=float)
+    late = tau >= tau_from
+    out: dict[str, Any] = {"replicas": int(ref["replicas"]), "spatial": {}, "theory": {}}
+    for q in QUANTITIES:
+        sim, dsmc = np.asarray(curve[q], dtype=float)[late], np.asarray(ref[q])[late]
+        spatial = _relative(sim, dsmc)
+        rel_se = np.asarray(ref[f"{q}_se"])[late] / np.where(dsmc > 0, dsmc, np.nan)
+        both = np.isfinite(spatial)
+        out["spatial"][q] = dict(_final_and_max(spatial), reference_se_final=(
+            float(rel_se[both][-1]) if both.any() and np.isfinite(rel_se[both][-1]) else None))
+    for name, entry in theory.items():
+        if "error" in entry:
+            out["theory"][name] = {"error": entry["error"]}
+            continue
+        parts: dict[str, Any] = {}
+        for q in QUANTITIES:
+            sim, dsmc = np.asarray(curve[q], dtype=float)[late], np.asarray(ref[q])[late]
+            th = np.asarray(entry[q], dtype=float)[late]
+            closure, spatial, total = _relative(dsmc, th), _relative(sim, dsmc), _relative(sim, th)
+            common = np.isfinite(closure) & np.isfinite(spatial) & np.isfinite(total)
+            parts[q] = {k: _final_and_max(np.where(common, d, np.nan)) for k, d in
+                        (("closure", closure), ("spatial", spatial), ("total", total))}
+        out["theory"][name] = parts
+    return out
+
+
+__all__ = ["UNMATCHED", "MATCHED", "QUANTITIES", "match_key", "reference", "split"]
