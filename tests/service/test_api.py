@@ -387,8 +387,8 @@ def test_a_grid_over_the_cap_names_its_axes_and_their_product(client):
                                      "mu": [0.01 * i for i in range(60)]})
     assert r.status_code == 422
     (problem,) = r.json()["detail"]
-    assert problem["field"] == "eps" and "grid eps x mu x beta0 x beta_min x cohesion x method = 200 x " \
-        "60 x 1 x 1 x 1 x 1 = 12000 points x replicas 1 = 12000 jobs > 10000" in problem["msg"]
+    assert problem["field"] == "eps" and "grid eps x mu x beta0 x beta_min x cohesion x method " \
+        "= 200 x 60 x 1 x 1 x 1 x 1 = 12000 points x replicas 1 = 12000 jobs > 10000" in problem["msg"]
     r = client.post("/sweeps", json={"eps": [0.5, 0.6], "replicas": 5001})
     (problem,) = r.json()["detail"]
     assert problem["field"] == "replicas" and "= 2 points x replicas 5001 = 10002 jobs" in \

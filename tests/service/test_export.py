@@ -16,7 +16,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from roughgas_service.params import JOB_PARAMS, TIME_SETS
+from roughgas_service.params import JOB_PARAMS, TIME_SETS, SweepParameters, scalar_type
 
 from support.server import wait_for
 from support.sweeps import LONG, SMALL, post_sweep, wait_job, wait_sweep
@@ -26,7 +26,9 @@ SWEEP = dict(SMALL, eps=[0.9], mu=[0.2, "inf"], cohesion=[0.0, 0.05], replicas=2
              histogram_taus=[1.0], seed=8101, label="export")
 N_TAU = SMALL["samples"] + 1
 #: the columns that hold strings or lists
-NOT_NUMBERS = ("tc_mode", *TIME_SETS)
+#: the parameter columns that are not numbers (tc_mode, method, the sets of times)
+NOT_NUMBERS = tuple(n for n in JOB_PARAMS if n in TIME_SETS or scalar_type(
+    SweepParameters.model_fields[n]) not in (int, float))
 
 
 @pytest.fixture(scope="module")
@@ -169,6 +171,7 @@ def test_csv_and_json_hold_the_same_table(exported):
                     table[name]), name
     assert [int(row["job_id"]) for row in rows] == table["job_id"]
     assert {row["tc_mode"] for row in rows} == {"smooth"}
+    assert {row["method"] for row in rows} == {"edmd"}
     assert {row["histogram_taus"] for row in rows} == {"[1.0]"}
     body = exported["json"].json()
     assert body["sweep_id"] == exported["sweep"] and body["theory"] == "consistent"
