@@ -4,6 +4,7 @@
     roughgas status [SWEEP]
     roughgas wait SWEEP
     roughgas results SWEEP --csv out.csv
+    roughgas find --eps 0.9 --mu-min 0.1 --state done   (--json, --csv PATH, --limit N)
     roughgas plot --sweep SWEEP -o sweep.png      (or --job JOB)
     roughgas export SWEEP -o curves.parquet       (or .nc)
     roughgas theory critical --eps 0.9 --beta0 0.5
@@ -14,7 +15,8 @@ or JSON with ``--json``), progress bars and errors to stderr.  Exit codes: 0 ok,
 server or the connection (or a sweep with failed jobs), 2 bad usage (including invalid
 parameters, refused by the client or by the server).
 
-The flags of ``submit`` are generated from the fields of ``models.SweepRequest`` and those of
+The flags of ``submit`` are generated from the fields of ``models.SweepRequest``, those of
+``find`` from ``models.JobQuery`` (itself made from SweepRequest's job parameters) and those of
 each ``theory`` query from its query model (:mod:`roughgas.flags`): a parameter added to a
 model is a flag, with its description, range and default in ``--help``.
 """
@@ -34,8 +36,8 @@ from .client import DEFAULT_URL, Client
 from .encoding import encode
 from .errors import APIError, RoughgasError, ValidationError, describe_detail
 from .flags import add_flags, given
-from .models import (AsymptoteQuery, CriticalQuery, CurveQuery, PhaseDiagramQuery,
-                     SweepRequest, grid_axes)
+from .models import (PAGE_FIELDS, PARAM_FILTERS, AsymptoteQuery, CriticalQuery, CurveQuery,
+                     JobQuery, PhaseDiagramQuery, SweepRequest, grid_axes, job_params)
 from .analysis import DEFAULT_THEORY, THEORIES
 from .sweep import Result, Sweep
 
@@ -64,6 +66,8 @@ examples:
   roughgas status 3          # one sweep and its jobs
   roughgas wait 3            # progress bar; rides out a restart of the server
   roughgas results 3 --csv out.csv
+  roughgas find --eps 0.9 --mu-min 0.1 --state done   # jobs of every sweep
+  roughgas find --sweep 3 --sort=-finished_at --limit 10 --csv jobs.csv
   roughgas plot --sweep 3 -o sweep.png     # every point: replica mean and band, theories
   roughgas plot --job 12 -o job.png --theory paper
   roughgas export 3 -o curves.parquet      # or curves.nc (NetCDF), with provenance
@@ -267,6 +271,37 @@ def cmd_plot(client: Client, args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: the table of ``find`` around the parameters: the job, its sweep and state, then the grid
+#: axes, n_particles and any other parameter that differs between the jobs listed, then these
+FIND_TAIL = ["seed", "tau_reached", "tau_max"]
+
+
+def find_columns(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The columns of the ``find`` table for ``rows`` (Result.row dicts)."""
+    shown = [*GRID_AXES, "n_particles"]
+    varying = [n for n in job_params() if n not in shown and n not in FIND_TAIL
+               and len({_cell(r.get(n)) for r in rows}) > 1]
+    return ["job_id", "sweep", "state", *shown, *varying, *FIND_TAIL]
+
+
+def cmd_find(client: Client, args: argparse.Namespace) -> int:
+    filters = {k: v for k, v in given(args, JobQuery).items() if k not in PAGE_FIELDS}
+    found = list(client.find_jobs(limit=args.limit, **filters))
+    if args.json:
+        print_json([r.job.model_dump() for r in found])
+        return EXIT_OK
+    rows = [r.row() for r in found]
+    if args.csv:
+        write_csv(rows, args.csv)
+        if args.csv != "-":
+            print(f"wrote {len(rows)} rows to {args.csv}", file=sys.stderr)
+    elif not rows:
+        print("no jobs found")
+    else:
+        print_table(rows, find_columns(rows))
+    return EXIT_OK
+
+
 EXPORTS = {".parquet": "to_parquet", ".nc": "to_netcdf", ".nc4": "to_netcdf",
            ".h5": "to_netcdf"}
 
@@ -434,6 +469,20 @@ def _add_lookups(add: AddCommand) -> None:
     p.add_argument("--job", action="store_true", help="ID is a job id")
 
 
+def _add_find(add: AddCommand) -> None:
+    p = add("find", "search the jobs of every sweep by parameter, state, sweep or kernel "
+                    "version (a table, CSV or JSON)")
+    add_flags(p.add_argument_group(
+        "parameters (a value or several: any of them; --NAME-min, --NAME-max: inclusive "
+        "bounds of a number; all filters given must hold)"), JobQuery, names=PARAM_FILTERS)
+    add_flags(p.add_argument_group("other filters and the order"), JobQuery,
+              names=[n for n in JobQuery.model_fields
+                     if n not in PARAM_FILTERS and n not in PAGE_FIELDS])
+    p.add_argument("--limit", type=int, metavar="N", help="at most N jobs (default: all)")
+    p.add_argument("--csv", metavar="PATH",
+                   help="write every column of the jobs found as CSV to PATH (- stdout)")
+
+
 def _add_theory(add: AddCommand, common: argparse.ArgumentParser) -> None:
     p = add("theory", "query the HCS theory (critical, asymptote, curve, phase-diagram)")
     queries = p.add_subparsers(dest="what", metavar="QUERY", required=True)
@@ -462,12 +511,14 @@ def build_parser() -> argparse.ArgumentParser:
     add("health", "show the server's status (versions, workers, queue)")
     _add_submit(add)
     _add_lookups(add)
+    _add_find(add)
     _add_theory(add, common)
     return parser
 
 
 COMMANDS = {"health": cmd_health, "submit": cmd_submit, "status": cmd_status,
-            "wait": cmd_wait, "results": cmd_results, "plot": cmd_plot, "export": cmd_export,
+            "wait": cmd_wait, "results": cmd_results, "find": cmd_find, "plot": cmd_plot,
+            "export": cmd_export,
             "cancel": cmd_cancel, "theory": cmd_theory}
 
 

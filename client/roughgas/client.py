@@ -14,7 +14,7 @@ httpx's extension points:
 from __future__ import annotations
 
 import os
-from typing import Any, Iterator, Sequence, TypeVar
+from typing import TYPE_CHECKING, Any, Iterator, Sequence, TypeVar
 
 import httpx
 import pydantic
@@ -22,11 +22,16 @@ import pydantic
 from . import __version__
 from .errors import ConnectionError, TimeoutError, ValidationError, error_from_response
 from .models import (AsymptoteOut, AsymptoteQuery, CriticalOut, CriticalQuery, CurveOut,
-                     CurveQuery, HealthOut, HistogramsOut, JobOut, Page, PhaseDiagramOut,
+                     CurveQuery, HealthOut, HistogramsOut, JobOut, JobPage, JobQuery, Page,
+                     PhaseDiagramOut,
                      PhaseDiagramQuery, SnapshotsOut, SweepCancelOut, SweepCreatedOut, SweepOut,
                      SweepPage, SweepRequest, TheoryCurveOut, _TheoryQuery, allowed)
-from .sweep import (Asymptote, Critical, PhaseDiagram, Result, Sweep, TheoryCurve, _array)
+from .sweep import (Asymptote, Critical, PhaseDiagram, Result, Sweep, TheoryCurve, _array,
+                    rows_frame)
 from .transport import RetryTransport
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas
 
 __all__ = ["Client", "TheoryAPI", "DEFAULT_URL", "PAGE_SIZE"]
 
@@ -230,6 +235,48 @@ class Client:
     def result(self, job_id: int) -> Result:
         """The job ``job_id`` as a :class:`Result` (its arrays are fetched on first use)."""
         return Result(self, self.job(job_id))
+
+    def find_jobs(self, *, limit: int | None = None, offset: int = 0,
+                  page_size: int = PAGE_SIZE, **filters: Any) -> Iterator[Result]:
+        """GET /jobs: the jobs of the whole store that meet every filter, lazily, one
+        :class:`Result` at a time (``.params``, ``.summary``, ``.tau``/``.T``/``.R``,
+        ``.curves()``, ``.plot()``), read a page of ``page_size`` at a time as the iteration
+        goes; ``limit`` jobs at most, from ``offset``::
+
+            for r in client.find_jobs(eps=0.9, mu_min=0.1, state="done"):
+                r.plot()
+
+        The filters are the fields of :data:`roughgas.models.JobQuery`, made from the job
+        parameters of SweepRequest: ``<parameter>=`` one value or a list (any of them; mu may
+        be ``math.inf`` or "inf"; a set of times such as ``histogram_taus`` is one list),
+        ``<parameter>_min=`` and ``<parameter>_max=`` for numbers (inclusive; mu = inf lies
+        above every number), ``state=`` a state or a list, ``sweep=`` a sweep id,
+        ``kernel_version=`` a version or a list, and ``sort=`` a column (id, created_at,
+        started_at, finished_at) or a parameter, ``-`` in front for descending (default "id":
+        pages of a store that grows meanwhile neither skip nor repeat a job).
+
+        An unknown filter, a wrong type, NaN or an infinity where none is allowed raise the
+        client's own :class:`ValidationError` (``status`` None) here, before anything is sent;
+        the server judges the ranges and the sort (its 422 comes as :class:`ValidationError`
+        when the first page is read)."""
+        params = _build(JobQuery, filters)
+        pages = self.items("/jobs", JobPage, params=params, offset=offset, limit=limit,
+                           page_size=page_size)
+        return (Result(self, job) for job in pages)
+
+    def to_dataframe(self, *, limit: int | None = None, **filters: Any) -> "pandas.DataFrame":
+        """The jobs of :meth:`find_jobs` (same filters; all jobs of the store without any) as
+        a pandas DataFrame, one row per job, indexed by ``job_id``, read page by page; the
+        columns are those of :meth:`Result.row`: ``sweep`` (the first sweep that asked for
+        the job) and ``sweep_ids`` (all of them), ``state``, ``seed``, ``kernel_version``,
+        every scalar parameter (``eps``, ``mu`` (inf: perfectly rough), ``beta0``, ...,
+        ``n_particles``, ``tau_max``, ...), ``tau_reached`` (the job's progress), the summary
+        of a done job with nested keys joined by dots (``final.T``, ``final.R``,
+        ``final.R_over_T``, ``measured``, ``theory.consistent.agrees``,
+        ``theory.paper.phase``, ...; missing before it is done) and ``error`` where a job
+        failed (``pip install 'roughgas[pandas]'``)."""
+        return rows_frame((r.row() for r in self.find_jobs(limit=limit, **filters)),
+                          "Client.to_dataframe()")
 
     def cancel_job(self, job_id: int) -> JobOut:
         """POST /jobs/{id}/cancel."""

@@ -3,10 +3,11 @@ flags come from its Settings.
 
 Every field becomes one flag, named after it (``beta_min`` -> ``--beta-min``) and typed after it:
 an int or a float takes one number (a float also takes ``inf`` and ``nan``, which the model
-then accepts or refuses), a Literal gives the choices, a list takes one value or several, a bool
-is a switch.  Its help is the field's description, what the server allows and the server's
-default, separated by semicolons.  A flag left out is None, so only the values given are sent and the server's defaults
-apply to the rest.  Adding a field to the model adds its flag.
+then accepts or refuses), a Literal gives the choices, a list takes one value or several (of its
+choices, for a list of Literals), a bool is a switch.  Its help is the field's description, what
+the server allows and the server's default (unless that is None), separated by semicolons.  A
+flag left out is None, so only the values given are sent and the server's defaults apply to the
+rest.  Adding a field to the model adds its flag.
 """
 from __future__ import annotations
 
@@ -55,6 +56,8 @@ def _kind(field: FieldInfo) -> dict[str, Any]:
     """argparse keywords for a field's type."""
     annotation = field.annotation
     item = list_item(annotation)
+    if item is not None and typing.get_origin(item) is Literal:
+        return {"choices": list(typing.get_args(item)), "nargs": "+"}
     if item is not None:
         return {"type": _scalar(item), "nargs": "+"}
     if annotation is bool:
@@ -82,6 +85,6 @@ def _help(model: type[BaseModel], name: str, kind: dict[str, Any], required: boo
     notes = []
     if "choices" not in kind and "action" not in kind:  # argparse shows those itself
         notes.append(allowed(model, name))
-    if not required:
+    if not required and field.default is not None:  # None: not sent (no filter, no label)
         notes.append(f"default {_show(field.default)}")
     return "; ".join(n for n in [field.description or name, *notes] if n).replace("%", "%%")

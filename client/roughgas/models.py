@@ -16,8 +16,12 @@ Three groups:
   cross-field rules live there): its 422 answer names the field and the allowed range.  They
   also normalize: one value where a list belongs becomes a list, numpy arrays become lists,
   ``mu`` takes ``math.inf`` or ``"inf"`` and is sent as ``"inf"``.
-* ``QUERY_MODELS``: query strings of the theory endpoints (``endpoint`` names the path), built
-  the same way.
+* ``QUERY_MODELS``: query strings of the theory endpoints and of the job search (``endpoint``
+  names the path), built the same way.  :data:`JobQuery` (``GET /jobs``) is made from
+  SweepRequest: every field not marked ``SWEEP_ONLY`` is a job parameter (:func:`job_params`)
+  and a filter ``<name>`` (one value or a list), with ``<name>_min`` and ``<name>_max`` for
+  numbers, as the server makes its own from its parameters; a field added to SweepRequest is a
+  filter, a flag of ``roughgas find`` and a keyword of ``Client.find_jobs``.
 * ``RESPONSE_MODELS``: what the server answers.  Floats the server may write as ``"inf"``,
   ``"-inf"`` or ``null`` (NaN) are read back as float (``Float``).  Unknown extra fields are kept
   (``extra="allow"``), so a newer server does not break an older client.
@@ -26,13 +30,15 @@ Infinity and NaN go through :mod:`roughgas.encoding` in both directions.
 """
 from __future__ import annotations
 
+import json
 import math
 import typing
 from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar, Iterable, Literal
 
 from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field,
-                      FiniteFloat, PlainSerializer, WithJsonSchema)
+                      FiniteFloat, PlainSerializer, WithJsonSchema, create_model)
+from pydantic.fields import FieldInfo
 
 from .encoding import decode_float, encode_float, plain
 
@@ -43,7 +49,8 @@ __all__ = ["Bounds", "GRID_AXIS", "Float", "State", "TheoryName", "SweepRequest"
            "TheoryCurveOut", "CriticalOut", "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery",
            "AsymptoteQuery",
            "CurveQuery", "PhaseDiagramQuery", "Problem", "REQUEST_MODELS", "QUERY_MODELS",
-           "RESPONSE_MODELS", "allowed", "grid_axes"]
+           "RESPONSE_MODELS", "allowed", "grid_axes", "job_params", "JobQuery", "SWEEP_ONLY",
+           "PAGE_FIELDS", "PARAM_FILTERS"]
 
 
 # ------------------------------------------------------------------------- bounds
@@ -106,6 +113,18 @@ class _GridAxis:
 
 GRID_AXIS = _GridAxis()
 MAX_GRID = 10_000  # values per axis, and replicas
+
+
+class _SweepOnly:
+    """Marks a field of the sweep that is no parameter of its jobs (label, replicas, seed,
+    priority, force): the jobs cannot be searched by it.  Every other field is a job
+    parameter (:func:`job_params`), and so a filter of ``GET /jobs`` (:data:`JobQuery`)."""
+
+    def __repr__(self) -> str:
+        return "SWEEP_ONLY"
+
+
+SWEEP_ONLY = _SweepOnly()
 
 
 # ------------------------------------------------------------------------- value types
@@ -183,7 +202,7 @@ class SweepRequest(_Request):
     Defaults are the server's (the paper's soda-lime glass).  Time is tau, in units of the
     initial mean collision time."""
 
-    label: Annotated[str | None, Bounds(max_length=200)] = Field(
+    label: Annotated[str | None, Bounds(max_length=200), SWEEP_ONLY] = Field(
         None, description="a name for the sweep, shown in listings")
     eps: axis(ge=0.0, le=1.0) = Field(
         [0.97], description="normal coefficient of restitution")
@@ -224,19 +243,23 @@ class SweepRequest(_Request):
     equilibration: number(ge=0.0, le=1e6) = Field(
         200.0, description="collisions per sphere of smooth elastic equilibration before "
         "tau = 0")
-    replicas: integer(ge=1, le=MAX_GRID) = Field(
+    replicas: Annotated[integer(ge=1, le=MAX_GRID), SWEEP_ONLY] = Field(
         1, description="runs of every grid point, with seeds derived from seed")
-    seed: integer(ge=0, le=2**63 - 1) = Field(
+    seed: Annotated[integer(ge=0, le=2**63 - 1), SWEEP_ONLY] = Field(
         1, description="base seed of the replicas")
-    priority: integer(ge=-1000, le=1000) = Field(
+    priority: Annotated[integer(ge=-1000, le=1000), SWEEP_ONLY] = Field(
         0, description="queue priority (higher runs first)")
-    force: bool = Field(
+    force: Annotated[bool, SWEEP_ONLY] = Field(
         False, description="rerun jobs the server already has")
 
 
 # ------------------------------------------------------------------------- theory queries
-class _TheoryQuery(_Request):
+class _Query(_Request):
+    """A query string; ``endpoint`` is the path it is sent to."""
     endpoint: ClassVar[str] = ""
+
+
+class _TheoryQuery(_Query):
     theory: TheoryName = Field(
         "consistent", description="the self-consistent variant (the default: the simulations "
         "follow it where the HCS holds), or the paper's equations as printed")
@@ -508,6 +531,25 @@ def list_item(annotation: Any) -> Any:
     return None
 
 
+def _item_text(item: Any) -> str | None:
+    """What one value of a list allows: 'in [0, 1]', '"done" or "failed"', 'at most 100
+    characters', 'a JSON list of at most 100 values in [0, 1e+12]' (a set of times)."""
+    if typing.get_origin(item) is Literal:
+        return " or ".join(f'"{c}"' for c in typing.get_args(item))
+    base, meta = ((typing.get_args(item)[0], typing.get_args(item)[1:])
+                  if typing.get_origin(item) is Annotated else (item, ()))
+    bounds = _bounds(meta)
+    inner = list_item(base)
+    if inner is not None:
+        most = f" of at most {bounds.max_length}" if bounds and bounds.max_length else ""
+        each = _item_text(inner)
+        return f"a JSON list{most} values" + (f" {each}" if each else "")
+    text = bounds.text() if bounds is not None else None
+    if text is None:
+        return None
+    return text if text.startswith("at most") else f"in {text}"
+
+
 def allowed(model: type[BaseModel], name: str) -> str | None:
     """What the server allows for ``model``'s field ``name``, in its words ("each value in
     [0, 1]", "integer in [2, 10000]", '"smooth" or "rough"'); None if nothing is known."""
@@ -516,9 +558,8 @@ def allowed(model: type[BaseModel], name: str) -> str | None:
         return None
     item = list_item(field.annotation)
     if item is not None:
-        bounds = _bounds(typing.get_args(item)[1:])
-        text = bounds.text() if bounds is not None else None
-        return f"each value in {text}" if text else None
+        text = _item_text(item)
+        return f"each value {text}" if text else None
     if typing.get_origin(field.annotation) is Literal:
         return " or ".join(f'"{c}"' for c in typing.get_args(field.annotation))
     if field.annotation is bool:
@@ -533,9 +574,101 @@ def grid_axes(model: type[BaseModel] = SweepRequest) -> list[str]:
     return [n for n, f in model.model_fields.items() if GRID_AXIS in f.metadata]
 
 
+# ------------------------------------------------------------------------- the job search
+def job_params(model: type[BaseModel] = SweepRequest) -> list[str]:
+    """The sweep's fields that are job parameters (every field not marked SWEEP_ONLY), in
+    field order: the grid axes and the common settings."""
+    return [n for n, f in model.model_fields.items() if SWEEP_ONLY not in f.metadata]
+
+
+def _value_type(field: FieldInfo) -> Any:
+    """One value of a job parameter as its sweep field declares it: the item type of a grid
+    axis, else the field's own type with its bounds (a set of times: a list)."""
+    if GRID_AXIS in field.metadata:
+        return list_item(field.annotation)
+    return Annotated[(field.annotation, *field.metadata)] if field.metadata else field.annotation
+
+
+def _is_number(kind: Any) -> bool:
+    while typing.get_origin(kind) is Annotated:
+        kind = typing.get_args(kind)[0]
+    return kind in (int, float)
+
+
+def _sets(v: Any) -> Any:
+    """The values of a set-of-times filter: one set (a list of times, or its JSON text) is a
+    list of one set; a list of sets stays as it is."""
+    v = plain(v)
+    if isinstance(v, str) or not isinstance(v, Iterable):
+        return [v]
+    v = list(v)
+    return v if v and all(isinstance(x, (list, tuple, str)) or hasattr(x, "tolist")
+                          for x in v) else [v]
+
+
+def _json_list(v: Any) -> Any:
+    return json.loads(v) if isinstance(v, str) else plain(v)
+
+
+def _filter_fields(model: type[BaseModel] = SweepRequest) -> dict[str, Any]:
+    """The filters of GET /jobs from the job parameters of ``model``, as the server makes them
+    from its own: ``<name>`` (one value or a list: any of them; a set of times is one JSON
+    list) and, for numbers, ``<name>_min`` and ``<name>_max`` (a parameter's own name wins over
+    a range of another)."""
+    names = job_params(model)
+    fields: dict[str, Any] = {}
+    for name in names:
+        info = model.model_fields[name]
+        kind = _value_type(info)
+        if GRID_AXIS not in info.metadata and list_item(info.annotation) is not None:  # times
+            one = Annotated[kind, BeforeValidator(_json_list),
+                            PlainSerializer(lambda v: json.dumps(v), return_type=str)]
+            values: Any = Annotated[list[one], BeforeValidator(_sets)]
+        else:
+            values = Annotated[list[kind], BeforeValidator(_listify)]
+        fields[name] = (values, Field(None, description=f"{info.description}: only jobs with "
+                                      "this value (a list: any of them)"))
+        if not _is_number(kind):
+            continue
+        for end, word in (("min", "at least"), ("max", "at most")):
+            if f"{name}_{end}" not in names:
+                fields[f"{name}_{end}"] = (kind, Field(
+                    None, description=f"only jobs with {name} {word} this"))
+    return fields
+
+
+class _JobSearch(_Query):
+    """The filters of GET /jobs that are not job parameters, the sort and the page.  A filter
+    left out (None) is not sent."""
+    endpoint: ClassVar[str] = "/jobs"
+    limit: integer(ge=1, le=500) = Field(50, description="page size")
+    offset: integer(ge=0, le=2**62) = Field(0, description="jobs to skip")
+    state: Annotated[list[State], BeforeValidator(_listify)] = Field(
+        None, description="only jobs in one of these states")
+    sweep: integer(ge=1, le=2**63 - 1) = Field(None, description="only the jobs of this sweep")
+    kernel_version: Annotated[list[Annotated[str, Bounds(max_length=100)]],
+                              BeforeValidator(_listify)] = Field(
+        None, description="only jobs run by one of these kernel versions")
+    sort: Annotated[str, Bounds(max_length=100)] = Field(
+        "id", description="KEY or -KEY (descending), KEY one of id, created_at, started_at, "
+        "finished_at or a job parameter; then by id; jobs without a value last")
+
+
+#: GET /jobs: a filter per job parameter of SweepRequest (a new parameter is a new filter),
+#: state, sweep, kernel_version, the sort and the page
+_PARAM_FILTERS = _filter_fields()
+JobQuery = create_model(
+    "JobQuery", __base__=_JobSearch, __doc__="The query string of GET /jobs: filters (all must "
+    "hold), a sort and a page.", **_PARAM_FILTERS)
+#: the filters on job parameters (``eps``, ``eps_min``, ``eps_max``, ``mu``, ...), in order
+PARAM_FILTERS = tuple(_PARAM_FILTERS)
+#: the page of JobQuery (Client.pages sets it)
+PAGE_FIELDS = ("limit", "offset")
+
+
 REQUEST_MODELS: tuple[type[BaseModel], ...] = (SweepRequest,)
-QUERY_MODELS: tuple[type[_TheoryQuery], ...] = (CurveQuery, CriticalQuery, AsymptoteQuery,
-                                                PhaseDiagramQuery)
+QUERY_MODELS: tuple[type[_Query], ...] = (CurveQuery, CriticalQuery, AsymptoteQuery,
+                                          PhaseDiagramQuery, JobQuery)
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
     StateCounts, SweepOut, SweepCreatedOut, SweepCancelOut, SweepCurvesOut, SweepPage, Progress, JobOut, JobPage, TheoryPair,
     SimulationCurve, CurveOut, HistogramOut, HistogramsOut, SnapshotOut, SnapshotsOut, WorkerOut,

@@ -30,7 +30,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from .client import Client
 
-__all__ = ["Sweep", "Result", "TheoryCurve", "Histogram", "Snapshot", "Critical", "Asymptote",
+__all__ = ["Sweep", "Result", "ROW_COLUMNS", "rows_frame", "TheoryCurve", "Histogram", "Snapshot", "Critical", "Asymptote",
            "PhaseDiagram", "FINISHED_STATES"]
 
 FINISHED_STATES = ("done", "failed", "cancelled")
@@ -246,16 +246,35 @@ class Result:
         return plot_result(self, ax=ax, theories=theories, title=title, theory=theory,
                            residual_ax=residual_ax)
 
+    @property
+    def sweep(self) -> int | None:
+        """The first sweep that asked for this job (``job.sweep_ids`` has every one)."""
+        return min(self.job.sweep_ids, default=None)
+
     def row(self) -> dict[str, Any]:
-        """Parameters and summary as one flat dict (the row of ``Sweep.to_dataframe``)."""
-        row: dict[str, Any] = {"job_id": self.id, "state": self.state, "seed": self.seed}
+        """The job as one flat dict (the row of ``Sweep.to_dataframe`` and
+        ``Client.to_dataframe``): job_id, sweep, sweep_ids, state, seed, kernel_version, the
+        scalar parameters, tau_reached, the summary with nested keys joined by dots, and
+        error if it failed."""
+        row: dict[str, Any] = {"job_id": self.id, "sweep": self.sweep,
+                               "sweep_ids": list(self.job.sweep_ids), "state": self.state,
+                               "seed": self.seed, "kernel_version": self.job.kernel_version}
         for k, v in self.params.items():
             if not isinstance(v, (list, dict)):
                 row[k] = v
+        row["tau_reached"] = float(self.job.progress.tau)
         _flatten(self.summary or {}, "", row)
         if self.error is not None:
             row["error"] = self.error
         return row
+
+    def curves(self) -> "pandas.DataFrame":
+        """This job's curve in the long format of :meth:`Sweep.curves` (one row per tau: its
+        first sweep as ``sweep_id``, point and replica 0; the columns:
+        ``roughgas.export.LONG_COLUMNS``; ``pip install 'roughgas[pandas]'``)."""
+        from .export import curves_frame
+        return curves_frame(self.sweep or 0, points_of([self]),
+                            {self.id: self.job.kernel_version})
 
     def __repr__(self) -> str:
         p = self.job.params
@@ -471,22 +490,31 @@ class Sweep:
         return [Result(self._client, j).row() for j in self.jobs()]
 
     def to_dataframe(self) -> "pandas.DataFrame":
-        """:meth:`table` as a pandas DataFrame indexed by job_id (``pip install
-        'roughgas[pandas]'``)."""
-        try:
-            import pandas as pd
-        except ImportError as exc:
-            raise ImportError("Sweep.to_dataframe() needs pandas: pip install 'roughgas[pandas]'"
-                              ) from exc
-        rows = self.table()
-        df = pd.DataFrame(rows)
-        return df.set_index("job_id") if "job_id" in df.columns else df
+        """:meth:`table` as a pandas DataFrame indexed by job_id (the columns of
+        :meth:`Result.row`; ``pip install 'roughgas[pandas]'``)."""
+        return rows_frame(self.table(), "Sweep.to_dataframe()")
 
     def __repr__(self) -> str:
         c = self.status.counts
         extra = (f", {self.jobs_new} new, {self.jobs_reused} reused"
                  if self.jobs_new is not None else "")
         return (f"<Sweep {self.id} {self.state}: {c.done}/{self.n_jobs} done{extra}>")
+
+
+#: the first columns of a job's row (Result.row), before the parameters
+ROW_COLUMNS = ("job_id", "sweep", "sweep_ids", "state", "seed", "kernel_version")
+
+
+def rows_frame(rows: Iterable[dict[str, Any]], what: str) -> "pandas.DataFrame":
+    """Rows of :meth:`Result.row` as a DataFrame indexed by job_id (with the ROW_COLUMNS when
+    there are no rows); ``what`` names the caller in the ImportError without pandas."""
+    try:
+        import pandas as pd
+    except ImportError as exc:
+        raise ImportError(f"{what} needs pandas: pip install 'roughgas[pandas]'") from exc
+    rows = list(rows)
+    frame = pd.DataFrame(rows) if rows else pd.DataFrame(columns=list(ROW_COLUMNS))
+    return frame.set_index("job_id")
 
 
 def points_of(results: Iterable[Result]) -> list[Point]:

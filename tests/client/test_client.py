@@ -335,3 +335,118 @@ def test_injected_http_client(server):
     assert sent == ["/health", "/theory/critical"]
     assert not http.is_closed  # an injected client is the caller's to close
     http.close()
+
+
+# ------------------------------------------------------------------------- the job search
+def _expected(tour, keep) -> list[int]:
+    """The ids of the tour's jobs whose parameters satisfy ``keep``, in id order."""
+    return sorted(r.id for r in tour.results() if keep(r.params))
+
+
+def test_find_jobs_filters_the_store_lazily(server, client, tour):
+    """Client.find_jobs: GET /jobs with the filters, one page per request as the iteration
+    goes, each job a Result that has its curve, its long format and its plot."""
+    sent: list[dict] = []
+    http = httpx.Client(event_hooks={"request": [lambda r: sent.append(dict(r.url.params))]})
+    with roughgas.Client(server.url, http_client=http) as counted:
+        found = counted.find_jobs(sweep=tour.id, page_size=3)
+        assert sent == []  # nothing is read before it is asked for
+        first = next(found)
+        assert len(sent) == 1 and sent[0]["sweep"] == str(tour.id)
+        rest = list(found)
+    http.close()
+    assert [first.id, *(r.id for r in rest)] == sorted(tour.job_ids) and len(sent) == 3
+    assert [p["offset"] for p in sent] == ["0", "3", "6"]
+    # exact values, ranges, mu = inf, states, lists, across the whole store
+    got = list(client.find_jobs(sweep=tour.id, eps=0.9, mu_min=0.1, state="done"))
+    assert all(isinstance(r, roughgas.Result) and r.ok for r in got)
+    assert [r.id for r in got] == _expected(tour, lambda p: p["eps"] == 0.9) and len(got) == 4
+    assert [r.id for r in client.find_jobs(sweep=tour.id, mu=math.inf)] == \
+        _expected(tour, lambda p: p["mu"] == math.inf)
+    assert [r.id for r in client.find_jobs(sweep=tour.id, mu_max=0.2, eps=[0.7, 0.5])] == \
+        _expected(tour, lambda p: p["mu"] == 0.2 and p["eps"] == 0.7)
+    assert [r.id for r in client.find_jobs(sweep=tour.id, state=["failed", "queued"])] == []
+    # without the sweep filter: every job of the store with these parameters (the tour's,
+    # and those of other sweeps with the same parameters, the same jobs)
+    store = [r.id for r in client.find_jobs(eps=0.7, mu="inf", beta0=0.5, n_particles=300,
+                                            histogram_taus=[1.0, 50.0])]
+    assert set(_expected(tour, lambda p: p["eps"] == 0.7 and p["mu"] == math.inf)) <= set(store)
+    assert all(client.job(i).params["histogram_taus"] == [1.0, 50.0] for i in store)
+    # sorted by a parameter, then by id; a limit and an offset across pages
+    by_eps = list(client.find_jobs(sweep=tour.id, sort="-eps"))
+    assert [(r.params["eps"], r.id) for r in by_eps] == sorted(
+        ((r.params["eps"], r.id) for r in by_eps), reverse=True)
+    assert [r.id for r in client.find_jobs(sweep=tour.id, offset=2, limit=3, page_size=2)] == \
+        sorted(tour.job_ids)[2:5]
+    # what a physicist does with what it finds
+    r = got[0]
+    assert np.array_equal(r.T, client.result(r.id).T) and r.sweep == tour.id
+    frame = r.curves()
+    assert len(frame) == r.tau.size and frame["job_id"].unique().tolist() == [r.id]
+    assert np.allclose(frame["T"], r.T) and np.allclose(frame["T_consistent"],
+                                                        r.theory("consistent").T)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    try:
+        assert r.plot().get_xscale() == "log"
+    finally:
+        plt.close("all")
+
+
+def test_find_jobs_refuses_bad_filters(server, client, tour):
+    """The client's own ValidationError (nothing sent) for an unknown filter, NaN and an
+    infinity where none is allowed; the server's 422 for a value out of range or a bad sort,
+    naming the filter."""
+    sent: list[str] = []
+    http = httpx.Client(event_hooks={"request": [lambda r: sent.append(str(r.url))]})
+    with roughgas.Client(server.url, http_client=http) as counted:
+        for bad, field in ((dict(epsx=0.9), "epsx"), (dict(seed=1), "seed"),
+                           (dict(eps=math.nan), "eps"), (dict(eps_min=math.inf), "eps_min"),
+                           (dict(mu=[0.1, math.nan]), "mu"), (dict(mu_max=-math.inf), "mu_max"),
+                           (dict(state="finished"), "state"), (dict(sweep="one"), "sweep")):
+            with pytest.raises(roughgas.ValidationError) as info:
+                counted.find_jobs(**bad)
+            assert info.value.status is None and info.value.fields == [field], bad
+    http.close()
+    assert sent == []
+    for bad, field in ((dict(eps=2.0), "eps"), (dict(n_particles_min=1), "n_particles_min"),
+                       (dict(sort="speed"), "sort")):
+        found = client.find_jobs(**bad)
+        with pytest.raises(roughgas.ValidationError) as info:
+            next(found)
+        assert info.value.status == 422 and field in info.value.fields, bad
+
+
+def test_client_to_dataframe_over_the_store(server, client, tour):
+    pd = pytest.importorskip("pandas")
+    df = client.to_dataframe(sweep=tour.id)
+    assert isinstance(df, pd.DataFrame) and df.index.name == "job_id"
+    assert list(df.index) == sorted(tour.job_ids)
+    assert list(df.columns[:5]) == ["sweep", "sweep_ids", "state", "seed", "kernel_version"]
+    for col in ("eps", "mu", "beta0", "n_particles", "tau_max", "tau_reached", "final.T",
+                "final.R_over_T", "measured", "theory.consistent.agrees"):
+        assert col in df.columns, col
+    health = client.health()
+    assert (df["sweep"] == tour.id).all() and (df["kernel_version"] == health.kernel_version).all()
+    assert (df["tau_reached"] == df["tau_max"]).all()  # every job ran to its end
+    for r in tour.results():
+        assert df.loc[r.id, "final.T"] == pytest.approx(r.T[-1]) and df.loc[r.id, "seed"] == r.seed
+    # the rows of Sweep.to_dataframe, the same numbers
+    pd.testing.assert_frame_equal(df, tour.to_dataframe())
+    # the whole store: every job GET /jobs counts
+    total = httpx.get(server.url + "/jobs", params={"limit": 1}).json()["total"]
+    assert len(client.to_dataframe()) == total >= 8
+    # filters as find_jobs has them; nothing found is an empty frame with the id columns
+    assert list(client.to_dataframe(sweep=tour.id, mu_min=1e9).index) == \
+        _expected(tour, lambda p: p["mu"] == math.inf)
+    empty = client.to_dataframe(sweep=tour.id, eps=0.5)
+    assert empty.empty and empty.index.name == "job_id" and "state" in empty.columns
+    with pytest.raises(roughgas.ValidationError):
+        client.to_dataframe(speed=1)
+
+
+def test_client_to_dataframe_names_the_extra_without_pandas(client, tour, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    with pytest.raises(ImportError, match=r"Client.to_dataframe\(\).*roughgas\[pandas\]"):
+        client.to_dataframe(sweep=tour.id)
