@@ -122,7 +122,7 @@ def test_results_csv(cli_sweep, env, tmp_path, capsys):
     assert main(["results", str(sid)]) == 0
     assert len(capsys.readouterr().out.splitlines()) == 5
     assert main(["results", str(sid), "--csv", "-"]) == 0
-    assert capsys.readouterr().out.startswith("job_id,state,seed,")
+    assert capsys.readouterr().out.startswith("job_id,sweep,sweep_ids,state,seed,kernel_version,")
 
 
 def test_plot(cli_sweep, env, tmp_path, capsys):
@@ -136,6 +136,60 @@ def test_plot(cli_sweep, env, tmp_path, capsys):
     pdf = tmp_path / "fig.pdf"
     assert main(["plot", str(job), "-o", str(pdf), "--theory", "consistent"]) == 0
     assert pdf.read_bytes()[:5] == b"%PDF-"
+
+
+def test_find(cli_sweep, env, tmp_path, capsys):
+    """roughgas find: the jobs of every sweep meeting the filters as a table (job, sweep,
+    state, the grid axes, n_particles, seed, tau reached, tau_max), JSON or CSV."""
+    sid = _sweep_id(cli_sweep)
+    with roughgas.Client() as c:
+        jobs = {r.id: r for r in c.find_jobs(sweep=sid)}
+        final_T = {i: r.T[-1] for i, r in jobs.items()}
+        other = c.submit(eps=0.97, mu=0.092, beta0=0.44, seed=52, n_particles=320, samples=20,
+                         tau_max=SMALL["tau_max"], equilibration=SMALL["equilibration"])
+        other.wait(progress=False, timeout=120)
+    assert len(jobs) == 4
+    assert main(["find", "--sweep", str(sid)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split() == ["job_id", "sweep", "state", "eps", "mu", "beta0", "beta_min",
+                                "cohesion", "n_particles", "seed", "tau_reached", "tau_max"]
+    rows = [ln.split() for ln in lines[1:]]
+    assert [int(r[0]) for r in rows] == sorted(jobs)
+    for r in rows:
+        job = jobs[int(r[0])]
+        assert r[1:6] == [str(sid), "done", "0.97", "0.092", "0.44"]
+        assert int(r[9]) == job.seed and float(r[10]) == float(r[11]) == SMALL["tau_max"]
+    # filters across sweeps: n_particles picks the other sweep's job, ranges and lists combine
+    assert main(["find", "--eps", "0.97", "--mu", "0.092", "0.1", "--n-particles-min", "310",
+                 "--state", "done", "--json"]) == 0
+    found = json.loads(capsys.readouterr().out)
+    assert [j["id"] for j in found] == other.job_ids and found[0]["params"]["n_particles"] == 320
+    # a parameter that differs between the jobs listed gets its column; sort, limit
+    assert main(["find", "--eps", "0.97", "--mu", "0.092", "--beta0", "0.44", "--tau-max", "50",
+                 "--sort=-n_particles", "--limit", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = lines[0].split()
+    assert header[header.index("n_particles") + 1] == "samples" and len(lines) == 3
+    assert lines[1].split()[0] == str(other.job_ids[0])
+    assert lines[1].split()[header.index("samples")] == "20"
+    path = tmp_path / "found.csv"
+    assert main(["find", "--sweep", str(sid), "--csv", str(path)]) == 0
+    assert f"wrote 4 rows to {path}" in capsys.readouterr().err
+    with open(path, newline="") as f:
+        table = list(csv.DictReader(f))
+    assert [int(r["job_id"]) for r in table] == sorted(jobs)
+    assert all(float(r["final.T"]) == pytest.approx(final_T[int(r["job_id"])]) for r in table)
+    assert main(["find", "--sweep", str(sid), "--eps", "0.5"]) == 0
+    assert capsys.readouterr().out == "no jobs found\n"
+    # bad filters: the client's own error for NaN, the server's 422 for a range, both exit 2
+    assert main(["find", "--eps", "nan"]) == 2
+    err = capsys.readouterr().err
+    assert "invalid parameters\n" in err and "eps:" in err and "HTTP" not in err
+    assert main(["find", "--eps-max", "3"]) == 2
+    assert "eps_max" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        main(["find", "--state", "finished"])
+    assert info.value.code == 2
 
 
 def test_theory_commands(env, tmp_path, capsys):

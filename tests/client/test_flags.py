@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import re
-from typing import Any
+from typing import Any, Literal
 
 import httpx
 import pydantic
@@ -90,6 +90,52 @@ def test_every_query_field_is_a_flag_of_its_theory_command():
         assert set(model.model_fields) <= dests, name
 
 
+def test_every_job_filter_is_a_flag_of_find():
+    """roughgas find: a flag per filter of JobQuery (but its page), parsed into the filter;
+    JobQuery's filters are the job parameters of SweepRequest, with ranges for numbers."""
+    dests = {a.dest for a in subcommand("find")._actions}
+    page = set(cm.PAGE_FIELDS)
+    assert dests - SUBMIT_OPTIONS - {"csv"} == set(cm.JobQuery.model_fields) - {"offset"}
+    params = cm.job_params()
+    assert set(cm.SweepRequest.model_fields) - set(params) == {"label", "replicas", "seed",
+                                                               "priority", "force"}
+    assert page.isdisjoint(cm.PARAM_FILTERS)
+    for name in params:
+        assert name in cm.PARAM_FILTERS, name
+    assert {"eps_min", "mu_max", "n_particles_min", "tau_max_max"} <= set(cm.PARAM_FILTERS)
+    assert not {"tc_mode_min", "histogram_taus_max", "beta_min_min_min"} & set(cm.PARAM_FILTERS)
+    args = build_parser().parse_args(["find", "--eps", "0.9", "0.7", "--mu-min", "inf",
+                                      "--state", "done", "failed", "--tc-mode", "rough",
+                                      "--histogram-taus", "[1, 50]", "--limit", "5"])
+    values = {k: v for k, v in given(args, cm.JobQuery).items() if k not in page}
+    assert values == {"eps": [0.9, 0.7], "mu_min": float("inf"), "state": ["done", "failed"],
+                      "tc_mode": ["rough"], "histogram_taus": ["[1, 50]"]}
+    assert args.limit == 5
+    assert cm.JobQuery(**values).model_dump(mode="json", exclude_unset=True) == {
+        "eps": [0.9, 0.7], "mu_min": "inf", "state": ["done", "failed"], "tc_mode": ["rough"],
+        "histogram_taus": ["[1.0, 50.0]"]}
+
+
+def test_a_new_field_is_a_filter_of_find_with_no_other_edit():
+    """A sweep parameter added to SweepRequest (a Literal, as "method" is) is a filter of
+    JobQuery; a number gets its range."""
+    extended = pydantic.create_model(
+        "SweepRequest", __base__=cm.SweepRequest,
+        method=(Literal["edmd", "dsmc"], pydantic.Field("edmd", description="the method")),
+        spin=(cm.number(ge=0.0, le=1.0), pydantic.Field(0.5, description="a number")))
+    filters = cm._filter_fields(extended)
+    assert {"method", "spin", "spin_min", "spin_max"} <= set(filters)
+    assert "method_min" not in filters
+    query = pydantic.create_model("JobQuery", __base__=cm._JobSearch, **filters)
+    parser = argparse.ArgumentParser(prog="x")
+    add_flags(parser, query)
+    args = parser.parse_args(["--method", "dsmc", "--spin-max", "0.3"])
+    assert query(**given(args, query)).model_dump(mode="json", exclude_unset=True) == {
+        "method": ["dsmc"], "spin_max": 0.3}
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--method", "md"])
+
+
 def test_submit_help_shows_the_server_defaults_and_ranges(server_sweep_schema, capsys):
     with pytest.raises(SystemExit) as info:
         main(["submit", "--help"])
@@ -98,7 +144,10 @@ def test_submit_help_shows_the_server_defaults_and_ranges(server_sweep_schema, c
     assert set(server_sweep_schema) == set(cm.SweepRequest.model_fields)
     for name, schema in server_sweep_schema.items():
         block = blocks[flag_name(name)]
-        assert f"default {shown(schema.get('default'))}" in block, (name, block)
+        if schema.get("default") is None:  # nothing is sent: no default to show
+            assert "default" not in block, (name, block)
+        else:
+            assert f"default {shown(schema['default'])}" in block, (name, block)
         assert cm.SweepRequest.model_fields[name].description in block, name
     assert "each value in [0, 1]; default 0.97" in blocks["--eps"]
     assert 'each value in [0, inf) or "inf"; default 0.092' in blocks["--mu"]

@@ -304,6 +304,12 @@ def test_the_check_catches_drift(live_openapi):
     d = drift(live_openapi, query_models=(cm.CurveQuery, CriticalQuery, cm.AsymptoteQuery,
                                           cm.PhaseDiagramQuery))
     assert d == ["CriticalQuery.beta0: in the server's schema, missing from the client's model"]
+    # the job search: a filter the client lacks (GET /jobs has a filter per job parameter)
+    lacking = pydantic.create_model("JobQuery", __base__=cm._JobSearch, **{
+        k: v for k, v in cm._filter_fields().items() if k != "q_min"})
+    d = drift(live_openapi, query_models=(*cm.QUERY_MODELS[:-1], lacking))
+    assert cm.QUERY_MODELS[-1] is cm.JobQuery
+    assert d == ["JobQuery.q_min: in the server's schema, missing from the client's model"]
     d = drift(live_openapi, query_models=(cm.CurveQuery, cm.AsymptoteQuery))
     assert "/theory/critical: a theory endpoint without a client query model" in d
     d = drift(live_openapi, response_models=tuple(m for m in cm.RESPONSE_MODELS
