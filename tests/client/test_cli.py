@@ -48,7 +48,7 @@ def cli_sweep(server, tmp_path_factory):
 def test_help():
     out = roughgas_cmd("--help")
     assert out.returncode == 0 and out.stderr == ""
-    for word in ("submit", "status", "results", "plot", "theory", "cancel", "health",
+    for word in ("submit", "status", "results", "find", "plot", "theory", "cancel", "health",
                  "ROUGHGAS_URL", "ROUGHGAS_API_TOKEN", "exit codes", "--url", "--token"):
         assert word in out.stdout, word
     theory = roughgas_cmd("theory", "--help")
