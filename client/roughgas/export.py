@@ -211,12 +211,20 @@ def to_dataset(points: Sequence[Point], results: Sequence["Result"],
     coords: dict[str, Any] = {"point": np.arange(P), "replica": np.arange(K), "tau": tau}
     for axis in GRID_AXES:
         if all(axis in p.params for p in points):
-            coords[axis] = ("point", np.array([float(p.params[axis]) for p in points]))
+            coords[axis] = ("point", _coordinate([p.params[axis] for p in points]))
     ds = xr.Dataset(data, coords=coords)
     _describe(ds)
     ds.attrs.update({k: _attr(v) for k, v in _common_params(points).items()})
     ds.attrs.update(_flat_provenance(prov))
     return ds
+
+
+def _coordinate(values: list[Any]) -> np.ndarray:
+    """A grid axis's values as a coordinate: floats ("inf" as infinity), or strings for an axis
+    of words (method)."""
+    if all(isinstance(v, str) and v not in ("inf", "-inf") for v in values):
+        return np.array(values, dtype=str)
+    return np.array([float(v) for v in values])
 
 
 def _describe(ds: "xarray.Dataset") -> None:

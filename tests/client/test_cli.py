@@ -152,13 +152,14 @@ def test_find(cli_sweep, env, tmp_path, capsys):
     assert main(["find", "--sweep", str(sid)]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].split() == ["job_id", "sweep", "state", "eps", "mu", "beta0", "beta_min",
-                                "cohesion", "n_particles", "seed", "tau_reached", "tau_max"]
+                                "cohesion", "method", "n_particles", "seed", "tau_reached",
+                                "tau_max"]
     rows = [ln.split() for ln in lines[1:]]
     assert [int(r[0]) for r in rows] == sorted(jobs)
     for r in rows:
         job = jobs[int(r[0])]
-        assert r[1:6] == [str(sid), "done", "0.97", "0.092", "0.44"]
-        assert int(r[9]) == job.seed and float(r[10]) == float(r[11]) == SMALL["tau_max"]
+        assert r[1:6] == [str(sid), "done", "0.97", "0.092", "0.44"] and r[8] == "edmd"
+        assert int(r[10]) == job.seed and float(r[11]) == float(r[12]) == SMALL["tau_max"]
     # filters across sweeps: n_particles picks the other sweep's job, ranges and lists combine
     assert main(["find", "--eps", "0.97", "--mu", "0.092", "0.1", "--n-particles-min", "310",
                  "--state", "done", "--json"]) == 0
