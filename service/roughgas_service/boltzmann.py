@@ -20,6 +20,8 @@ Enskog factor chi(phi)) and the equilibration (DSMC starts from the Maxwellian e
 the EDMD equilibration produces).  The replicas of all matching DSMC jobs are combined
 (``reference``): the mean of T and R at each of the EDMD job's sample times, interpolated
 linearly in log tau - log T where a DSMC grid differs, with the standard error of that mean.
+``reference_filters`` is the search (``Catalog.find_jobs``) that finds those jobs in a store:
+done, method "dsmc", every MATCHED parameter equal, in SQL.
 """
 from __future__ import annotations
 
@@ -28,8 +30,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .jobs import canonical_param
-from .params import KERNEL_PARAMS
+from .jobs import JobFilters, ParamFilter, canonical_param
+from .params import JOB_DEFAULTS, KERNEL_PARAMS
 
 #: kernel parameters a DSMC reference need not share with the EDMD job (module docstring)
 UNMATCHED = ("method", "n_particles", "volume_fraction", "equilibration")
@@ -37,6 +39,10 @@ UNMATCHED = ("method", "n_particles", "volume_fraction", "equilibration")
 MATCHED = tuple(p for p in KERNEL_PARAMS if p not in UNMATCHED)
 #: the reference's curves are combined from these columns
 QUANTITIES = ("T", "R")
+#: the stored columns of a DSMC job that a reference reads
+CURVE_COLUMNS = ("tau", *QUANTITIES)
+#: the most DSMC jobs one reference combines (the first found, by id)
+MAX_RUNS = 500
 
 
 def match_key(params: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
@@ -45,6 +51,17 @@ def match_key(params: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
     methods differ."""
     return tuple((name, canonical_param(name, params[name])) for name in MATCHED
                  if name in params)
+
+
+def reference_filters(params: Mapping[str, Any]) -> JobFilters:
+    """The search for the reference of a job with ``params``: done jobs of method "dsmc" whose
+    MATCHED parameters equal the job's (match_key), compared in SQL as job identity compares
+    them; a job stored before a parameter existed has its default (params.JOB_DEFAULTS).  The
+    method comes first: it rules out the event-driven jobs at the first condition."""
+    conditions = [ParamFilter("method", values=("dsmc",), default=JOB_DEFAULTS["method"])]
+    conditions += [ParamFilter(name, values=(value,), default=JOB_DEFAULTS[name])
+                   for name, value in match_key(params)]
+    return JobFilters(params=tuple(conditions), states=("done",))
 
 
 def _on_grid(tau: np.ndarray, tau_ref: np.ndarray, y_ref: np.ndarray) -> np.ndarray:
@@ -128,4 +145,5 @@ def split(curve: Mapping[str, Sequence[float]], ref: Mapping[str, Any],
     return out
 
 
-__all__ = ["UNMATCHED", "MATCHED", "QUANTITIES", "match_key", "reference", "split"]
+__all__ = ["UNMATCHED", "MATCHED", "QUANTITIES", "CURVE_COLUMNS", "MAX_RUNS", "match_key",
+           "reference_filters", "reference", "split"]

@@ -235,3 +235,38 @@ def test_every_value_is_bound_and_names_are_plain_identifiers(store):
     with pytest.raises(ValueError, match="plain identifier"):
         store.find_jobs(sort=forged_sort)
     assert len(every_job(store)) == 19
+
+
+def test_the_boltzmann_reference_search_finds_the_done_dsmc_jobs_of_the_same_rule(tmp_path):
+    """boltzmann.reference_filters through find_jobs: done DSMC jobs of the EDMD job's collision
+    rule, whatever their N, phi and equilibration; not the EDMD jobs (one stored before
+    ``method`` existed, so without it), not another eps, not one still queued.  get_curves reads
+    the columns asked for, of several jobs in one call."""
+    from roughgas_service import boltzmann
+    s = SQLiteStorage(tmp_path / "rg.db")
+    dsmc = dict(P, method="dsmc")
+    specs = [JobSpec(P, 1, "0.1.0"),                                            # 1 EDMD, old
+             JobSpec(dict(P, method="edmd", n_particles=400), 1, "0.1.0"),      # 2 EDMD
+             JobSpec(dict(dsmc, n_particles=10**5, volume_fraction=0.2,
+                          equilibration=0.0), 1, "0.1.0"),                      # 3 matches
+             JobSpec(dsmc, 2, "0.1.0"),                                         # 4 matches
+             JobSpec(dict(dsmc, eps=0.8), 1, "0.1.0"),                          # 5 other rule
+             JobSpec(dsmc, 3, "0.1.0")]                                         # 6 stays queued
+    ids_ = s.create_sweep({}, 1, 0, specs).job_ids
+    for k, jid in enumerate(ids_[:5]):
+        assert s.claim("w", 30.0).id == jid
+        assert s.complete(jid, "w", JobResult(curves={
+            "tau": np.arange(3.0), "T": np.full(3, float(k)), "R": np.zeros(3),
+            "collisions": np.ones(3)}))
+    found, total = s.find_jobs(boltzmann.reference_filters(s.get_job(ids_[0]).params))
+    assert [j.id for j in found] == [ids_[2], ids_[3]] and total == 2
+    curves = s.get_curves([ids_[2], ids_[3], ids_[5]], boltzmann.CURVE_COLUMNS)
+    assert sorted(curves) == [ids_[2], ids_[3]]  # the queued job has no curve
+    assert sorted(curves[ids_[3]]) == ["R", "T", "tau"]
+    np.testing.assert_array_equal(curves[ids_[3]]["T"], [3.0, 3.0, 3.0])
+    assert sorted(s.get_curves([ids_[0]])[ids_[0]]) == ["R", "T", "collisions", "tau"]
+    assert s.get_curves([]) == {}
+    # the EDMD filter finds the job stored without a method too
+    edmd, _ = s.find_jobs(JobFilters(params=(ParamFilter("method", ("edmd",), default="edmd"),)))
+    assert [j.id for j in edmd] == ids_[:2]
+    s.close()

@@ -5,8 +5,8 @@ Two interfaces (typing.Protocol), each with the records it passes (records.py):
 - ``JobQueue`` (job_queue.py): claim, renew, complete, fail, release, release_owned,
   requeue_expired, changed, heartbeat, remove_worker, close; what a worker or an executor needs;
 - ``Catalog`` (catalog.py): create_sweep, get_sweep, list_sweeps, cancel_sweep, list_sweep_jobs,
-  find_jobs, get_job, cancel_job, get_curve, get_histograms, get_snapshots, workers_alive,
-  queue_depth, health, schema_version, close; what the API and the reports need.
+  find_jobs, get_job, cancel_job, get_curve, get_curves, get_histograms, get_snapshots,
+  workers_alive, queue_depth, health, schema_version, close; what the API and the reports need.
 
 ``SQLiteStorage`` (sqlite.py) implements both over one SQLite file, with the schema and its
 migrations in schema.py and the SQL of a job search in search.py.  A second backend implements

@@ -78,6 +78,11 @@ class Catalog(Protocol):
     def get_curve(self, job_id: int) -> dict[str, np.ndarray] | None:
         """The job's curves by name (tau, T, R, ..., theory.paper.T, ...)."""
 
+    def get_curves(self, job_ids: Sequence[int], names: Sequence[str] | None = None
+                   ) -> dict[int, dict[str, np.ndarray]]:
+        """The curves of several jobs at once (one read), only the columns ``names`` when
+        given: job id -> its curves, for the jobs of ``job_ids`` that have any."""
+
     def get_histograms(self, job_id: int) -> list[Histogram]:
         """The job's histograms in the order they were recorded."""
 

@@ -627,6 +627,22 @@ class SQLiteStorage:
             return None
         return {r["name"]: _array(r["data"]) for r in rows}
 
+    def get_curves(self, job_ids: Sequence[int], names: Sequence[str] | None = None
+                   ) -> dict[int, dict[str, np.ndarray]]:
+        ids = [int(i) for i in job_ids]
+        if not ids:
+            return {}
+        sql = f"SELECT job_id, name, data FROM curves WHERE job_id IN ({','.join('?' * len(ids))})"
+        args: list[Any] = list(ids)
+        if names is not None:
+            sql += f" AND name IN ({','.join('?' * len(names))})"
+            args += [str(n) for n in names]
+        out: dict[int, dict[str, np.ndarray]] = {}
+        with self._read() as c:
+            for r in c.execute(sql, args):
+                out.setdefault(r["job_id"], {})[r["name"]] = _array(r["data"])
+        return out
+
     def get_histograms(self, job_id: int) -> list[Histogram]:
         with self._read() as c:
             rows = c.execute("SELECT tau, quantity, edges, counts, excluded FROM histograms "
