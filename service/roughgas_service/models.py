@@ -31,14 +31,15 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PlainSerial
 from pydantic.fields import FieldInfo
 
 from . import binding
-from .analysis import AGREES_CRITERION, CURVE_FIELDS, DEFAULT_THEORY
+from .analysis import AGREES_CRITERION, CURVE_FIELDS, DEFAULT_THEORY, LATE_TAU_MIN
+from .boltzmann import MAX_RUNS as BOLTZMANN_MAX_RUNS
 from .errors import InputError, number_text
 from .jobs import (JOB_SORT_COLUMNS, JobFilters, JobSort, JobSpec, job_filters, job_sort,
                    replica_seed)
-from .params import (ALLOWED, GRID_AXES, INF_WORDS, JOB_DEFAULTS, JOB_PARAMS, KERNEL_MAX_Q, KERNEL_MIN_Q,
-                     MU_SCHEMA, MU_TEXT, TIME_SETS, Allowed, Param, SweepParameters,
-                     allowed_table, allowed_text, integer, kernel_kwargs, mu_out, mu_value, real,
-                     scalar_type)
+from .params import (ALLOWED, GRID_AXES, INF_WORDS, JOB_DEFAULTS, JOB_PARAMS,
+                     KERNEL_MAX_PARTICLES, KERNEL_MAX_Q, KERNEL_MIN_Q, MAX_GRID, MU_SCHEMA,
+                     MU_TEXT, TIME_SETS, Allowed, Param, SweepParameters, allowed_table,
+                     allowed_text, integer, kernel_kwargs, mu_out, mu_value, real, scalar_type)
 from .settings import Settings
 
 
@@ -110,6 +111,31 @@ class SweepRequest(SweepParameters):
                 for p in points for s in seeds]
 
 
+class BoltzmannRequest(BaseModel):
+    """POST /jobs/{id}/boltzmann (the body is optional): queue the Boltzmann-level reference of
+    an event-driven job, a sweep of DSMC jobs with the job's parameters but method "dsmc"."""
+    model_config = ConfigDict(extra="forbid")
+
+    n_particles: Annotated[integer(2, KERNEL_MAX_PARTICLES) | None, Field(
+        description="particles of each DSMC job (default: the job's own); DSMC takes many more "
+                    "than the event-driven method, up to ROUGHGAS_MAX_N_PARTICLES_DSMC"),
+        Allowed(note=" and <= ROUGHGAS_MAX_N_PARTICLES_DSMC")] = None
+    replicas: Annotated[integer(1, MAX_GRID), Field(
+        description="independent DSMC runs, with seeds derived from the sweep seed 1")] = 1
+
+    def sweep(self, job_id: int, params: dict[str, Any], priority: int) -> SweepRequest:
+        """The sweep of the reference of job ``job_id`` (its stored ``params`` and
+        ``priority``): one grid point, the job's, with method "dsmc", labelled "Boltzmann
+        (DSMC) reference of job <id>", seed 1 (the default), so that posting it again finds
+        the same sweep (Catalog.create_sweep)."""
+        body = {k: [v] if k in GRID_AXES else v for k, v in params.items() if k in JOB_PARAMS}
+        body.update(method=["dsmc"], replicas=self.replicas, priority=priority,
+                    label=f"Boltzmann (DSMC) reference of job {job_id}")
+        if self.n_particles is not None:
+            body["n_particles"] = self.n_particles
+        return SweepRequest(**body)
+
+
 # ------------------------------------------------------------------------- JSON floats
 def json_float(v: float) -> float | str | None:
     """A float as the API writes it: finite as it is, inf -> "inf", -inf -> "-inf", NaN -> null."""
@@ -124,6 +150,7 @@ SafeFloat = Annotated[float, PlainSerializer(json_float, return_type=Any, when_u
                                                 {"enum": ["inf", "-inf"]},
                                                 {"type": "null"}]}, mode="serialization")]
 JobState = Literal["queued", "running", "done", "failed", "cancelled"]
+TheoryName = Literal["paper", "consistent"]
 
 
 # ------------------------------------------------------------------------- responses
@@ -226,11 +253,81 @@ SimulationCurve = create_model(
     **{name: (list[SafeFloat], ...) for name in CURVE_FIELDS[1:]})
 
 
+class BoltzmannPart(BaseModel):
+    """One part of a deviation, a relative one (0.01 is 1 %), from tau_from on."""
+    final: SafeFloat | None = Field(description="at the last sample where the simulation, the "
+                                    "DSMC reference and the theory all have a value > 0")
+    max_abs: SafeFloat | None = Field(description="the largest magnitude over those samples")
+
+
+class BoltzmannSpatialPart(BoltzmannPart):
+    reference_se_final: SafeFloat | None = Field(
+        description="the DSMC reference's relative standard error at the last sample (null "
+                    "with one DSMC replica): how much of a spatial part is noise")
+
+
+class BoltzmannQuantitySplit(BaseModel):
+    """The deviation of the simulation from one theory in one quantity, factored:
+    1 + total = (1 + closure)(1 + spatial) at every sample."""
+    closure: BoltzmannPart = Field(description="DSMC / theory - 1: the error of the theory's "
+                                   "Gaussian closure (DSMC has the theory's molecular chaos, "
+                                   "not its closure)")
+    spatial: BoltzmannPart = Field(description="simulation / DSMC - 1: what the homogeneous "
+                                   "Boltzmann-Enskog level misses (velocity correlations, "
+                                   "clustering, vortices)")
+    total: BoltzmannPart = Field(description="simulation / theory - 1")
+
+
+class BoltzmannTheorySplit(BaseModel):
+    T: BoltzmannQuantitySplit | None = None
+    R: BoltzmannQuantitySplit | None = None
+    error: str | None = Field(None, description="why this theory has no curve for the job")
+
+
+class BoltzmannSpatialSplit(BaseModel):
+    """simulation / DSMC - 1, whatever the theory."""
+    T: BoltzmannSpatialPart
+    R: BoltzmannSpatialPart
+
+
+class BoltzmannSplit(BaseModel):
+    """The split of the job's deviation from each theory into closure (theory vs DSMC) and
+    spatial (DSMC vs the event-driven simulation) parts (docs/DSMC.md)."""
+    tau_from: SafeFloat = Field(description="the samples from this tau on: max(tau_min, "
+                                f"{LATE_TAU_MIN:g}), the first collisions left out as in the "
+                                "summary's late fits")
+    replicas: int = Field(ge=1, description="DSMC runs in the reference")
+    spatial: BoltzmannSpatialSplit
+    theory: dict[TheoryName, BoltzmannTheorySplit]
+
+
+class BoltzmannOut(BaseModel):
+    """The Boltzmann-level reference of an event-driven job: the mean of the done DSMC jobs of
+    its collision rule (boltzmann.match_key: every kernel parameter but the method,
+    n_particles, volume_fraction and equilibration), on the job's own tau grid, and the split
+    of its deviation from theory.  Computed when read, from the DSMC jobs done by then."""
+    tau: list[SafeFloat] = Field(description="the job's own sample times")
+    T: list[SafeFloat] = Field(description="the DSMC mean of T; null where no DSMC run covers "
+                               "the time")
+    R: list[SafeFloat] = Field(description="the DSMC mean of R")
+    T_se: list[SafeFloat] = Field(description="the standard error of T's mean (null with one "
+                                  "replica)")
+    R_se: list[SafeFloat] = Field(description="the standard error of R's mean")
+    replicas: int = Field(ge=1, le=BOLTZMANN_MAX_RUNS, description="DSMC runs combined (at "
+                          f"most {BOLTZMANN_MAX_RUNS})")
+    job_ids: list[int] = Field(min_length=1, description="the DSMC jobs combined")
+    split: BoltzmannSplit
+
+
 class CurveOut(BaseModel):
     job_id: int
     tau: list[SafeFloat]
     simulation: SimulationCurve
     theory: dict[str, TheoryPair]
+    boltzmann: BoltzmannOut | None = Field(
+        None, description="the Boltzmann-level (DSMC) reference and the split of the deviation "
+        "from theory; null for a DSMC job, and until a done DSMC job of the same collision "
+        "rule exists (POST /jobs/{id}/boltzmann queues one)")
 
 
 class HistogramOut(BaseModel):
@@ -300,7 +397,6 @@ class HealthOut(BaseModel):
 
 
 # ------------------------------------------------------------------------- theory queries
-TheoryName = Literal["paper", "consistent"]
 _SWEEP = SweepParameters.model_fields
 #: numbers from a query string (text, so not strict)
 qreal, qint = functools.partial(real, strict=False), functools.partial(integer, strict=False)

@@ -1,7 +1,12 @@
 """/jobs: the search across the store (filters on every job parameter, state, sweep and kernel
 version; sorted, paged); /jobs/{id}: a job, its cancellation, and its results: the curve with
 both theories beside it (JSON or CSV), the histograms and the snapshots.  The theories are the
-ones the worker stored with the curve (analysis.stored_theory), never recomputed here."""
+ones the worker stored with the curve (analysis.stored_theory), never recomputed here.
+
+The curve of an event-driven job carries its Boltzmann-level reference when done DSMC jobs of
+its collision rule exist (``boltzmann``: their mean on the job's grid and the split of the
+deviation from theory, boltzmann.py), computed when read, since a DSMC job may finish after
+the job; ``POST /jobs/{id}/boltzmann`` queues such a reference as a sweep of its own."""
 from __future__ import annotations
 
 import csv
@@ -9,13 +14,15 @@ import io
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Body, Query
 from fastapi.responses import Response
 
-from .. import analysis
-from ..models import (CurveOut, HistogramsOut, JobCurveQuery, JobId, JobOut, JobPage, JobQuery,
-                      SnapshotsOut)
-from .deps import Auth, StorageDep, found, require_done
+from .. import analysis, boltzmann
+from ..models import (BoltzmannRequest, CurveOut, HistogramsOut, JobCurveQuery, JobId, JobOut,
+                      JobPage, JobQuery, SnapshotsOut, SweepCreatedOut)
+from ..storage import Catalog, JobRecord
+from .deps import Auth, SettingsDep, StorageDep, conflict, found, require_done
+from .sweeps import stored_sweep
 from .views import job_out, page
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -77,7 +84,54 @@ def job_curve(job_id: JobId, q: Annotated[JobCurveQuery, Query()], store: Storag
         return curve_csv(job.id, curve, theory)
     return {"job_id": job.id, "tau": curve["tau"].tolist(),
             "simulation": {k: curve[k].tolist() for k in SIMULATION_FIELDS},
-            "theory": {name: _listed(entry) for name, entry in theory.items()}}
+            "theory": {name: _listed(entry) for name, entry in theory.items()},
+            "boltzmann": boltzmann_block(store, job, curve, theory)}
+
+
+def is_dsmc(job: JobRecord) -> bool:
+    return job.params.get("method") == "dsmc"
+
+
+def boltzmann_block(store: Catalog, job: JobRecord, curve: dict[str, np.ndarray],
+                    theory: dict[str, dict]) -> dict[str, Any] | None:
+    """The ``boltzmann`` block of an event-driven job's curve (models.BoltzmannOut): the done
+    DSMC jobs of its collision rule (one search in SQL, boltzmann.reference_filters, then their
+    T and R in one read) combined on the job's grid, and the split of its deviation from each
+    theory from tau_from = max(tau_min, analysis.LATE_TAU_MIN) on; None for a DSMC job or
+    without a reference."""
+    if is_dsmc(job):
+        return None
+    found_jobs, _ = store.find_jobs(boltzmann.reference_filters(job.params),
+                                    limit=boltzmann.MAX_RUNS)
+    runs = store.get_curves([j.id for j in found_jobs], boltzmann.CURVE_COLUMNS)
+    ids = [j.id for j in found_jobs if j.id in runs]
+    ref = boltzmann.reference(curve["tau"], [runs[i] for i in ids])
+    if ref is None:
+        return None
+    tau_from = max(float(job.params.get("tau_min", 0.0)), analysis.LATE_TAU_MIN)
+    return {**_listed(ref), "job_ids": ids,
+            "split": {"tau_from": tau_from, **boltzmann.split(curve, ref, theory, tau_from)}}
+
+
+@router.post("/{job_id}/boltzmann", status_code=201, response_model=SweepCreatedOut,
+             dependencies=[Auth], responses={200: {
+                 "model": SweepCreatedOut, "description": "the same reference was requested "
+                 "before: its sweep is returned, its jobs reused"}})
+def request_boltzmann(job_id: JobId, store: StorageDep, settings: SettingsDep,
+                      response: Response,
+                      req: Annotated[BoltzmannRequest | None, Body()] = None):
+    """Queue the Boltzmann-level reference of an event-driven job: a sweep (label "Boltzmann
+    (DSMC) reference of job <id>") of DSMC jobs with the job's parameters but method "dsmc",
+    ``n_particles`` (default the job's own, up to ROUGHGAS_MAX_N_PARTICLES_DSMC) and
+    ``replicas`` (default 1).  Once one of them is done, the job's curve carries it
+    (``boltzmann``).  Requested again, the same sweep is returned (200).  409 for a DSMC job:
+    it is a reference itself."""
+    job = found(store.get_job(job_id), "job", job_id)
+    if is_dsmc(job):
+        raise conflict(f"job {job.id} is itself a DSMC job (method dsmc): it is a "
+                       "Boltzmann-level reference, not an event-driven job that needs one")
+    sweep = (req or BoltzmannRequest()).sweep(job.id, job.params, job.priority)
+    return stored_sweep(sweep, store, settings, response)
 
 
 @router.get("/{job_id}/histograms", response_model=HistogramsOut)

@@ -3,7 +3,7 @@ list, read and cancel sweeps, list their jobs, and export their curves in long f
 CSV or Parquet, with provenance: export.py)."""
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Response
 
@@ -11,6 +11,8 @@ from .. import export
 from ..binding import kernel_version
 from ..models import (JobPage, ListQuery, SweepCancelOut, SweepCreatedOut, SweepCurvesOut,
                       SweepCurvesQuery, SweepId, SweepOut, SweepPage, SweepRequest)
+from ..settings import Settings
+from ..storage import Catalog
 from .deps import Auth, SettingsDep, StorageDep, conflict, found
 from .problems import SafeJSONResponse
 from .views import job_out, page, sweep_cancel_out, sweep_out
@@ -26,6 +28,13 @@ PARQUET = "application/vnd.apache.parquet"
                                              "before: it is returned, its jobs reused"}})
 def create_sweep(req: SweepRequest, store: StorageDep, settings: SettingsDep,
                  response: Response):
+    return stored_sweep(req, store, settings, response)
+
+
+def stored_sweep(req: SweepRequest, store: Catalog, settings: Settings,
+                 response: Response) -> dict[str, Any]:
+    """Expand ``req`` into jobs and store it (Catalog.create_sweep): the body of a
+    SweepCreatedOut, the status 200 instead of 201 when the same sweep was posted before."""
     specs = req.expand(settings, kernel_version())
     created = store.create_sweep(req.model_dump(mode="json"), req.seed, req.priority, specs,
                                  force=req.force)
