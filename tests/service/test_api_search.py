@@ -112,7 +112,7 @@ def test_sorting_and_pages(client, jobs):
     ({"sort": "-colour"}, "sort"), ({"limit": 501}, "limit"), ({"histogram_taus": "[-1]"},
                                                                 "histogram_taus"),
     ({"colour": "red"}, "colour"), ({"eps_minimum": 0.1}, "eps_minimum"),
-    ({"method": "dsmc"}, "method"),  # not a parameter (yet): an unknown filter
+    ({"method": "md"}, "method"),
 ])
 def test_bad_filters_name_the_parameter_and_what_is_allowed(client, params, field):
     r = client.get("/jobs", params=params)
