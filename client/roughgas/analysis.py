@@ -13,7 +13,13 @@ and combines them:
   mean(simulation)/theory - 1 and its standard error se(simulation)/theory.
 
 Replicas whose value at a tau is not finite (NaN, inf) are left out at that tau; ``Band.n``
-counts the ones used.  The theory named by default is ``"consistent"`` (DEFAULT_THEORY): the
+counts the ones used.
+
+:class:`BoltzmannCurve` is the Boltzmann-level reference the server puts beside an event-driven
+job's curve: the mean of the DSMC jobs of its collision rule (homogeneous Boltzmann-Enskog, the
+theory's molecular chaos without its Gaussian closure) on the job's grid, with the split of the
+deviation from theory, 1 + total = (1 + closure)(1 + spatial): ``closure`` = DSMC/theory - 1,
+``spatial`` = simulation/DSMC - 1 (docs/DSMC.md).  The theory named by default is ``"consistent"`` (DEFAULT_THEORY): the
 reproduction of the paper finds the simulations follow it where the homogeneous cooling state
 holds; ``"paper"`` is one argument away.
 """
@@ -25,7 +31,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["Band", "Point", "combine", "ratio", "relative_deviation", "QUANTITIES",
+__all__ = ["Band", "Point", "BoltzmannCurve", "combine", "ratio", "relative_deviation", "QUANTITIES",
            "THEORIES", "DEFAULT_THEORY", "QUANTITY_LABELS", "column_name"]
 
 #: the combined quantities
@@ -115,6 +121,39 @@ def _check_theory(theory: str) -> None:
 
 
 @dataclass(frozen=True)
+class BoltzmannCurve:
+    """The DSMC reference of an event-driven job on its tau grid: the mean ``T`` and ``R`` of
+    ``replicas`` DSMC runs (``job_ids``), their standard errors ``T_se``, ``R_se`` (NaN with
+    one run), and the server's ``split`` (per theory and quantity: closure, spatial and total,
+    each {"final", "max_abs"}, from ``split["tau_from"]`` on)."""
+    tau: np.ndarray
+    T: np.ndarray
+    R: np.ndarray
+    T_se: np.ndarray
+    R_se: np.ndarray
+    replicas: int
+    job_ids: tuple[int, ...]
+    split: Mapping[str, Any]
+
+    def band(self, quantity: str) -> Band:
+        """The DSMC mean of "T" or "R" with its standard error (the range: mean -+ se)."""
+        if quantity not in ("T", "R"):
+            raise ValueError(f'quantity must be "T" or "R", got {quantity!r}')
+        mean, se = (self.T, self.T_se) if quantity == "T" else (self.R, self.R_se)
+        width = np.nan_to_num(se, nan=0.0)
+        return Band(mean, se, mean - width, mean + width, np.full(mean.shape, self.replicas))
+
+    def closure(self, quantity: str, theory: np.ndarray) -> Band:
+        """DSMC/theory - 1 with its standard error (se/theory): the closure part of a
+        deviation."""
+        b = self.band(quantity)
+        mean = relative_deviation(b.mean, theory)
+        se = relative_deviation(b.se, theory) + 1.0  # se / theory, NaN where that has none
+        width = np.nan_to_num(se, nan=0.0)
+        return Band(mean, se, mean - width, mean + width, b.n)
+
+
+@dataclass(frozen=True)
 class Point:
     """The replicas of one parameter point on their common tau grid.
 
@@ -125,6 +164,7 @@ class Point:
         theories: theory name -> {"T": array, "R": array} on ``tau``, for the theories the
             server could compute; ``theory_errors`` says why the others are missing.
         job_ids, seeds: one per replica, in the sweep's order.
+        boltzmann: the DSMC reference of the point (None without one).
     """
     params: dict[str, Any]
     tau: np.ndarray
@@ -134,13 +174,15 @@ class Point:
     theory_errors: Mapping[str, str] = field(default_factory=dict)
     job_ids: tuple[int, ...] = ()
     seeds: tuple[int, ...] = ()
+    boltzmann: BoltzmannCurve | None = None
 
     @classmethod
     def from_replicas(cls, params: Mapping[str, Any], taus: Sequence[np.ndarray],
                       Ts: Sequence[np.ndarray], Rs: Sequence[np.ndarray],
                       theories: Mapping[str, Mapping[str, np.ndarray]] | None = None,
                       theory_errors: Mapping[str, str] | None = None,
-                      job_ids: Iterable[int] = (), seeds: Iterable[int] = ()) -> "Point":
+                      job_ids: Iterable[int] = (), seeds: Iterable[int] = (),
+                      boltzmann: BoltzmannCurve | None = None) -> "Point":
         """Stack replicas that share one tau grid (ValueError naming the replica if not)."""
         if not taus:
             raise ValueError("a point needs at least one replica")
@@ -159,7 +201,7 @@ class Point:
         th = {name: {"T": np.asarray(c["T"], dtype=float), "R": np.asarray(c["R"], dtype=float)}
               for name, c in (theories or {}).items()}
         return cls(dict(params), tau, T, R, th, dict(theory_errors or {}), ids,
-                   tuple(int(s) for s in seeds))
+                   tuple(int(s) for s in seeds), boltzmann)
 
     @property
     def n_replicas(self) -> int:

@@ -21,10 +21,11 @@ import pydantic
 
 from . import __version__
 from .errors import ConnectionError, TimeoutError, ValidationError, error_from_response
-from .models import (AsymptoteOut, AsymptoteQuery, CriticalOut, CriticalQuery, CurveOut,
-                     CurveQuery, HealthOut, HistogramsOut, JobOut, Page, PhaseDiagramOut,
-                     PhaseDiagramQuery, SnapshotsOut, SweepCancelOut, SweepCreatedOut, SweepOut,
-                     SweepPage, SweepRequest, TheoryCurveOut, _TheoryQuery, allowed)
+from .models import (AsymptoteOut, AsymptoteQuery, BoltzmannRequest, CriticalOut,
+                     CriticalQuery, CurveOut, CurveQuery, HealthOut, HistogramsOut, JobOut,
+                     Page, PhaseDiagramOut, PhaseDiagramQuery, SnapshotsOut, SweepCancelOut,
+                     SweepCreatedOut, SweepOut, SweepPage, SweepRequest, TheoryCurveOut,
+                     _TheoryQuery, allowed)
 from .sweep import (Asymptote, Critical, PhaseDiagram, Result, Sweep, TheoryCurve, _array)
 from .transport import RetryTransport
 
@@ -238,6 +239,20 @@ class Client:
     def curve(self, job_id: int) -> CurveOut:
         """GET /jobs/{id}/curve: the simulated curve and both theories on its tau grid."""
         return self._json("GET", f"/jobs/{int(job_id)}/curve", CurveOut)
+
+    def request_boltzmann(self, job_id: int, n_particles: int | None = None,
+                          replicas: int | None = None) -> Sweep:
+        """POST /jobs/{id}/boltzmann: queue the Boltzmann-level (DSMC) reference of an
+        event-driven job, a sweep of DSMC jobs with its parameters but method "dsmc"
+        (``n_particles``: default the job's own, up to the server's DSMC cap; ``replicas``:
+        default 1).  Returns the sweep (``jobs_new`` 0 and the same id when it was requested
+        before).  Once a DSMC job is done, the job's ``Result.boltzmann`` has it.  ConflictError
+        for a DSMC job (it is a reference itself), NotFoundError for an unknown one."""
+        body = _build(BoltzmannRequest, {"n_particles": n_particles, "replicas": replicas})
+        out = self._json("POST", f"/jobs/{int(job_id)}/boltzmann", SweepCreatedOut, json=body,
+                         idempotent=True)
+        return Sweep(self, out.sweep, jobs_new=out.jobs_new, jobs_reused=out.jobs_reused,
+                     job_ids=out.job_ids)
 
     def curve_csv(self, job_id: int) -> str:
         """GET /jobs/{id}/curve?format=csv, as text."""

@@ -38,7 +38,9 @@ from .encoding import decode_float, encode_float, plain
 
 __all__ = ["Bounds", "GRID_AXIS", "Float", "State", "TheoryName", "SweepRequest", "StateCounts",
            "SweepOut", "SweepCreatedOut", "SweepCancelOut", "SweepCurvesOut", "Page", "SweepPage", "Progress", "JobOut", "JobPage",
-           "TheoryPair", "SimulationCurve", "CurveOut", "HistogramOut", "HistogramsOut",
+           "TheoryPair", "SimulationCurve", "BoltzmannRequest", "BoltzmannPart",
+           "BoltzmannSpatialPart", "BoltzmannQuantitySplit", "BoltzmannTheorySplit",
+           "BoltzmannSpatialSplit", "BoltzmannSplit", "BoltzmannOut", "CurveOut", "HistogramOut", "HistogramsOut",
            "SnapshotOut", "SnapshotsOut", "WorkerOut", "ExecutorOut", "HealthOut",
            "TheoryCurveOut", "CriticalOut", "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery",
            "AsymptoteQuery",
@@ -239,6 +241,15 @@ class SweepRequest(_Request):
         False, description="rerun jobs the server already has")
 
 
+class BoltzmannRequest(_Request):
+    """POST /jobs/{id}/boltzmann (optional): the DSMC reference of an event-driven job, a sweep
+    of DSMC jobs with the job's parameters but method "dsmc"."""
+    n_particles: integer(ge=2, le=2**28) | None = Field(
+        None, description="particles of each DSMC job (default: the job's own; the server "
+        "caps it at ROUGHGAS_MAX_N_PARTICLES_DSMC, 10^7 by default)")
+    replicas: integer(ge=1, le=MAX_GRID) = Field(1, description="independent DSMC runs")
+
+
 # ------------------------------------------------------------------------- theory queries
 class _TheoryQuery(_Request):
     endpoint: ClassVar[str] = ""
@@ -384,11 +395,62 @@ class SimulationCurve(_Out):
     tc_elastic: list[Float]
 
 
+class BoltzmannPart(_Out):
+    """One part of a relative deviation from tau_from on: at the last common sample, and its
+    largest magnitude."""
+    final: Float | None
+    max_abs: Float | None
+
+
+class BoltzmannSpatialPart(BoltzmannPart):
+    reference_se_final: Float | None  # the DSMC mean's relative standard error at the end
+
+
+class BoltzmannQuantitySplit(_Out):
+    """1 + total = (1 + closure)(1 + spatial): closure = DSMC/theory - 1, spatial =
+    simulation/DSMC - 1, total = simulation/theory - 1."""
+    closure: BoltzmannPart
+    spatial: BoltzmannPart
+    total: BoltzmannPart
+
+
+class BoltzmannTheorySplit(_Out):
+    T: BoltzmannQuantitySplit | None = None
+    R: BoltzmannQuantitySplit | None = None
+    error: str | None = None
+
+
+class BoltzmannSpatialSplit(_Out):
+    T: BoltzmannSpatialPart
+    R: BoltzmannSpatialPart
+
+
+class BoltzmannSplit(_Out):
+    """The split of a job's deviation from each theory (closure, spatial, total)."""
+    tau_from: Float
+    replicas: int
+    spatial: BoltzmannSpatialSplit
+    theory: dict[TheoryName, BoltzmannTheorySplit]
+
+
+class BoltzmannOut(_Out):
+    """The Boltzmann-level (DSMC) reference of an event-driven job on its tau grid."""
+    tau: list[Float]
+    T: list[Float]
+    R: list[Float]
+    T_se: list[Float]
+    R_se: list[Float]
+    replicas: int
+    job_ids: list[int]
+    split: BoltzmannSplit
+
+
 class CurveOut(_Out):
     job_id: int
     tau: list[Float]
     simulation: SimulationCurve
     theory: dict[str, TheoryPair]
+    boltzmann: BoltzmannOut | None = None  # null for a DSMC job, or before a reference is done
 
 
 class HistogramOut(_Out):
@@ -540,10 +602,12 @@ def grid_axes(model: type[BaseModel] = SweepRequest) -> list[str]:
     return [n for n, f in model.model_fields.items() if GRID_AXIS in f.metadata]
 
 
-REQUEST_MODELS: tuple[type[BaseModel], ...] = (SweepRequest,)
+REQUEST_MODELS: tuple[type[BaseModel], ...] = (SweepRequest, BoltzmannRequest)
 QUERY_MODELS: tuple[type[_TheoryQuery], ...] = (CurveQuery, CriticalQuery, AsymptoteQuery,
                                                 PhaseDiagramQuery)
 RESPONSE_MODELS: tuple[type[BaseModel], ...] = (
-    StateCounts, SweepOut, SweepCreatedOut, SweepCancelOut, SweepCurvesOut, SweepPage, Progress, JobOut, JobPage, TheoryPair,
-    SimulationCurve, CurveOut, HistogramOut, HistogramsOut, SnapshotOut, SnapshotsOut, WorkerOut,
+    StateCounts, SweepOut, SweepCreatedOut, SweepCancelOut, SweepCurvesOut, SweepPage, Progress,
+    JobOut, JobPage, TheoryPair, SimulationCurve, BoltzmannPart, BoltzmannSpatialPart,
+    BoltzmannQuantitySplit, BoltzmannTheorySplit, BoltzmannSpatialSplit, BoltzmannSplit,
+    BoltzmannOut, CurveOut, HistogramOut, HistogramsOut, SnapshotOut, SnapshotsOut, WorkerOut,
     ExecutorOut, HealthOut, TheoryCurveOut, CriticalOut, AsymptoteOut, PhaseDiagramOut)

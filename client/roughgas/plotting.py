@@ -11,6 +11,11 @@ The style, in every plot:
 * a residual panel under the curves: simulation/theory - 1 of T and R with its band, against
   one theory (``theory="consistent"`` by default, ``theory="paper"`` one argument away), and a
   zero line;
+* where the job (or point) has a Boltzmann-level reference (DSMC, ``Result.boltzmann``): its T
+  and R as dotted purple lines over their standard-error band ("Boltzmann (DSMC)"), and in the
+  residual panel DSMC/theory - 1 (the closure part, dotted, in the quantity's colour) beside
+  simulation/theory - 1, with the server's split at the end written out: the gap between the
+  two lines is the spatial part, 1 + total = (1 + closure)(1 + spatial);
 * log-log curves; axes labelled with what tau, T and R are.
 
 matplotlib is optional (``pip install 'roughgas[plot]'``).  Without an Axes or a path the
@@ -24,7 +29,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from .analysis import DEFAULT_THEORY, THEORIES, Band, Point, relative_deviation
+from .analysis import DEFAULT_THEORY, THEORIES, Band, BoltzmannCurve, Point, relative_deviation
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -33,8 +38,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from .sweep import Result
 
 __all__ = ["plot_result", "plot_sweep", "save_plot", "draw_band", "draw_theory",
-           "draw_residual", "finish_residual_axes", "limit_residuals", "label_curve_axes", "COLORS",
-           "THEORY_STYLES", "TAU_LABEL", "ENERGY_LABEL"]
+           "draw_residual", "draw_boltzmann", "draw_closure", "split_text",
+           "finish_residual_axes", "limit_residuals", "label_curve_axes", "COLORS",
+           "THEORY_STYLES", "BOLTZMANN_STYLE", "BOLTZMANN_LABEL", "TAU_LABEL", "ENERGY_LABEL"]
 
 COLORS = {"T": "#1f4e9c", "R": "#c0392b"}
 MARKERS = {"T": "o", "R": "s"}
@@ -43,6 +49,10 @@ THEORY_STYLES: dict[str, dict[str, Any]] = {
     "consistent": {"color": "black", "linestyle": "-", "linewidth": 1.4},
     "paper": {"color": "#e67e00", "linestyle": (0, (5, 2.5)), "linewidth": 1.6},
 }
+#: the Boltzmann-level (DSMC) reference: its own colour and a dotted line (the dashboard's)
+BOLTZMANN_STYLE: dict[str, Any] = {"color": "#7b3294", "linestyle": (0, (1, 1.5)),
+                                   "linewidth": 2.0}
+BOLTZMANN_LABEL = "Boltzmann (DSMC)"
 TAU_LABEL = r"reduced time $\tau$ (collisions per particle scale)"
 ENERGY_LABEL = r"$T = T_{tr}/T_{tr}(0)$,  $R = T_{rot}/T_{tr}(0)$"
 BAND_TEXT = {"se": "mean ± SE", "2se": "mean ± 2 SE", "range": "mean, range"}
@@ -70,6 +80,8 @@ def point_title(params: dict[str, Any]) -> str:
     for key, tex, neutral in (("beta_min", r"\beta_{min}", -1.0), ("cohesion", "c", 0.0)):
         if key in params and params[key] != neutral:
             parts.append(rf"${tex}={_fmt(params[key])}$")
+    if params.get("method") == "dsmc":
+        parts.append("DSMC")
     return ", ".join(parts)
 
 
@@ -141,6 +153,62 @@ def draw_residual(ax: "Axes", tau: np.ndarray, deviation: Band, color: Any,
                         alpha=0.22, linewidth=0, zorder=Z_BAND)
     ax.plot(tau[sel], scale * deviation.mean[sel], color=color, linestyle=linestyle,
             linewidth=1.2, label=label, zorder=Z_MARKERS)
+
+
+def draw_boltzmann(ax: "Axes", ref: BoltzmannCurve, label: str | None = BOLTZMANN_LABEL
+                   ) -> None:
+    """The DSMC reference's T and R as lines in BOLTZMANN_STYLE over their mean -+ standard
+    error band (none with one DSMC run), between the simulation's markers and the theories."""
+    tau = np.asarray(ref.tau, dtype=float)
+    for q in ("T", "R"):
+        band = ref.band(q)
+        lo, hi = band.interval("se")
+        keep = _on_log(tau, band.mean)
+        shaded = keep & np.isfinite(band.se) & (lo > 0)
+        if shaded.any():
+            ax.fill_between(tau[shaded], lo[shaded], hi[shaded], color=BOLTZMANN_STYLE["color"],
+                            alpha=0.2, linewidth=0, zorder=Z_BAND)
+        ax.plot(tau[keep], band.mean[keep], label=label if q == "T" else None,
+                zorder=Z_THEORY - 0.5, **BOLTZMANN_STYLE)
+
+
+def draw_closure(ax: "Axes", ref: BoltzmannCurve, theory_of: dict[str, np.ndarray],
+                 theory: str, band: str | None = "se") -> list[Band]:
+    """DSMC/theory - 1 of T and R (the closure part) on a residual axis: dotted, in the
+    quantity's colour, over its band; returns the two deviations."""
+    out = []
+    for q in ("T", "R"):
+        d = ref.closure(q, theory_of[q])
+        draw_residual(ax, ref.tau, d, COLORS[q], label=f"{q}: DSMC vs {theory} (closure)",
+                      band=band if ref.replicas > 1 else None, linestyle=":")
+        out.append(d)
+    return out
+
+
+def _pct(x: Any) -> str:
+    return "–" if x is None else f"{100 * x:+.1f}%"
+
+
+def split_text(split: dict[str, Any], theory: str) -> str | None:
+    """The server's split at the last sample, in words: "T: total -1.7% = closure +1.8%,
+    spatial -3.5%" a quantity; None when the theory has none."""
+    parts = (split.get("theory") or {}).get(theory) or {}
+    if parts.get("error") or not parts.get("T"):
+        return None
+    lines = [f"split vs {theory} at the end (DSMC ×{split.get('replicas')}):"]
+    for q in ("T", "R"):
+        p = parts.get(q) or {}
+        lines.append(f"{q}: total {_pct(p['total']['final'])} = closure "
+                     f"{_pct(p['closure']['final'])}, spatial {_pct(p['spatial']['final'])}")
+    return "\n".join(lines)
+
+
+def _write_split(ax: "Axes", ref: BoltzmannCurve, theory: str) -> None:
+    text = split_text(dict(ref.split), theory)
+    if text:
+        ax.text(0.01, 0.96, text, transform=ax.transAxes, fontsize="x-small", va="top",
+                ha="left", color="0.15", zorder=Z_THEORY + 1,
+                bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.8", "pad": 2.5})
 
 
 def finish_residual_axes(ax: "Axes", theory: str, percent: bool = False,
@@ -219,6 +287,9 @@ def plot_result(result: "Result", ax: "Axes | None" = None,
     for q in ("T", "R"):
         draw_band(ax, tau, result.T if q == "T" else result.R, None, None, COLORS[q],
                   label=f"{q} simulation", marker=MARKERS[q], every=1, markersize=4.5)
+    ref = result.boltzmann
+    if ref is not None:
+        draw_boltzmann(ax, ref)
     for name in theories:
         try:
             th = result.theory(name)
@@ -245,14 +316,20 @@ def _residuals_of_result(result: "Result", ax: "Axes", theory: str) -> None:
                 fontsize="small", wrap=True)
     else:
         deviations = []
+        ref = result.boltzmann
         for q in ("T", "R"):
             sim = result.T if q == "T" else result.R
             d = relative_deviation(sim, th.T if q == "T" else th.R)
             deviations.append(Band(d, np.full(d.shape, np.nan), d, d,
                                    np.ones(d.shape, dtype=int)))
-            draw_residual(ax, result.tau, deviations[-1], COLORS[q], label=q)
+            draw_residual(ax, result.tau, deviations[-1], COLORS[q],
+                          label=q if ref is None else f"{q}: simulation vs {theory}")
+        if ref is not None:
+            deviations += draw_closure(ax, ref, {"T": th.T, "R": th.R}, theory)
+            _write_split(ax, ref, theory)
         limit_residuals(ax, result.tau, deviations)
-        ax.legend(fontsize="small", frameon=False, loc="upper right", ncol=2)
+        ax.legend(fontsize="x-small" if ref is not None else "small", frameon=False,
+                  loc="upper right" if ref is None else "lower right", ncol=2)
     finish_residual_axes(ax, theory)
 
 
@@ -291,6 +368,8 @@ def plot_point(point: Point, ax: "Axes", residual_ax: "Axes | None" = None,
         lo, hi = b.interval(band)
         draw_band(ax, point.tau, b.mean, lo, hi, COLORS[q], marker=MARKERS[q],
                   label=f"{q}: simulation, {BAND_TEXT[band]} of {n} replicas")
+    if point.boltzmann is not None:
+        draw_boltzmann(ax, point.boltzmann)
     for name in reversed(THEORIES):  # the default theory last, on top
         if point.has_theory(name):
             for q in ("T", "R"):
@@ -306,6 +385,10 @@ def plot_point(point: Point, ax: "Axes", residual_ax: "Axes | None" = None,
         for q, d in zip(("T", "R"), deviations):
             draw_residual(residual_ax, point.tau, d, COLORS[q], label=f"{q} vs {theory}",
                           band=band)
+        if point.boltzmann is not None:
+            deviations += draw_closure(residual_ax, point.boltzmann, {
+                q: point.theory(q, theory) for q in ("T", "R")}, theory, band)
+            _write_split(residual_ax, point.boltzmann, theory)
         limit_residuals(residual_ax, point.tau, deviations, band)
     else:
         residual_ax.text(0.5, 0.5, f"{theory} theory unavailable:\n"
@@ -315,6 +398,19 @@ def plot_point(point: Point, ax: "Axes", residual_ax: "Axes | None" = None,
     finish_residual_axes(residual_ax, theory, xlabel=TAU_LABEL if xlabel else None)
     if not ylabel:
         residual_ax.set_ylabel("")
+
+
+def _legend_of(axes: Sequence["Axes"]) -> tuple[list[Any], list[str]]:
+    """The legend entries of the first of ``axes``, then those of the others it lacks (a point
+    with a DSMC reference beside points without one)."""
+    handles: list[Any] = []
+    labels: list[str] = []
+    for ax in axes:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            if label not in labels:
+                handles.append(h)
+                labels.append(label)
+    return handles, labels
 
 
 def plot_sweep(points: Sequence[Point], theory: str = DEFAULT_THEORY, band: str = "se",
@@ -353,8 +449,8 @@ def plot_sweep(points: Sequence[Point], theory: str = DEFAULT_THEORY, band: str 
     top = max(max(abs(y) for y in rax.get_ylim()) for rax in residuals)
     for rax in residuals:
         rax.set_ylim(-top, top)
-    handles, labels = curves[0].get_legend_handles_labels()
-    rh, rl = residuals[0].get_legend_handles_labels()
+    handles, labels = _legend_of(curves)
+    rh, rl = _legend_of(residuals)
     fig.legend(handles + rh, labels + [f"residual: {x}" for x in rl],
                loc="outside lower center", ncol=3, fontsize="small", frameon=False)
     if title:

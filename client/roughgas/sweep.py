@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, Iterable, Iterator
 
 import numpy as np
 
-from .analysis import DEFAULT_THEORY, THEORIES, Point
+from .analysis import DEFAULT_THEORY, THEORIES, BoltzmannCurve, Point
 from .encoding import decode
 from .errors import TheoryUnavailableError
 from .models import CurveOut, JobOut, JobPage, SweepOut, grid_axes
@@ -167,8 +167,10 @@ class Result:
         return None if self.job.summary is None else decode(self.job.summary)
 
     def refresh(self) -> "Result":
-        """Re-read the job from the server (state, progress, summary)."""
+        """Re-read the job from the server (state, progress, summary; its curve and
+        Boltzmann reference at the next use)."""
         self.job = self._client.job(self.id)
+        self._curve = None
         return self
 
     # -- arrays ------------------------------------------------------------------------------
@@ -210,6 +212,36 @@ class Result:
             reason = pair.error if pair is not None and pair.error else "not computed"
             raise TheoryUnavailableError(f"theory {name!r} for job {self.id}: {reason}")
         return TheoryCurve(name, self.tau, _array(pair.T), _array(pair.R))
+
+    @property
+    def boltzmann(self) -> BoltzmannCurve | None:
+        """The Boltzmann-level (DSMC) reference on this job's tau grid, with the split of its
+        deviation from theory (``.split``), as numpy arrays; None for a DSMC job and while no
+        done DSMC job of its collision rule exists (:meth:`request_boltzmann` queues one).
+        The server computes it when the curve is read: :meth:`refresh` and read again once
+        a requested reference is done."""
+        b = self.curve.boltzmann
+        if b is None:
+            return None
+        return BoltzmannCurve(_array(b.tau), _array(b.T), _array(b.R), _array(b.T_se),
+                              _array(b.R_se), b.replicas, tuple(b.job_ids),
+                              decode(b.split.model_dump()))
+
+    @property
+    def boltzmann_split(self) -> dict[str, Any] | None:
+        """The split of the deviation from each theory (``["theory"][name][q]`` with
+        "closure" = DSMC/theory - 1, "spatial" = simulation/DSMC - 1 and "total", each
+        {"final", "max_abs"}; ``["spatial"]`` the same whatever the theory, with the DSMC
+        mean's relative standard error); None without a reference."""
+        b = self.boltzmann
+        return None if b is None else dict(b.split)
+
+    def request_boltzmann(self, n_particles: int | None = None,
+                          replicas: int | None = None) -> "Sweep":
+        """Queue the DSMC reference of this job (``Client.request_boltzmann``): a sweep of its
+        own, returned; the same request again returns the same sweep."""
+        return self._client.request_boltzmann(self.id, n_particles=n_particles,
+                                              replicas=replicas)
 
     @property
     def histograms(self) -> list[Histogram]:
@@ -413,13 +445,16 @@ class Sweep:
         """Every parameter point in its own panel: the replica mean of T and R with its band
         (``band``: "se" mean -+ standard error, "2se", or "range" min..max), both theories
         above it, and under it the residual simulation/``theory`` - 1 with its band
-        (``theory``: "consistent" by default, or "paper"); log-log.  Returns the matplotlib
+        (``theory``: "consistent" by default, or "paper"); log-log.  A point with a
+        Boltzmann-level reference has its DSMC curve too, and its closure part in the residual
+        panel; a DSMC point that is the reference of a point shown is drawn there, not in a
+        panel of its own.  Returns the matplotlib
         Figure, saved to ``path`` (format from the suffix) without pyplot when given."""
         from .plotting import plot_sweep
         if title is None:
             title = f"sweep {self.id}" + (f" '{self.label}'" if self.label else "")
-        return plot_sweep(self.points(), theory=theory, band=band, title=title, ncols=ncols,
-                          path=path, dpi=dpi)
+        return plot_sweep(without_references(self.points()), theory=theory, band=band,
+                          title=title, ncols=ncols, path=path, dpi=dpi)
 
     # -- data out ----------------------------------------------------------------------------
     def _export_parts(self) -> tuple[list[Point], list[Result], dict[str, Any]]:
@@ -489,6 +524,12 @@ class Sweep:
         return (f"<Sweep {self.id} {self.state}: {c.done}/{self.n_jobs} done{extra}>")
 
 
+def without_references(points: list[Point]) -> list[Point]:
+    """The points but those whose jobs are all the Boltzmann reference of another point."""
+    referenced = {i for p in points if p.boltzmann is not None for i in p.boltzmann.job_ids}
+    return [p for p in points if not set(p.job_ids) <= referenced]
+
+
 def points_of(results: Iterable[Result]) -> list[Point]:
     """Done results grouped by parameter point (the grid axes), in their order; the replicas
     of a point must share one tau grid."""
@@ -513,4 +554,5 @@ def _point(replicas: list[Result]) -> Point:
     params = {k: v for k, v in first.params.items() if not isinstance(v, (list, dict))}
     return Point.from_replicas(params, [r.tau for r in replicas], [r.T for r in replicas],
                                [r.R for r in replicas], theories, errors,
-                               [r.id for r in replicas], [r.seed for r in replicas])
+                               [r.id for r in replicas], [r.seed for r in replicas],
+                               first.boltzmann)
