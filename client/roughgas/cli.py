@@ -5,6 +5,7 @@
     roughgas wait SWEEP
     roughgas results SWEEP --csv out.csv
     roughgas plot --sweep SWEEP -o sweep.png      (or --job JOB)
+    roughgas boltzmann JOB --n-particles 100000   (queue the job's DSMC reference)
     roughgas export SWEEP -o curves.parquet       (or .nc)
     roughgas theory critical --eps 0.9 --beta0 0.5
 
@@ -66,6 +67,7 @@ examples:
   roughgas results 3 --csv out.csv
   roughgas plot --sweep 3 -o sweep.png     # every point: replica mean and band, theories
   roughgas plot --job 12 -o job.png --theory paper
+  roughgas boltzmann 12 --n-particles 100000 --wait   # the DSMC reference of job 12
   roughgas export 3 -o curves.parquet      # or curves.nc (NetCDF), with provenance
   roughgas theory critical --eps 0.9 --beta0 0.5
   roughgas theory curve --eps 0.97 --mu 0.092 --beta0 0.44 --csv theory.csv
@@ -267,6 +269,21 @@ def cmd_plot(client: Client, args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_boltzmann(client: Client, args: argparse.Namespace) -> int:
+    sweep = client.request_boltzmann(args.job, n_particles=args.n_particles,
+                                     replicas=args.replicas)
+    if args.wait:
+        if not args.json:
+            print(_sweep_line(sweep), flush=True)
+        sweep.wait(progress=not args.no_progress, timeout=args.wait_timeout)
+    if args.json:
+        print_json({"sweep": sweep.status.model_dump(), "jobs_new": sweep.jobs_new,
+                    "jobs_reused": sweep.jobs_reused, "job_ids": sweep.job_ids})
+    else:
+        print(_sweep_line(sweep))
+    return _failed_exit(sweep) if args.wait else EXIT_OK
+
+
 EXPORTS = {".parquet": "to_parquet", ".nc": "to_netcdf", ".nc4": "to_netcdf",
            ".h5": "to_netcdf"}
 
@@ -392,7 +409,7 @@ def _theory_option(p: argparse.ArgumentParser, what: str) -> None:
 
 
 def _add_lookups(add: AddCommand) -> None:
-    """status, wait, results, plot, export and cancel."""
+    """status, wait, results, plot, boltzmann, export and cancel."""
     p = add("status", "list sweeps, or show one sweep and its jobs")
     p.add_argument("sweep", type=int, nargs="?", metavar="SWEEP", help="sweep id")
     p.add_argument("--state", choices=["queued", "running", "done", "failed", "cancelled"],
@@ -422,6 +439,17 @@ def _add_lookups(add: AddCommand) -> None:
                    help="the band around a sweep's replica mean: standard error, twice it, or "
                         "min..max (default se)")
     p.add_argument("--dpi", type=int, default=120, help="resolution of raster images")
+
+    p = add("boltzmann", "queue the Boltzmann-level (DSMC) reference of an event-driven job: a "
+                         "sweep of DSMC jobs with its parameters; its curve and plot then carry "
+                         "it, with the split of its deviation from theory")
+    p.add_argument("job", type=int, metavar="JOB", help="job id (an event-driven job)")
+    p.add_argument("--n-particles", type=int, metavar="N",
+                   help="particles of each DSMC job (default: the job's own; up to the "
+                        "server's ROUGHGAS_MAX_N_PARTICLES_DSMC)")
+    p.add_argument("--replicas", type=int, metavar="R", help="DSMC runs (default 1)")
+    p.add_argument("--wait", action="store_true", help="wait for the DSMC jobs")
+    _wait_options(p)
 
     p = add("export", "a sweep's curves with their provenance to Parquet (long format) or "
                       "NetCDF (point x replica x tau)")
@@ -468,7 +496,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 COMMANDS = {"health": cmd_health, "submit": cmd_submit, "status": cmd_status,
             "wait": cmd_wait, "results": cmd_results, "plot": cmd_plot, "export": cmd_export,
-            "cancel": cmd_cancel, "theory": cmd_theory}
+            "boltzmann": cmd_boltzmann, "cancel": cmd_cancel, "theory": cmd_theory}
 
 
 def _report(exc: BaseException) -> None:

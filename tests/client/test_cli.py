@@ -214,3 +214,28 @@ def test_console_script_streams_and_codes(server, port):
     env = {"ROUGHGAS_URL": server.url, "PATH": str(Path(sys.executable).parent)}
     via_env = roughgas_cmd("health", env=env)
     assert via_env.returncode == 0 and server.url in via_env.stdout
+
+
+def test_boltzmann_requests_the_dsmc_reference_of_a_job(server, env, capsys):
+    """``roughgas boltzmann JOB`` queues the job's DSMC reference (a sweep labelled for it) and
+    waits for it; asked again it is the same sweep, its job reused; a DSMC job has none (exit
+    1, the server's reason on stderr).  ``Result.request_boltzmann`` is the same call."""
+    with roughgas.Client() as c:
+        sweep = c.submit(eps=0.65, mu=0.3, beta0=0.5, seed=53, **SMALL)  # a rule of its own
+        sweep.wait(progress=False, timeout=120)
+        job = sweep.results()[0]
+        assert job.boltzmann is None
+        assert main(["boltzmann", str(job.id), "--n-particles", "500", "--wait",
+                     "--no-progress"]) == 0
+        out = capsys.readouterr().out
+        assert f"'Boltzmann (DSMC) reference of job {job.id}'" in out and "1 new" in out
+        assert main(["boltzmann", str(job.id), "--n-particles", "500", "--json"]) == 0
+        again = json.loads(capsys.readouterr().out)
+        assert again["jobs_new"] == 0 and again["jobs_reused"] == 1
+        same = job.request_boltzmann(n_particles=500)
+        assert same.id == again["sweep"]["id"] and same.job_ids == again["job_ids"]
+        ref = job.refresh().boltzmann
+        assert ref is not None and ref.job_ids == tuple(again["job_ids"])
+        dsmc = again["job_ids"][0]
+    assert main(["boltzmann", str(dsmc)]) == 1
+    assert "itself a DSMC job" in capsys.readouterr().err

@@ -13,8 +13,12 @@ import pytest  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.colors import to_rgba  # noqa: E402
 
+import roughgas  # noqa: E402
 from roughgas.cli import main  # noqa: E402
-from roughgas.plotting import THEORY_STYLES  # noqa: E402
+from roughgas.plotting import BOLTZMANN_LABEL, BOLTZMANN_STYLE, THEORY_STYLES  # noqa: E402
+from roughgas.sweep import without_references  # noqa: E402
+
+from .conftest import SMALL, TOKEN  # noqa: E402
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -130,3 +134,72 @@ def test_cli_plot_sweep_and_job(sweep34, server, tmp_path, capsys, monkeypatch):
         main(["plot", str(job), "--sweep", str(sweep34.id), "-o", str(out)])
     assert info.value.code == 2
     assert "not allowed with" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def both_methods(server):
+    """A finished sweep of 2 points (eps 0.95 and 0.85 at mu 0.25, beta0 0.5: a collision rule
+    no other client test uses) run by both methods, 2 replicas each."""
+    with roughgas.Client(server.url, token=TOKEN) as c:
+        sweep = c.submit(eps=[0.95, 0.85], mu=0.25, beta0=0.5, method=["edmd", "dsmc"],
+                         replicas=2, seed=97, label="both methods", **SMALL)
+        sweep.wait(progress=False, timeout=180)
+        assert sweep.status.counts.done == 8
+        yield sweep
+
+
+def test_the_dsmc_reference_is_a_result_and_drawn_with_its_split(both_methods, tmp_path):
+    """Result.boltzmann is the mean of the point's DSMC jobs; Sweep.plot draws it on each
+    event-driven point (the DSMC points are not panels of their own), in its own style, and
+    in the residual panel DSMC/theory - 1 with the server's split written out."""
+    results = both_methods.results()
+    edmd = [r for r in results if r.params["method"] == "edmd"]
+    dsmc = [r for r in results if r.params["method"] == "dsmc"]
+    ref = edmd[0].boltzmann
+    mine = [r for r in dsmc if r.params["eps"] == edmd[0].params["eps"]]
+    assert ref.job_ids == tuple(r.id for r in mine) and ref.replicas == 2
+    np.testing.assert_allclose(ref.T, np.mean([r.T for r in mine], axis=0), rtol=1e-13)
+    assert dsmc[0].boltzmann is None and dsmc[0].boltzmann_split is None
+    split = edmd[0].boltzmann_split["theory"]["consistent"]["T"]
+    assert 1 + split["total"]["final"] == pytest.approx(
+        (1 + split["closure"]["final"]) * (1 + split["spatial"]["final"]))
+    fig = both_methods.plot(path=str(tmp_path / "both.png"))
+    curves, residuals = _curve_and_residual_axes(fig)
+    assert len(curves) == len(residuals) == 2  # the event-driven points only
+    shown = without_references(both_methods.points())
+    assert len(both_methods.points()) == 4 and len(shown) == 2
+    for ax, rax, point in zip(curves, residuals, shown):
+        assert point.params["method"] == "edmd" and point.boltzmann is not None
+        (line,) = _lines(ax, BOLTZMANN_LABEL)
+        assert to_rgba(line.get_color()) == to_rgba(BOLTZMANN_STYLE["color"])
+        assert line.get_linestyle() != "-"  # its own dots (matplotlib calls any dash "--")
+        b = point.boltzmann
+        np.testing.assert_allclose(line.get_ydata(), b.T[(b.tau > 0) & (b.T > 0)])
+        (closure,) = _lines(rax, "T: DSMC vs consistent (closure)")
+        want = b.T / point.theory("T", "consistent") - 1.0
+        np.testing.assert_allclose(closure.get_ydata(), want[b.tau > 0])
+        words = " ".join(t.get_text() for t in rax.texts)
+        c = b.split["theory"]["consistent"]["T"]["closure"]["final"]
+        assert f"closure {100 * c:+.1f}%" in words
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert BOLTZMANN_LABEL in texts
+
+
+def test_result_plot_and_cli_plot_job_draw_the_dsmc_reference(both_methods, server, tmp_path,
+                                                                monkeypatch):
+    import matplotlib.pyplot as plt
+    r = next(r for r in both_methods.results() if r.params["method"] == "edmd")
+    ax = r.plot()
+    try:
+        (line,) = _lines(ax, BOLTZMANN_LABEL)
+        b = r.boltzmann
+        np.testing.assert_allclose(line.get_ydata(), b.T[(b.tau > 0) & (b.T > 0)])
+        (rax,) = [a for a in ax.figure.axes if a is not ax]
+        assert _lines(rax, "R: DSMC vs consistent (closure)")
+        assert any("spatial" in t.get_text() for t in rax.texts)
+    finally:
+        plt.close("all")
+    monkeypatch.setenv("ROUGHGAS_URL", server.url)
+    png = tmp_path / "job.png"
+    assert main(["plot", "--job", str(r.id), "-o", str(png)]) == 0
+    assert png.read_bytes()[:8] == PNG_MAGIC
