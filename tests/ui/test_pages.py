@@ -200,6 +200,30 @@ def test_job_page_shows_provenance_summary_and_histograms(browser, api, finished
     shoot(browser, "job", path)
 
 
+def test_job_page_draws_the_boltzmann_reference(browser, api):
+    """An event-driven job with a done DSMC job of its collision rule: the job page's plots
+    have the "Boltzmann (DSMC)" series, the values of the curve's boltzmann block, and the
+    legend names it."""
+    created = post_sweep(api, {"label": "both methods", "eps": [0.8], "mu": [0.3],
+                               "beta0": [0.5], "method": ["edmd", "dsmc"], "n_particles": 400,
+                               "tau_max": 40.0, "samples": 20, "equilibration": 10.0,
+                               "seed": 17})
+    wait_for(lambda: api.get(f"/sweeps/{created['sweep']['id']}").json()["state"] == "done",
+             120, what="the sweep done")
+    edmd = created["job_ids"][0]
+    block = api.get(f"/jobs/{edmd}/curve").json()["boltzmann"]
+    assert block["job_ids"] == created["job_ids"][1:]
+    path = f"/ui/jobs/{edmd}"
+    browser.open(path)
+    browser.assert_clean()
+    one = plot(browser, "job-T")
+    assert one["labels"][1:] == ["simulation", "paper", "consistent", "Boltzmann (DSMC)"]
+    assert close(one["data"][-1], [v if v and v > 0 else None for t, v in
+                                   zip(block["tau"], block["T"]) if t > 0])
+    assert "Boltzmann level (DSMC)" in browser.driver.find_element(By.ID, "figures").text
+    shoot(browser, "job-boltzmann", path)
+
+
 # ------------------------------------------------------------------------- the form
 def fill(browser, values: dict[str, str]) -> None:
     for name, value in values.items():
