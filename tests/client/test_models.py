@@ -292,9 +292,11 @@ def test_the_check_catches_drift(live_openapi):
                                                 variant(cm.SweepOut, label=(str | None, ...))))
     assert d == ["SweepOut.label: required on the client only"]
     # a request default changed, a request field added
-    d = drift(live_openapi, request_models=(variant(cm.SweepRequest, n_particles=(int, 1000)),))
+    d = drift(live_openapi, request_models=(variant(cm.SweepRequest, n_particles=(int, 1000)),
+                                            cm.BoltzmannRequest))
     assert d == ["SweepRequest.n_particles: default 1000 in the client, 3250 on the server"]
-    d = drift(live_openapi, request_models=(variant(cm.SweepRequest, speed=(float, 1.0)),))
+    d = drift(live_openapi, request_models=(variant(cm.SweepRequest, speed=(float, 1.0)),
+                                            cm.BoltzmannRequest))
     assert d == ["SweepRequest.speed: in the client's model, not in the server's schema"]
     # a query model that lost a parameter; a missing model; a server schema the client lacks
     class CriticalQuery(cm._TheoryQuery):
