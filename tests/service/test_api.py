@@ -683,12 +683,16 @@ def _provoked(server, c: httpx.Client, anon: httpx.Client, method: str, path: st
     """The answers of one operation to everything that may go wrong: with and without the
     token, an id that does not exist, each parameter invalid, a body that is not the model or
     is over the cap (a body sent to an operation without one is not read), an unusable store."""
-    url, body = _url(path, ids), (SMALL if "requestBody" in op else None)
+    # a body of the operation's own model: a sweep for POST /sweeps, the defaults ({}) otherwise
+    url = _url(path, ids)
+    body = None if "requestBody" not in op else (SMALL if path == "/sweeps" else {})
 
     def send(client: httpx.Client, to: str = url, **kw) -> httpx.Response:
         return client.request(method.upper(), to, **({"json": body} | kw))
 
     answers = [send(c), send(anon), send(c, _url(path, dict.fromkeys(ids, 999_999)))]
+    if path.endswith("/boltzmann"):  # a DSMC job has no reference: it is one
+        answers.append(send(c, _url(path, dict(ids, job_id=ids["dsmc_job_id"]))))
     for p in op.get("parameters", []):
         if p["in"] == "path":
             answers.append(send(c, _url(path, dict(ids, **{p["name"]: "not-a-value"}))))
@@ -725,9 +729,11 @@ def test_every_operation_documents_the_errors_it_answers(make_server):
     with s.client() as c, s.client(token=False) as anon:
         doc = c.get("/openapi.json").json()
         assert set(doc["components"]["schemas"]["ValidationError"]["required"]) == PROBLEM_KEYS
-        created = post_sweep(c, dict(LONG, seed=1800))
-        c.post(f"/sweeps/{created['sweep']['id']}/cancel")  # its job: cancelled, never done
-        ids = {"job_id": created["job_ids"][0], "sweep_id": created["sweep"]["id"]}
+        # an event-driven job and a DSMC one (POST /jobs/{id}/boltzmann's 409), never done
+        created = post_sweep(c, dict(LONG, seed=1800, method=["edmd", "dsmc"]))
+        c.post(f"/sweeps/{created['sweep']['id']}/cancel")
+        ids = {"job_id": created["job_ids"][0], "sweep_id": created["sweep"]["id"],
+               "dsmc_job_id": created["job_ids"][1]}
         for path, ops in doc["paths"].items():
             for method, op in ops.items():
                 where = f"{method.upper()} {path}"
