@@ -49,12 +49,19 @@ def test_a_field_for_every_property_of_the_sweep_request():
 
 
 def test_a_parameter_added_to_the_model_becomes_a_field():
-    class WithMethod(SweepRequest):
-        method: Annotated[list[Literal["edmd", "dsmc"]],
-                          Field(description="simulation method")] = ["edmd"]
+    """The form is made from the schema: the real grid axis ``method`` is a list field, and a
+    parameter added to the model (``shape``, made up) is one more field with nothing else
+    changed."""
+    by = {f.name: f for f in sweep_form_fields(openapi_of(SweepRequest))}
+    assert (by["method"].kind, by["method"].value) == ("list", "edmd")
+    assert by["method"].hint.endswith("(comma-separated, each edmd or dsmc)")
 
-    fields = sweep_form_fields(openapi_of(WithMethod))
-    assert [f.name for f in fields][-1] == "method"
-    method = fields[-1]
-    assert (method.kind, method.value) == ("list", "edmd")
-    assert method.hint == "simulation method (comma-separated, each edmd or dsmc)"
+    class WithShape(SweepRequest):
+        shape: Annotated[list[Literal["sphere", "cube"]],
+                         Field(description="particle shape")] = ["sphere"]
+
+    fields = sweep_form_fields(openapi_of(WithShape))
+    assert [f.name for f in fields][-1] == "shape"
+    shape = fields[-1]
+    assert (shape.kind, shape.value) == ("list", "sphere")
+    assert shape.hint == "particle shape (comma-separated, each sphere or cube)"
