@@ -2,6 +2,8 @@
 
 Everything here reads through the ``Catalog`` interface of ``roughgas_service.storage`` (the
 only package that speaks SQL; ``Store.open`` opens a database file read-only): the newest sweep with a given label, its done jobs, their curves, histograms and snapshots.
+An event-driven (EDMD) point's Boltzmann-level reference (``Point.dsmc``, ``Point.boltzmann``)
+is made of the stored DSMC jobs of the same collision rule (``roughgas_service.boltzmann``).
 The statistics over replicas (late exponents, late ratios, deviations from theory at fixed tau)
 are pure functions of those arrays; the theory is computed with ``roughgas_service.analysis`` /
 ``roughgas_service.theory`` on the stored tau grids.
@@ -14,11 +16,15 @@ from functools import cached_property
 from typing import Any, Iterable
 
 import numpy as np
+from scipy import stats
+from scipy.optimize import brentq
 
-from roughgas_service import analysis
+from roughgas_service import analysis, boltzmann
 from roughgas_service.storage import Catalog, SQLiteStorage
 
 POINT_KEYS = ("eps", "mu", "beta0", "beta_min", "cohesion")
+#: a job stored without "method" is an event-driven one (params.LATER_DEFAULTS)
+EDMD, DSMC = "edmd", "dsmc"
 
 
 def as_mu(v: Any) -> float:
@@ -38,10 +44,15 @@ class Run:
     finished_at: float | None
     kernel_version: str = ""
     store: "Store" = field(repr=False, default=None)  # type: ignore[assignment]
+    _spinners: dict = field(repr=False, default_factory=dict)
 
     @property
     def tau(self) -> np.ndarray:
         return self.curves["tau"]
+
+    @property
+    def method(self) -> str:
+        return str(self.params.get("method", EDMD))
 
     @property
     def T(self) -> np.ndarray:
@@ -56,6 +67,15 @@ class Run:
 
     def snapshots(self):
         return self.store.catalog.get_snapshots(self.job_id)
+
+    def spinners(self, top: int, fracs: tuple[float, ...]) -> dict[float, dict[str, Any]]:
+        """``spinner_counts`` of each snapshot by its tau (computed once per run: a DSMC
+        snapshot of 10^6 particles is 48 MB)."""
+        key = (top, tuple(fracs))
+        if key not in self._spinners:
+            self._spinners[key] = {s.tau: spinner_counts(s.w, top, fracs)
+                                   for s in self.snapshots()}
+        return self._spinners[key]
 
 
 @dataclass
@@ -85,12 +105,35 @@ class Point:
         return len(self.runs)
 
     @property
+    def method(self) -> str:
+        return self.runs[0].method
+
+    @property
     def tau(self) -> np.ndarray:
         return self.runs[0].tau
 
     def stack(self, name: str) -> np.ndarray:
         """(replicas, samples) array of a curve (replicas share the tau grid)."""
         return np.vstack([r.curves[name] for r in self.runs])
+
+    def mean_se(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """The replica mean of a curve and its standard error (NaN with one replica)."""
+        y = self.stack(name)
+        se = (y.std(axis=0, ddof=1) / math.sqrt(self.n) if self.n > 1
+              else np.full(y.shape[1], np.nan))
+        return y.mean(axis=0), se
+
+    @cached_property
+    def dsmc(self) -> "Point | None":
+        """The stored DSMC runs of this point's collision rule (any N, phi; ``Store.dsmc``)."""
+        return self.runs[0].store.dsmc(self) if self.method == EDMD else None
+
+    @cached_property
+    def boltzmann(self) -> dict[str, Any] | None:
+        """The DSMC reference on this point's tau grid (``boltzmann.reference``: mean and SE
+        of T and R over the DSMC replicas), or None without DSMC runs."""
+        d = self.dsmc
+        return None if d is None else boltzmann.reference(self.tau, [r.curves for r in d.runs])
 
     @cached_property
     def theory(self) -> dict[str, dict[str, Any]]:
@@ -145,9 +188,63 @@ class Point:
             return np.full(sim.shape, np.nan)
         return (sim - ref) / ref
 
+    def spinners(self, taus: Iterable[float], top: int = 5, fracs: tuple[float, ...] = ()
+                 ) -> dict[float, list[dict[str, Any]]]:
+        """Per snapshot time of ``taus``: ``spinner_counts`` of every replica's snapshot there
+        (each replica's snapshots read once)."""
+        taus = sorted(set(float(t) for t in taus))
+        out: dict[float, list[dict[str, Any]]] = {t: [] for t in taus}
+        for r in self.runs:
+            for tau, counts in r.spinners(top, fracs).items():
+                t = next((t for t in taus if math.isclose(tau, t, rel_tol=1e-9)), None)
+                if t is not None:
+                    out[t].append(counts)
+        return out
+
     def asymptote(self, theory: str) -> dict[str, Any] | None:
         t = self.runs[0].summary.get("theory", {}).get(theory)
         return t if t and "error" not in t else None
+
+
+#: the fractions of N at which ``spinner_counts`` samples the share of R (figure 9)
+SHARE_FRACTIONS = np.logspace(-6, 0, 61)
+
+
+def spin_shares(w: np.ndarray) -> np.ndarray:
+    """c[k-1] = the share of the rotational energy held by the k fastest spinners, k = 1..N
+    (a particle's rotational energy is proportional to |w|^2: equal masses and moments of
+    inertia); NaN where no particle spins."""
+    e = np.sort(np.einsum("ij,ij->i", w, w))[::-1]
+    total = e.sum()
+    return np.cumsum(e) / total if total > 0 else np.full(e.shape, np.nan)
+
+
+def spinner_counts(w: np.ndarray, top: int = 5, fracs: tuple[float, ...] = ()
+                   ) -> dict[str, Any]:
+    """The fast spinners of one snapshot of angular velocities ``w`` (N, 3): "top", the share
+    of R held by the ``top`` fastest; "frac", {f: share held by the round(f N) fastest};
+    "half", how many particles hold half of R (the fewest whose share reaches 1/2);
+    "curve", the share held by the top fraction SHARE_FRACTIONS of N (NaN below 1/N)."""
+    c = spin_shares(np.asarray(w, dtype=float))
+    n = c.size
+    k = np.ceil(SHARE_FRACTIONS * n - 1e-9).astype(int)
+    return {"n": n, "top": float(c[min(top, n) - 1]),
+            "frac": {f: float(c[max(1, round(f * n)) - 1]) for f in fracs},
+            "half": int(np.searchsorted(c, 0.5) + 1) if np.isfinite(c[-1]) else 0,
+            "curve": np.where(SHARE_FRACTIONS * n >= 1 - 1e-9, c[np.clip(k, 1, n) - 1],
+                              np.nan)}
+
+
+def gauss_share(f: float) -> float:
+    """Share of <w^2> held by the top fraction f of a Maxwell (chi^2_3) sample."""
+    return float(stats.chi2.sf(stats.chi2.ppf(1 - f, 3), 5))
+
+
+def gauss_half(n: int) -> float:
+    """Particles holding half of <w^2> for a Maxwell (chi^2_3) sample of n: top fraction f
+    with P(chi^2_5 > chi^2_3 quantile(1 - f)) = 1/2."""
+    f = brentq(lambda x: stats.chi2.sf(stats.chi2.ppf(1 - x, 3), 5) - 0.5, 1e-6, 0.999)
+    return f * n
 
 
 def value_at(tau: np.ndarray, y: np.ndarray, t: float) -> float:
@@ -197,6 +294,7 @@ class Store:
     def __init__(self, catalog: Catalog):
         self.catalog = catalog
         self._sweeps = None
+        self._dsmc: dict[tuple, list[Run]] | None = None
 
     @classmethod
     def open(cls, db: str) -> "Store":
@@ -212,26 +310,48 @@ class Store:
             self._sweeps = items
         return self._sweeps
 
-    def sweep(self, label: str) -> SweepData | None:
-        """The newest sweep with this label and its done jobs grouped by parameter point."""
+    def _runs(self, sweep_id: int) -> list[Run]:
+        jobs, _ = self.catalog.list_sweep_jobs(sweep_id, state="done", limit=1_000_000)
+        out = []
+        for j in jobs:
+            curves = self.catalog.get_curve(j.id)
+            if curves is not None:
+                out.append(Run(job_id=j.id, seed=j.seed, params=j.params,
+                               summary=j.summary or {}, curves=curves,
+                               created_at=j.created_at, started_at=j.started_at,
+                               finished_at=j.finished_at, kernel_version=j.kernel_version,
+                               store=self))
+        return out
+
+    def sweep(self, label: str, method: str | None = EDMD) -> SweepData | None:
+        """The newest sweep with this label and its done jobs of ``method`` (None: every
+        method) grouped by parameter point (and method)."""
         cands = [s for s in self.sweeps() if s.spec.get("label") == label]
         if not cands:
             return None
         s = max(cands, key=lambda x: x.id)
-        jobs, _ = self.catalog.list_sweep_jobs(s.id, state="done", limit=1_000_000)
         groups: dict[tuple, list[Run]] = {}
-        params_of: dict[tuple, dict[str, Any]] = {}
-        for j in jobs:
-            curves = self.catalog.get_curve(j.id)
-            if curves is None:
-                continue
-            key = tuple(str(j.params.get(k)) for k in POINT_KEYS)
-            params_of.setdefault(key, j.params)
-            groups.setdefault(key, []).append(Run(
-                job_id=j.id, seed=j.seed, params=j.params, summary=j.summary or {},
-                curves=curves, created_at=j.created_at, started_at=j.started_at,
-                finished_at=j.finished_at, kernel_version=j.kernel_version,
-                store=self))
-        points = [Point(params_of[k], runs) for k, runs in groups.items()]
+        for r in self._runs(s.id):
+            if method is None or r.method == method:
+                key = tuple(str(r.params.get(k)) for k in POINT_KEYS) + (r.method,)
+                groups.setdefault(key, []).append(r)
+        points = [Point(runs[0].params, runs) for runs in groups.values()]
         return SweepData(label=label, sweep_id=s.id, spec=s.spec, n_jobs=s.n_jobs,
                          counts=dict(s.counts), points=points)
+
+    def dsmc(self, point: Point) -> Point | None:
+        """The done DSMC jobs of every sweep that share ``point``'s collision rule
+        (``boltzmann.match_key``), as one Point; those that reach the end of ``point``'s run
+        if any do (a shorter run would leave the reference undefined there)."""
+        if self._dsmc is None:
+            self._dsmc, seen = {}, set()
+            for s in self.sweeps():
+                if DSMC in (s.spec.get("method") or ()):
+                    for r in self._runs(s.id):
+                        if r.method == DSMC and r.job_id not in seen:  # a job of two sweeps
+                            seen.add(r.job_id)
+                            self._dsmc.setdefault(boltzmann.match_key(r.params), []).append(r)
+        runs = self._dsmc.get(boltzmann.match_key(point.params), [])
+        covering = [r for r in runs if r.tau.max() >= point.tau.max() * (1 - 1e-9)]
+        runs = covering or runs
+        return Point(runs[0].params, runs) if runs else None

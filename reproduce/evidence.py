@@ -13,13 +13,12 @@ from types import SimpleNamespace
 from typing import Any, Callable
 
 import numpy as np
-from scipy import special, stats
-from scipy.optimize import brentq
+from scipy import special
 
 from roughgas_service import theory as th
 
 from . import figures
-from .data import Point, Store, SweepData
+from .data import Point, Store, SweepData, gauss_half, gauss_share
 from .figures import THEORIES, Mode, label, mu_text
 from .tables import Table, ms, ms_pct, pct
 
@@ -166,18 +165,6 @@ def late_table(name: str, points: list[tuple[str, Point]]) -> Table:
 
 def window(p: Point) -> str:
     return f"τ ∈ [{p.tau.max() / 10:g}, {p.tau.max():g}]"
-
-
-def gauss_share(f: float) -> float:
-    """Share of <w^2> held by the top fraction f of a Maxwell (chi^2_3) sample."""
-    return float(stats.chi2.sf(stats.chi2.ppf(1 - f, 3), 5))
-
-
-def gauss_half(n: int) -> float:
-    """Particles holding half of <w^2> for a Maxwell (chi^2_3) sample of n: top fraction f
-    with P(chi^2_5 > chi^2_3 quantile(1 - f)) = 1/2."""
-    f = brentq(lambda x: stats.chi2.sf(stats.chi2.ppf(1 - x, 3), 5) - 0.5, 1e-6, 0.999)
-    return f * n
 
 
 def one_point(res: Results, key: str, text: str) -> Numbers:

@@ -23,7 +23,7 @@ from roughgas.plotting import (ENERGY_LABEL, THEORY_STYLES, draw_band, draw_resi
                                draw_theory, finish_residual_axes)
 from roughgas_service import theory as th  # noqa: E402
 
-from .data import Point, Store, SweepData  # noqa: E402
+from .data import SHARE_FRACTIONS, Point, Store, SweepData, gauss_share  # noqa: E402
 
 THEORIES = ("paper", "consistent")
 SEED = 1
@@ -50,6 +50,9 @@ class Mode:
     beta_mins: tuple[float, ...]          # figure 10
     histogram_taus: tuple[float, ...]     # figure 9
     snapshot_taus: tuple[float, ...]      # figure 9
+    #: the DSMC companion of a sweep (key; "grid" also serves "ratio"): (N, replicas)
+    dsmc: dict[str, tuple[int, int]] = field(default_factory=dict)
+    spinner_taus: tuple[float, ...] = ()  # figure 9: the fast spinners counted (EDMD and DSMC)
     sizes: tuple[int, ...] = ()           # the finite-size check (grid settings, other N)
     size_eps: tuple[float, ...] = (0.3, 0.7, 0.95)
     size_mu: tuple[float, ...] = (0.2, math.inf)
@@ -64,7 +67,9 @@ FULL = Mode(
     ratio_mu=(0.03, 0.1, 0.2, 0.45, math.inf),
     crossover_mu=(0.0, 0.03, 0.06, 0.08, 0.095, 0.11, 0.13, 0.2, 0.5, math.inf),
     beta_mins=(-1.0, -0.99, -0.95, -0.9, -0.7, -0.5, 0.0, 0.5),
-    histogram_taus=(1e4, 1e5, 1e6), snapshot_taus=(1e5, 3e5, 1e6), sizes=(250, 1000))
+    histogram_taus=(1e4, 1e5, 1e6), snapshot_taus=(1e5, 3e5, 1e6), sizes=(250, 1000),
+    dsmc={"fig2": (100_000, 4), "fig3": (100_000, 4), "grid": (20_000, 2), "fig7": (10_000, 2),
+          "fig8": (1_000_000, 3)}, spinner_taus=(1e4, 1e5, 1e6))
 
 QUICK = Mode(
     name="quick", n_particles=400, replicas=2, grid_replicas=2, curve_replicas=2, per_decade=6,
@@ -72,7 +77,9 @@ QUICK = Mode(
     grid_eps=(0.3, 0.7, 0.95), grid_mu=(0.05, 0.2, 0.8), ratio_mu=(0.05, 0.8, math.inf),
     crossover_mu=(0.0, 0.05, 0.2, math.inf), beta_mins=(-1.0, -0.9, 0.5),
     histogram_taus=(1e3,), snapshot_taus=(1e2, 3e2, 1e3), sizes=(250,), size_eps=(0.3, 0.95),
-    size_mu=(math.inf,))
+    size_mu=(math.inf,), dsmc={"fig2": (2000, 2), "fig3": (2000, 2), "grid": (1000, 2),
+                               "fig7": (1000, 2), "fig8": (10_000, 2)},
+    spinner_taus=(1e1, 1e2, 1e3))
 
 MODES = {"full": FULL, "quick": QUICK}
 
@@ -105,6 +112,23 @@ def mu_list(values) -> list:
     return ["inf" if v == math.inf else float(v) for v in values]
 
 
+def dsmc_companion(mode: Mode, key: str, kw: dict[str, Any]) -> dict[str, Any]:
+    """The DSMC sweep beside the EDMD sweep ``kw``: the same points, tau grid and settings, the
+    N and replicas of ``mode.dsmc`` (DSMC at N = 10^5 costs about what EDMD at 3250 does per
+    collision, docs/DSMC.md); figure 8's snapshots at ``mode.spinner_taus`` only."""
+    n, replicas = mode.dsmc[key if key != "ratio" else "grid"]
+    out = dict(kw, n_particles=n, replicas=replicas, method=["dsmc"])
+    if "snapshot_taus" in out:
+        out["snapshot_taus"] = list(mode.spinner_taus)
+    return out
+
+
+def snapshot_values(plan: dict[str, dict[str, Any]]) -> int:
+    """The largest n_particles x len(snapshot_taus) of a plan (the server's cap must allow it)."""
+    return max((kw["n_particles"] * len(set(kw.get("snapshot_taus") or ()))
+                for kw in plan.values()), default=0)
+
+
 def sweeps(mode: Mode) -> dict[str, dict[str, Any]]:
     """Sweep key -> keyword arguments of Client.submit (figures 1 and 5 are theory only; the
     phase grid serves figures 4 and 6; the cellulose acetate sweep serves figures 8 and 9)."""
@@ -121,7 +145,7 @@ def sweeps(mode: Mode) -> dict[str, dict[str, Any]]:
                        **common(mode, "fig7", mode.curve_replicas))
     out["fig8"] = dict(**CELLULOSE, **common(mode, "fig8", mode.replicas),
                        histogram_taus=list(mode.histogram_taus), histogram_bins=60,
-                       snapshot_taus=list(mode.snapshot_taus))
+                       snapshot_taus=sorted(set(mode.snapshot_taus) | set(mode.spinner_taus)))
     out["fig10"] = dict(**SMOOTH, beta_min=list(mode.beta_mins),
                         **common(mode, "fig10", mode.curve_replicas))
     for n in mode.sizes:  # figure 8 at other N (does the rotation persist in small boxes?)
@@ -133,6 +157,9 @@ def sweeps(mode: Mode) -> dict[str, dict[str, Any]]:
                   **common(mode, "grid", mode.grid_replicas))
         kw["n_particles"] = n
         out[f"size{n}"] = kw
+    for key in ("fig2", "fig3", "grid", "ratio", "fig7", "fig8"):
+        if key in out and (key if key != "ratio" else "grid") in mode.dsmc:
+            out[f"{key}-dsmc"] = dsmc_companion(mode, key, out[key])
     for k, kw in out.items():
         kw["label"] = label(mode, k)
     return out
@@ -176,6 +203,32 @@ def band(ax, point: Point, name: str, color, label: str | None, marker="o", ever
                                                                                       np.nan)
     draw_band(ax, tau, gm, lo, hi, color, label=label, marker=marker,
               every=every or max(1, int(sel.sum() // 40)))
+
+
+#: the Boltzmann-level (DSMC) curve: a broad translucent line under the simulation's markers and
+#: the theories' thin lines (visible where they coincide), in the curve's colour
+DSMC_STYLE = {"linestyle": "-", "linewidth": 4.5, "alpha": 0.38, "solid_capstyle": "butt"}
+DSMC_LABEL = "Boltzmann (DSMC)"
+DSMC_MARK = "*"
+
+
+def dsmc_line(ax, point: Point, name: str, color, label: str | None = DSMC_LABEL,
+              divide: np.ndarray | None = None) -> bool:
+    """The DSMC reference of ``point`` (mean over its DSMC replicas, ``Point.boltzmann``) as a
+    broad line with a mean ± 2 SE band (over ``divide`` if given, e.g. Haff's law); False,
+    drawing nothing, where no DSMC run is stored."""
+    ref = point.boltzmann
+    if ref is None:
+        return False
+    tau = point.tau
+    d = np.ones_like(tau) if divide is None else divide
+    y, se = ref[name] / d, np.nan_to_num(ref[f"{name}_se"]) / d
+    ok = (tau > 0) & np.isfinite(y) & ((y > 0) if ax.get_yscale() == "log" else True)
+    lo = np.where(y - 2 * se > 0, y - 2 * se, y) if ax.get_yscale() == "log" else y - 2 * se
+    ax.fill_between(tau[ok], lo[ok], (y + 2 * se)[ok], color=color, alpha=0.15, lw=0,
+                    zorder=1.2)
+    ax.plot(tau[ok], y[ok], color=color, label=label, zorder=1.5, **DSMC_STYLE)
+    return True
 
 
 def theory_lines(ax, point: Point, name: str, color, label_prefix: str | None = "",
@@ -237,6 +290,10 @@ def _energy_figure(point: Point, path: str, title: str, n: int) -> None:
     band(ax, point, "R", "C3", "simulation R", marker="s")
     theory_lines(ax, point, "T", "C0", "T: ")
     theory_lines(ax, point, "R", "C3", "R: ")
+    ref = point.boltzmann
+    dsmc_n = f", N = {point.dsmc.params['n_particles']}, mean ± 2 SE" if ref else ""
+    dsmc_line(ax, point, "T", "C0", f"T: {DSMC_LABEL}{dsmc_n}")
+    dsmc_line(ax, point, "R", "C3", f"R: {DSMC_LABEL}")
     loglog_axes(ax, ylabel=ENERGY_LABEL)
     ax.set_xlabel("")
     tau = point.tau[point.tau > 0]
@@ -256,6 +313,12 @@ def _energy_figure(point: Point, path: str, title: str, n: int) -> None:
             draw_residual(rx, point.tau, d, color, label=f"{name} vs {t}", scale=100.0,
                           band="range" if t == "consistent" else None,
                           linestyle=THEORY_STYLES[t]["linestyle"])
+        c = point.theory.get("consistent", {})
+        if ref is not None and "error" not in c:  # the closure part: DSMC / consistent - 1
+            closure = relative_deviation(ref[name], c[name])
+            sel = (point.tau > 0) & np.isfinite(closure)
+            rx.plot(point.tau[sel], 100 * closure[sel], color=color, zorder=1.5,
+                    label=f"{name}: {DSMC_LABEL} vs consistent", **DSMC_STYLE)
     finish_residual_axes(rx, "consistent", percent=True, xlabel=r"$\tau$")
     rx.set_ylabel("simulation / theory − 1 (%)")
     lim = 30.0
@@ -313,6 +376,12 @@ def plot_fig4(store: Store, mode: Mode, path: str) -> None:
         ax.plot(p.eps, p.mu, mk, color=c, mfc="none" if m != "undetermined" else c, ms=8,
                 mew=1.5, label=None if m in seen else lab)
         seen.add(m)
+        if p.dsmc is not None:
+            dm = p.dsmc.majority()
+            dmk, dc, _ = PHASE_MARK[dm]
+            ax.plot(p.eps, p.mu, ".", color=dc, ms=6, label=None if ("d", dm) in seen else
+                    f"{DSMC_LABEL}: " + PHASE_MARK[dm][2].split(": ", 1)[1])
+            seen.add(("d", dm))
     ax.set_xlabel(r"normal restitution $\epsilon$")
     ax.set_ylabel(r"Coulomb friction $\mu$")
     ax.set_xlim(0, 1)
@@ -379,6 +448,13 @@ def plot_fig6(store: Store, mode: Mode, path: str) -> None:
                     ax.errorbar(p.eps + dx, gm, yerr=[[gm - r.min()], [r.max() - gm]],
                                 fmt="o", color=color, mfc=color if filled else "none", ms=4.5,
                                 capsize=2, lw=0.8)
+                d = p.dsmc
+                if d is not None and d.majority() != "surviving_rotation":
+                    r = d.late_ratio()
+                    r = r[np.isfinite(r) & (r > 0)]
+                    if r.size:
+                        ax.plot(p.eps + 0.018, float(np.exp(np.mean(np.log(r)))), DSMC_MARK,
+                                color=color, ms=8, mec="k", mew=0.4, zorder=4)
         ax.set_yscale("log")
         ax.set_xlabel(r"$\epsilon$")
         ax.set_title(f"lines: {t} theory", fontsize=9)
@@ -389,12 +465,14 @@ def plot_fig6(store: Store, mode: Mode, path: str) -> None:
     axes[0].plot([], [], "ko", mfc="none", label="simulation, R/T over the last decade")
     axes[0].plot([], [], "k^", mfc="none", label="simulation, last decade, rotation survives "
                  "(R/T still growing, off scale)")
+    axes[0].plot([], [], DSMC_MARK, color="0.5", mec="k", mew=0.4, ms=8,
+                 label=f"{DSMC_LABEL}, R/T over the last decade")
     for ax in axes:
         ax.set_ylim(1e-2, R6_TOP)
-    fig.legend(*axes[0].get_legend_handles_labels(), fontsize=7.5, loc="lower center", ncol=4)
+    fig.legend(*axes[0].get_legend_handles_labels(), fontsize=7.5, loc="lower center", ncol=3)
     finish(fig, path, rf"Fig. 6: asymptotic R/T against $\epsilon$, $\beta_0$ = 0.5 "
                       rf"(simulation to $\tau$ = {mode.tau['grid']:g}, N = "
-                      rf"{pts[0].params['n_particles']})", bottom=0.12)
+                      rf"{pts[0].params['n_particles']})", bottom=0.17)
 
 
 def plot_fig7(store: Store, mode: Mode, path: str) -> None:
@@ -410,6 +488,7 @@ def plot_fig7(store: Store, mode: Mode, path: str) -> None:
                 continue
             band(ax, p, name, color, rf"$\mu$ = {mu_text(p.mu)}", every=None)
             theory_lines(ax, p, name, color, None)
+            dsmc_line(ax, p, name, color, None)
         # T relative to smooth spheres (Haff's law with the same eps)
         sel = p.tau > 0
         haff = (1.0 + (1.0 - eps ** 2) * p.tau / 8.0) ** -2
@@ -424,12 +503,16 @@ def plot_fig7(store: Store, mode: Mode, path: str) -> None:
             c = p.theory.get(t, {})
             if "error" not in c:
                 draw_theory(axes[1], p.tau, c["T"] / haff, t, color=color)
+        dsmc_line(axes[1], p, "T", color, None, divide=haff)
     m1p = th.mu1(eps=0.97, beta0=-0.99, theory="paper")
     m1c = th.mu1(eps=0.97, beta0=-0.99, theory="consistent")
     for ax, name in zip(axes, ("T", r"$T / T_{smooth}$", "R")):
         loglog_axes(ax, ylabel=name)
         ax.plot([], [], "k--", label="paper theory")
         ax.plot([], [], "k-", label="consistent theory")
+        if pts[0].boltzmann is not None:
+            ax.plot([], [], color="0.3", label=f"{DSMC_LABEL}, N = "
+                    f"{pts[0].dsmc.params['n_particles']}", **DSMC_STYLE)
     axes[1].set_yscale("linear")
     axes[1].legend(fontsize=7, loc="upper left", ncol=2)
     axes[0].set_title("translational energy T", fontsize=9)
@@ -475,9 +558,18 @@ def plot_fig9(store: Store, mode: Mode, path: str) -> None:
     p = sd.points[0]
     n = int(p.params["n_particles"])
     tau_h = max(mode.histogram_taus)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    fig, axes = plt.subplots(1, 3, figsize=(18, 5.2))
     ax = axes[0]
     lo_edge, hi_edge = math.inf, -math.inf
+    d = p.dsmc
+    for i, r in enumerate(d.runs if d is not None else []):
+        hs = [h for h in r.histograms() if h.quantity == "ln_w" and math.isclose(h.tau, tau_h)]
+        if hs:  # per unit of ln|w|, scaled from the DSMC's N to this N
+            h = hs[0]
+            dens = h.counts / np.diff(h.edges) * n / int(d.params["n_particles"])
+            ax.stairs(np.where(h.counts > 0, dens, np.nan), h.edges, color="C2", lw=3,
+                      alpha=0.45, label=f"{DSMC_LABEL}, N = {d.params['n_particles']}, scaled "
+                      f"to N = {n}" if i == 0 else None)
     for i, r in enumerate(p.runs):
         hs = [h for h in r.histograms() if h.quantity == "ln_w" and math.isclose(h.tau, tau_h)]
         if not hs:
@@ -533,8 +625,40 @@ def plot_fig9(store: Store, mode: Mode, path: str) -> None:
     ax.set_title("do the fast spinners stay the same particles?", fontsize=9)
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
+    share_panel(axes[2], p, mode)
     finish(fig, path, rf"Fig. 9: cellulose acetate ($\epsilon$ = 0.87, $\mu$ = 0.25, "
                       rf"$\beta_0$ = 0.43), N = {n}")
+
+
+def share_panel(ax, p: Point, mode: Mode) -> None:
+    """Figure 9, right: the share of R held by the fastest fraction f of the particles, EDMD
+    (markers, replica mean) and DSMC (broad lines) at each of ``mode.spinner_taus``."""
+    cmap = plt.get_cmap("plasma")
+    taus = sorted(mode.spinner_taus)
+    for i, t in enumerate(taus):
+        color = cmap(0.1 + 0.7 * i / max(1, len(taus) - 1))
+        for q, dsmc in ((p, False), (p.dsmc, True)):
+            counts = q.spinners([t])[t] if q is not None else []
+            if not counts:
+                continue
+            y = np.nanmean([c["curve"] for c in counts], axis=0)
+            nn = int(q.params["n_particles"])
+            if dsmc:
+                ax.plot(SHARE_FRACTIONS, y, color=color, label=rf"{DSMC_LABEL}, N = {nn}, "
+                        rf"$\tau$ = {t:g}", **DSMC_STYLE)
+            else:
+                ax.plot(SHARE_FRACTIONS, y, "o", color=color, mfc="none", ms=4,
+                        label=rf"simulation, N = {nn}, $\tau$ = {t:g}")
+    f = SHARE_FRACTIONS
+    ax.plot(f, [gauss_share(x) for x in f], "k:", lw=1, label=r"Gaussian $\omega$")
+    ax.axhline(0.5, color="0.5", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel("fraction f of the particles (the fastest spinners)")
+    ax.set_ylabel("their share of the rotational energy R")
+    ax.set_ylim(0, 1.02)
+    ax.set_title("how few particles hold the rotational energy?", fontsize=9)
+    ax.legend(fontsize=6.5, loc="upper left")
+    ax.grid(alpha=0.3)
 
 
 def plot_fig10(store: Store, mode: Mode, path: str) -> None:

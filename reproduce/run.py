@@ -1,7 +1,9 @@
 """Reproduce the paper through roughgas's front door: ``python -m reproduce.run [--quick]``.
 
 1. Unless ROUGHGAS_URL is set, start ``roughgas-server`` (API + worker processes) on its own
-   database (``data/reproduction.db``; ``data/reproduction-quick.db`` with ``--quick``).
+   database (``data/reproduction.db``; ``data/reproduction-quick.db`` with ``--quick``), with
+   ROUGHGAS_MAX_SNAPSHOT_VALUES raised to what the plan's largest snapshots need (figure 9's
+   DSMC run at N = 10^6; a server given by ROUGHGAS_URL must allow as much).
 2. Submit every figure's sweeps with the client (``reproduce.figures.sweeps``); jobs the database
    already holds are reused, not rerun, so a second run only redraws.
 3. Wait for them with progress bars, stop the server we started.
@@ -23,8 +25,12 @@ from pathlib import Path
 import httpx
 
 import roughgas
+from roughgas_service.settings import Settings
 
 from . import figures, report
+
+#: the server's default cap on n_particles x len(snapshot_taus)
+SNAPSHOT_DEFAULT = int(Settings.model_fields["max_snapshot_values"].default)
 
 
 def free_port() -> int:
@@ -36,8 +42,9 @@ def free_port() -> int:
 class Server:
     """A roughgas-server subprocess in its own session (stopped by its own pid/group)."""
 
-    def __init__(self, db: Path, workers: int, port: int | None = None, log: Path | None = None):
-        self.db, self.workers = db, workers
+    def __init__(self, db: Path, workers: int, port: int | None = None, log: Path | None = None,
+                 env: dict[str, str] | None = None):
+        self.db, self.workers, self.env = db, workers, dict(env or {})
         self.port = port or free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.log_path = log or db.with_suffix(".server.log")
@@ -50,6 +57,7 @@ class Server:
                str(self.port), "--workers", str(self.workers)]
         env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")}
         env["ROUGHGAS_LOG_LEVEL"] = "warning"
+        env.update(self.env)
         self.db.parent.mkdir(parents=True, exist_ok=True)
         self._log = open(self.log_path, "ab")
         self.proc = subprocess.Popen(cmd, env=env, stdout=self._log, stderr=subprocess.STDOUT,
@@ -133,7 +141,9 @@ def main(argv: list[str] | None = None) -> int:
     server = None
     try:
         if not url:
-            server = Server(db.resolve(), args.workers).start()
+            need = figures.snapshot_values(figures.sweeps(mode))
+            server = Server(db.resolve(), args.workers, env={
+                "ROUGHGAS_MAX_SNAPSHOT_VALUES": str(max(need, SNAPSHOT_DEFAULT))}).start()
             url = server.url
             print(f"roughgas-server on {url} (db {db}, {args.workers} workers), started in "
                   f"{time.time() - t0:.1f}s", file=sys.stderr, flush=True)
