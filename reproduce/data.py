@@ -341,8 +341,9 @@ class Store:
 
     def dsmc(self, point: Point) -> Point | None:
         """The done DSMC jobs of every sweep that share ``point``'s collision rule
-        (``boltzmann.match_key``), as one Point; those that reach the end of ``point``'s run
-        if any do (a shorter run would leave the reference undefined there)."""
+        (``boltzmann.match_key``), as one Point: those that reach the end of ``point``'s run
+        if any do (a shorter run would leave the reference undefined there), and of these the
+        ones with the largest N."""
         if self._dsmc is None:
             self._dsmc, seen = {}, set()
             for s in self.sweeps():
@@ -354,4 +355,8 @@ class Store:
         runs = self._dsmc.get(boltzmann.match_key(point.params), [])
         covering = [r for r in runs if r.tau.max() >= point.tau.max() * (1 - 1e-9)]
         runs = covering or runs
-        return Point(runs[0].params, runs) if runs else None
+        if not runs:
+            return None
+        n = max(int(r.params["n_particles"]) for r in runs)  # the least noisy of them
+        runs = [r for r in runs if int(r.params["n_particles"]) == n]
+        return Point(runs[0].params, runs)

@@ -17,8 +17,8 @@ from scipy import special
 
 from roughgas_service import theory as th
 
-from . import figures
-from .data import Point, Store, SweepData, gauss_half, gauss_share
+from . import closure, figures
+from .data import Point, Store, SweepData, gauss_half, gauss_share, spinner_counts
 from .figures import THEORIES, Mode, label, mu_text
 from .tables import Table, ms, ms_pct, pct
 
@@ -167,11 +167,20 @@ def window(p: Point) -> str:
     return f"τ ∈ [{p.tau.max() / 10:g}, {p.tau.max():g}]"
 
 
-def one_point(res: Results, key: str, text: str) -> Numbers:
-    """A figure of one simulated point: the point, its late-time and deviation tables."""
+def split_taus(p: Point, taus: tuple[float, ...] = ()) -> list[float]:
+    """The times of a figure's closure/spatial split: ``taus`` within the run, and its end."""
+    return sorted({t for t in taus if t < p.tau.max()} | {float(p.tau.max())})
+
+
+def one_point(res: Results, key: str, text: str, taus: tuple[float, ...] = ()) -> Numbers:
+    """A figure of one simulated point: the point, its late-time and deviation tables, the
+    closure/spatial split at ``split_taus(p, taus)`` (``split``: the last of them)."""
     p = res.sweep(key).points[0]
+    late = split_taus(p, taus)
     return Numbers(p=p, lt=late_table(f"{key}.late", [(text, p)]),
-                   dv=deviation_table(f"{key}.deviation", [(text, p)]))
+                   dv=deviation_table(f"{key}.deviation", [(text, p)]),
+                   sp=closure.split_table(f"{key}.split", [(text, p, t) for t in late]),
+                   splits=[closure.split_at(p, t) for t in late])
 
 
 def curves(res: Results, key: str, order: Callable[[Point], float],
@@ -191,7 +200,7 @@ def run_stats(res: Results) -> Numbers:
     runs = []
     kernel = set()
     for key in figures.sweeps(m):
-        sd = res.store.sweep(label(m, key))
+        sd = res.store.sweep(label(m, key), method=None)
         if sd is None:
             continue
         for p in sd.points:
@@ -228,7 +237,7 @@ def fig1() -> Table:
 
 
 def fig2(res: Results) -> Numbers:
-    n = one_point(res, "fig2", "soda-lime glass")
+    n = one_point(res, "fig2", "soda-lime glass", (1e4,))
     n.mx = max_dev_to_1e4(n.p)
     return n
 
@@ -246,7 +255,7 @@ def small_box(res: Results, eps: float, mu: float) -> Numbers | None:
 
 
 def fig3(res: Results) -> Numbers:
-    n = one_point(res, "fig3", "ε 0.3, μ 0.2, β₀ 0.5")
+    n = one_point(res, "fig3", "ε 0.3, μ 0.2, β₀ 0.5", (1e3,))
     p = n.p
     n.aT, n.sT = ms(p.exponents("T"))
     n.aR = ms(p.exponents("R"))[0]
@@ -276,8 +285,9 @@ def fig4(res: Results) -> Numbers:
             letters = "".join(PHASE_LETTER[r.summary.get("measured", "undetermined")]
                               for r in p.runs)
             pr = {t: predicted(p, t)["reached"] for t in THEORIES}
+            dsmc = PHASE_LETTER[p.dsmc.majority()] if p.dsmc is not None else "-"
             cells.append(f"{letters} (p {PHASE_LETTER[pr['paper']]}, c "
-                         f"{PHASE_LETTER[pr['consistent']]})")
+                         f"{PHASE_LETTER[pr['consistent']]}, DSMC {dsmc})")
             if maj == "undetermined":
                 und += 1
                 continue
@@ -294,7 +304,8 @@ def fig4(res: Results) -> Numbers:
     for t in THEORIES:
         n_ok, n = agree[t]
         sm.add(t, n, n_ok, n_ok / n if n else "n/a (no determined point)")
-    return Numbers(pts=pts, grid_tab=grid_tab, sm=sm, agree=agree, wrong=wrong, und=und)
+    return Numbers(pts=pts, grid_tab=grid_tab, sm=sm, agree=agree, wrong=wrong, und=und,
+                   split=closure.fig4(pts, predicted))
 
 
 def fig5() -> Numbers:
@@ -359,7 +370,8 @@ def fig6(res: Results) -> Numbers:
     for t in THEORIES:
         summ.add(t, close[t][1], close[t][0], late_close[t][1], late_close[t][0])
     return Numbers(pts=pts, tab=tab, summ=summ, close=close, late_close=late_close,
-                   inf_pts=inf_pts, inf_ok=inf_ok)
+                   inf_pts=inf_pts, inf_ok=inf_ok,
+                   split=closure.fig6(pts, lambda p: predicted(p, "consistent")["ratio"]))
 
 
 def fig7(res: Results) -> Numbers:
@@ -394,6 +406,8 @@ def fig7(res: Results) -> Numbers:
                    if p.majority() != "undetermined") for t in THEORIES}
     n.det = sum(p.majority() != "undetermined" for p in pts)
     n.m1, n.tmax, n.Tend, n.ttab, n.dev_end = m1, tmax, Tend, ttab, dev_end
+    n.sp = closure.split_table("fig7.split", [(text, p, tmax) for text, p in n.named])
+    n.splits = {p.mu: closure.split_at(p, tmax) for p in pts}
     return n
 
 
@@ -420,12 +434,11 @@ def fig9(res: Results) -> Numbers:
             continue
         w = np.linalg.norm(snap[0].w, axis=1)
         rows["std"].append(float(np.log(w[w > 0]).std()))
-        e = np.sort(w ** 2)[::-1]
-        c = np.cumsum(e) / e.sum()
-        rows["e5p"].append(float(c[max(1, round(0.05 * n)) - 1]))
-        rows["e1"].append(float(c[max(1, round(0.01 * n)) - 1]))
-        rows["e5"].append(float(c[4]))
-        rows["half"].append(float(np.searchsorted(c, 0.5) + 1))
+        c = spinner_counts(snap[0].w, 5, (0.05, 0.01))
+        rows["e5p"].append(c["frac"][0.05])
+        rows["e1"].append(c["frac"][0.01])
+        rows["e5"].append(c["top"])
+        rows["half"].append(float(c["half"]))
     st = Table("fig9.distribution", ["quantity", "simulation", "Gaussian (Maxwell) ω"],
                {"simulation": "{:.3g}", "Gaussian (Maxwell) ω": "{:.3g}"})
     st.add(f"std of ln|ω| at τ = {tau_h:g}", ms(rows["std"]), GAUSS_STD_LNW)
@@ -451,7 +464,12 @@ def fig9(res: Results) -> Numbers:
             mm = ms(vals)
             worst[name] = min(worst.get(name, math.inf), mm[0])
             ov.add(name, f"τ = {a:g} and {b:g}", mm, chance, mm[0] / chance)
-    return Numbers(n=n, rows=rows, st=st, taus=taus, ov=ov, worst=worst)
+    pts = [(f"EDMD (N = {n})", p)] + ([(f"DSMC (N = {p.dsmc.params['n_particles']})",
+                                         p.dsmc)] if p.dsmc is not None else [])
+    spin = closure.spinner_table(pts, m.spinner_taus, n)
+    return Numbers(n=n, rows=rows, st=st, taus=taus, ov=ov, worst=worst, spin=spin,
+                   methods=[t for t, _ in pts],
+                   spin_n=int(p.dsmc.params["n_particles"]) if p.dsmc is not None else 0)
 
 
 def fig10(res: Results) -> Numbers:

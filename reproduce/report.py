@@ -33,6 +33,12 @@ from .tables import Table, pct
 
 ROOT = Path(__file__).resolve().parent.parent
 
+SPLIT_NOTE = ("The deviation from each theory split (`roughgas_service.boltzmann.split`): "
+              "T_sim/T_th = (1 + closure)(1 + spatial), closure = DSMC/theory − 1 (the Gaussian "
+              "closure's error), spatial = EDMD/DSMC − 1 (velocity correlations, clusters); mean "
+              "± standard error of the replica means (the broad lines of the figure are the "
+              "DSMC mean):")
+
 
 # ============================================================================ the report
 class Report:
@@ -67,6 +73,10 @@ class Report:
         m = self.mode
         s = evidence.run_stats(self.results)
         n_jobs, kernel, when, busy, cpu = s.n_jobs, s.kernel, s.when, s.busy, s.cpu
+        names = {"fig2": "figure 2", "fig3": "figure 3", "grid": "the grid",
+                 "fig7": "figure 7", "fig8": "figures 8 and 9"}
+        dsmc_text = "; ".join(f"{names[k]}: N = {n:,}, {r} replicas".replace(",", " ")
+                              for k, (n, r) in m.dsmc.items()) or "none"
         cmd = ("make reproduce   # = .venv/bin/python -m reproduce.run" if m.name == "full" else
                "make reproduce-quick   # = .venv/bin/python -m reproduce.run --quick")
         quick_note = ("" if m.name == "full" else
@@ -124,6 +134,11 @@ in the database (the service deduplicates identical jobs) and only redraws.
 * Runs end at τ = {m.tau['fig2']:g} (figure 2), {m.tau['fig3']:g} (3), {m.tau['grid']:g}
   (grid of 4 and 6), {m.tau['fig7']:g} (7), {m.tau['fig8']:g} (8, 9), {m.tau['fig10']:g} (10),
   sampled {m.per_decade} times per decade from τ = 0.01.
+* Boltzmann level (not in the paper): beside figures 2, 3, 7, 8 and the grid of 4 and 6 a DSMC
+  sweep of the homogeneous Boltzmann-Enskog equation with the same collision rule and the same
+  τ grid (`method` "dsmc", docs/DSMC.md): {dsmc_text}. It has the theory's molecular chaos
+  without its Gaussian closure, so it splits each deviation from theory into a closure part
+  (theory vs DSMC) and a spatial part (DSMC vs EDMD).
 * Finite-size check (not in the paper): N = {', '.join(str(n) for n in m.sizes) or 'none'} for
   figure 8's parameters and for ε ∈ {{{', '.join(f'{e:g}' for e in m.size_eps)}}} ×
   μ ∈ {{{', '.join(mu_text(x) for x in m.size_mu)}}} at the grid's settings.
@@ -181,6 +196,9 @@ theory predicts the rough phase (one zero of f, R/T → {predicted(p, 'paper')['
 consistent one the intermediate phase with R(0) = 0 below its larger zero, hence the same
 constant-ratio asymptote (R/T → {predicted(p, 'consistent')['ratio']:.4f}).
 
+{SPLIT_NOTE}
+
+{self.table(n.sp)}
 {self.verdict('2', 'soda-lime glass: Haff decay, constant R/T, theory agrees', v)}"""
 
     def fig3(self) -> str:
@@ -205,6 +223,9 @@ Mean |deviation| over τ = 1, 10, 100, 1000: T {pct(devT['paper']):.1f} % (paper
 {pct(devT['consistent']):.1f} % (consistent); R {pct(devR['paper']):.1f} % (paper),
 {pct(devR['consistent']):.1f} % (consistent).
 
+{SPLIT_NOTE}
+
+{self.table(n.sp)}
 {self.verdict('3', 'rotation survives, T ~ τ⁻²', v)}"""
 
     def fig4(self) -> str:
@@ -226,10 +247,15 @@ from R(0) = 0 is at μ₁. The caption's "μ₁ → μ₂ as β₀ → 1" should
 *roughgas:* {len(pts)} grid points, {m.grid_replicas} replicas each, run to τ = {m.tau['grid']:g}.
 Each cell gives the measured behaviour of every replica (R: constant ratio, S: surviving rotation,
 ?: undetermined) and, in brackets, what the paper's (p) and the consistent (c) theory predict from
-R(0) = 0:
+R(0) = 0 and the majority phase of the DSMC replicas (the small dots of the figure):
 
 {self.table(grid_tab)}
 {self.table(sm)}
+Where the event-driven phase differs from a theory's, does the homogeneous Boltzmann equation
+(DSMC) side with the simulation (the theory's Gaussian closure misplaces the boundary) or with
+the theory (the spatial correlations of the box change the phase)?
+
+{self.table(n.split.tab)}
 {self.verdict('4', 'phase diagram μ₁(ε), μ₂(ε) and the phases simulations show', v)}"""
 
     def fig5(self) -> str:
@@ -276,6 +302,11 @@ smaller systems keep the theory's ratio).
 
 {self.table(summ)}
 {self.table(tab, 'all points (click to open)')}
+The late R/T split (stars in the figure: DSMC): closure = DSMC late R/T / consistent asymptote
+− 1, spatial = EDMD late R/T / DSMC late R/T − 1 (mean ± SE over replicas); the last but one
+column is the spatial part of R/T at τ = {figures.EARLY_TAU:g}:
+
+{self.table(n.split.tab, 'the split at every point (click to open)')}
 {self.verdict('6', 'asymptotic R/T against ε for several μ', v)}"""
 
     def fig7(self) -> str:
@@ -301,6 +332,9 @@ Energies at the end of the run (replica geometric means) against both theories:
 
 {self.table(ttab)}
 {self.table(dv, 'deviations from theory at τ = 1, 10, 100, 1000 (click to open)')}
+{SPLIT_NOTE}
+
+{self.table(n.sp, f'the split at τ = {n.tmax:g} for every μ (click to open)')}
 {self.verdict('7', 'crossover in μ: R survives below μ₁, decays above; T slowest at μ₁⁺', v)}"""
 
     def fig8(self) -> str:
@@ -328,12 +362,16 @@ R/T → {pr['paper']['ratio']:.4f} ({pr['paper']['phase']}), consistent R/T →
 The same parameters in smaller boxes (same φ, same settings):
 
 {self.table(st)}
+{SPLIT_NOTE}
+
+{self.table(n.sp)}
 {self.verdict('8', 'cellulose acetate: theory predicts constant ratio, simulation persistent rotation', v)}"""
 
     def fig9(self) -> str:
         m = self.mode
         n = evidence.fig9(self.results)
         st, ov, taus = n.st, n.ov, n.taus
+        n.spin_k = round(n.spin.f_ref * n.spin_n)
         v = verdicts.fig9(n)
         return f"""
 ## Figure 9: histogram of ln|ω| and the identity of the fast spinners (cellulose acetate)
@@ -354,6 +392,14 @@ times faster than the bulk; they hold most of the rotational energy.
 
 {self.table(st)}
 {self.table(ov)}
+**The fast spinners counted.** The same parameters in DSMC at N = {n.spin_n} (the homogeneous
+Boltzmann-Enskog equation: no positions, no clusters, no correlations; right panel of the
+figure), against the event-driven runs, at τ = {', '.join(f'{t:g}' for t in m.spinner_taus)}:
+the share of R (the rotational energy of the k fastest spinners over the total) and how many
+particles hold half of it (mean ± std over replicas). The fraction {pct(n.spin.f_ref):.3g} %
+is the event-driven run's 5 fastest particles; in DSMC it is {n.spin_k} particles.
+
+{self.table(n.spin.tab)}
 {self.verdict('9', 'non-Gaussian ω dominated by few fast spinners whose identity persists', v)}"""
 
     def fig10(self) -> str:

@@ -3,8 +3,11 @@
 and the sentence that says so.  Every verdict starts with "reproduced" or "differs"."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from . import closure
 from .evidence import (GAUSS_STD_LNW, PAPER_NUMBERS, Numbers, gauss_share, measured_text,
                        predicted)
 from .figures import EARLY_TAU, THEORIES, Mode, mu_text
@@ -13,7 +16,24 @@ from .tables import ms, pct
 FIG1 = "reproduced (a definition: theory only, no simulation to test)"
 
 
+def split_clause(splits) -> str:
+    """The closure/spatial split of a figure's deviation at its late times, for a verdict."""
+    splits = [s for s in splits if s is not None]
+    if not splits:
+        return "; no DSMC reference stored, so the deviation is not split"
+    dom = closure.dominant(splits[-1])
+    return ("; split T_sim/T_th = (1 + closure)(1 + spatial), closure = DSMC vs theory, "
+            "spatial = EDMD vs DSMC, mean ± SE: " + "; ".join(closure.split_text(s)
+                                                           for s in splits)
+            + f" (the larger part of T's deviation from the consistent theory at the end: "
+              f"{dom})")
+
+
 def fig2(n: Numbers) -> str:
+    return _fig2(n) + split_clause(n.splits)
+
+
+def _fig2(n: Numbers) -> str:
     p, mx = n.p, n.mx
     good = {t: max(mx[t].values()) < 0.10 for t in THEORIES}
     meas = p.majority()
@@ -39,6 +59,10 @@ def _small_box_note(small: Numbers | None) -> str:
 
 
 def fig3(n: Numbers) -> str:
+    return _fig3(n) + split_clause(n.splits)
+
+
+def _fig3(n: Numbers) -> str:
     p, aT, aR, sT, devR = n.p, n.aT, n.aR, n.sT, n.devR
     allsurv = p.measured().get("surviving_rotation", 0) == p.n
     if allsurv and abs(aR) < 0.3 and abs(aT + 2) < 0.2:
@@ -79,6 +103,12 @@ def fig4(n: Numbers, mode: Mode) -> str:
                     and predicted(p, best)["phase"] == "intermediate")
         v += (f" ({inter} of these {len(wrong[best])} lie in the {best} theory's intermediate "
               f"phase, where R(0) = 0 should reach the smaller zero of f)")
+    c = n.split.counts[best]
+    if c["dsmc_det"] or c["wrong"]:
+        v += (f"; DSMC (no spatial correlations) shows the {best} theory's phase at "
+              f"{c['dsmc_ok']}/{c['dsmc_det']} determined points; of the {c['wrong']} EDMD "
+              f"disagreements DSMC has the EDMD phase at {c['closure']} (closure) and the "
+              f"theory's at {c['spatial']} (spatial), {c['other']} undetermined")
     return v
 
 
@@ -101,6 +131,13 @@ def fig6(n: Numbers) -> str:
          f"leaves the homogeneous state: late R/T within 20 % of an asymptote at only "
          f"{lbest}/{lden} constant-ratio points, μ = ∞ keeps a constant ratio at "
          f"{n.inf_ok}/{len(n.inf_pts)} ε but mostly well below the predicted value")
+    sp = n.split
+    if sp.both:
+        v += (f"; split of the late R/T at the {sp.both} points where EDMD and DSMC both keep "
+              f"a constant ratio: median |closure| (DSMC vs the consistent asymptote) "
+              f"{pct(sp.med['closure']):.0f} %, median |spatial| (EDMD vs DSMC) "
+              f"{pct(sp.med['spatial']):.0f} % (spatial the larger at {sp.n_spatial}); at "
+              f"τ = {early:g} median |spatial| {pct(sp.med['early_spatial']):.1f} %")
     return ("reproduced at early times, differs late: " if frac[best] >= 0.6 else
             "differs: ") + v
 
@@ -125,11 +162,31 @@ def fig7(n: Numbers) -> str:
     ok_t = [t for t in THEORIES if first_above[t] == slowest]
     v += (f". Measured late behaviour agrees with the predicted phase at {n.ph['paper']}/{n.det} "
           f"(paper) and {n.ph['consistent']}/{n.det} (consistent) μ")
+    v += _fig7_split(n)
     if ok_t:
         return (f"reproduced with the {' and '.join(ok_t)} theory's μ₁ "
                 f"({', '.join(f'{m1[t]:.4f}' for t in ok_t)}): the slowest decay of T is at the "
                 f"first simulated μ above it. ") + v
     return "differs: " + v
+
+
+def _fig7_split(n: Numbers) -> str:
+    """The range over μ of T's closure and spatial parts at the end of the run."""
+    got = {mu: s["theory"]["consistent"]["T"] for mu, s in n.splits.items()
+           if s is not None and "consistent" in s["theory"]}
+    if not got:
+        return "; no DSMC reference stored, so the deviation is not split"
+
+    def rng(part: str) -> str:
+        v = [x[part] for x in got.values() if math.isfinite(x[part][0])]
+        lo, hi = min(v, key=lambda x: x[0]), max(v, key=lambda x: x[0])
+        se = max(np.nan_to_num(x[1]) for x in v)
+        return f"{pct(lo[0]):+.1f} to {pct(hi[0]):+.1f} % (SE ≤ {pct(se):.1f} %)"
+
+    s0 = next(s for s in n.splits.values() if s is not None)
+    return (f". Split at τ = {n.tmax:g} over the {len(got)} μ (EDMD {s0['replicas']} replicas, "
+            f"DSMC {s0['dsmc_replicas']} at N = {s0['dsmc_n']}): T's closure part (DSMC vs "
+            f"consistent) {rng('closure')}, its spatial part (EDMD vs DSMC) {rng('spatial')}")
 
 
 def fig8(n: Numbers) -> str:
@@ -147,7 +204,9 @@ def fig8(n: Numbers) -> str:
     if n.size_pts:
         v += "; in smaller boxes: " + ", ".join(
             f"{t}: {measured_text(q)}" for t, q in n.size_pts)
-    return v
+    if n.p.dsmc is not None:
+        v += f"; DSMC: {measured_text(n.p.dsmc)}"
+    return v + split_clause(n.splits)
 
 
 def fig9(n: Numbers) -> str:
@@ -164,6 +223,19 @@ def fig9(n: Numbers) -> str:
              f"the 5 fastest stay the same particles (overlap ≥ {worst.get('5 fastest', 0):.2f}"
              f" between snapshots, chance {5 / size:.4f}), the top-5 % set is reshuffled "
              f"(overlap {worst.get('top 5 %', 0):.2f}, chance 0.05)"]
+    sp = n.spin
+    for method in n.methods:
+        got = [(t, r) for (m, t), r in sorted(sp.rows.items()) if m == method]
+        if got:
+            parts.append(f"{method}: at τ = " + ", ".join(f"{t:g}" for t, _ in got)
+                         + " half of R is held by " + ", ".join(
+                             f"{r['half'][0]:.4g} ({r['half_frac'][0]:.2g} ± "
+                             f"{r['half_frac'][1]:.1g} % of N)" for _, r in got)
+                         + f" particles, the fastest {pct(sp.f_ref):.3g} % hold " + ", ".join(
+                             f"{pct(r['ref'][0]):.0f} ± {pct(r['ref'][1]):.0f} %" for _, r in got)
+                         + " of R")
+    parts.append(f"Gaussian ω: {sp.gauss_half_pct:.3g} % of N hold half, the fastest "
+                 f"{pct(sp.f_ref):.3g} % hold {pct(sp.gauss_ref):.1f} %")
     return ("reproduced: " if ok1 and ok2 else "reproduced in part: " if ok1 or ok2 else
             "differs: ") + "; ".join(parts)
 

@@ -1,6 +1,7 @@
 """reproduce.data reads through the Catalog interface alone: a Store over a view that hides
 everything else reads the sweeps, points, curves, histograms and snapshots of a stored database
-(tests/service/data/roughgas-pre-split.db), and ``Store.open`` opens a file read-only.
+(tests/service/data/roughgas-pre-split.db), and ``Store.open`` opens a file read-only; the
+fast-spinner counts of figure 9 on constructed angular velocities.
 
 No ``__init__.py`` here on purpose (see test_reproduce.py)."""
 from __future__ import annotations
@@ -9,6 +10,7 @@ import shutil
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -17,7 +19,8 @@ if str(ROOT) not in sys.path:
 
 from roughgas_service.storage import Catalog, SQLiteStorage  # noqa: E402
 
-from reproduce.data import Store  # noqa: E402
+from reproduce.data import (SHARE_FRACTIONS, Store, gauss_half, gauss_share,  # noqa: E402
+                            spinner_counts)
 from support.interfaces import Only  # noqa: E402
 
 DB = ROOT / "tests" / "service" / "data" / "roughgas-pre-split.db"
@@ -53,3 +56,46 @@ def test_store_open_reads_a_file_without_writing_it(db_copy):
     assert len(store.sweep("pre-split A").points) == 3
     store.close()
     assert db_copy.read_bytes() == before  # read-only: not even migrated
+
+
+# --- the fast spinners of figure 9 (reproduce.data.spinner_counts) ------------------------------
+def constructed_spins(n_bulk: int = 995, n_fast: int = 5, fast: float = 10.0):
+    """n_fast particles spinning at |w| = fast, n_bulk at |w| = 1, in shuffled order and
+    varied directions (the count must not depend on either)."""
+    rng = np.random.default_rng(7)
+    mag = np.r_[np.full(n_fast, fast), np.ones(n_bulk)]
+    d = rng.normal(size=(mag.size, 3))
+    w = d / np.linalg.norm(d, axis=1)[:, None] * mag[:, None]
+    return w[rng.permutation(mag.size)]
+
+
+def test_spinner_counts_on_a_constructed_array():
+    # R is proportional to sum |w|^2: 5 x 100 + 995 x 1 = 1495
+    c = spinner_counts(constructed_spins(), top=5, fracs=(0.01, 0.005))
+    assert c["n"] == 1000
+    assert c["top"] == pytest.approx(500 / 1495)
+    assert c["frac"][0.005] == pytest.approx(500 / 1495)      # the 5 fastest
+    assert c["frac"][0.01] == pytest.approx(505 / 1495)       # the 10 fastest
+    # half of 1495 is 747.5: the 5 fast ones (500) and 248 slow ones (748)
+    assert c["half"] == 253
+    curve = dict(zip(SHARE_FRACTIONS, c["curve"]))
+    assert np.isnan(c["curve"][SHARE_FRACTIONS < 1e-3]).all()  # fewer than one particle
+    assert curve[1.0] == pytest.approx(1.0)
+    assert curve[SHARE_FRACTIONS[np.argmin(abs(SHARE_FRACTIONS - 0.01))]] == pytest.approx(
+        505 / 1495, rel=0.05)
+
+
+def test_spinner_counts_follow_the_fast_ones():
+    # one particle holding more than half: it alone holds half of R
+    assert spinner_counts(constructed_spins(n_fast=1, fast=40.0))["half"] == 1
+    # a Gaussian (Maxwell) w: the fraction holding half is gauss_half's
+    w = np.random.default_rng(3).normal(size=(200_000, 3))
+    assert spinner_counts(w)["half"] / 200_000 == pytest.approx(
+        gauss_half(200_000) / 200_000, rel=0.02)
+    assert spinner_counts(w, fracs=(0.05,))["frac"][0.05] == pytest.approx(gauss_share(0.05),
+                                                                          rel=0.02)
+
+
+def test_spinner_counts_without_rotation():
+    c = spinner_counts(np.zeros((10, 3)))
+    assert c["half"] == 0 and np.isnan(c["top"])

@@ -19,6 +19,7 @@ import time
 from itertools import combinations
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -71,10 +72,20 @@ def expected_rows() -> dict[str, int]:
         "theories.evidence": 3 + len([mu for mu in m.crossover_mu if mu > 0])
         + (small_finite if m.sizes else 0),
         "theories.grid": len(m.grid_eps),
+        # the closure/spatial split: per split time, 2 theories x (T, R)
+        "fig2.split": 4 * n_split(m, "fig2", (1e4,)), "fig3.split": 4 * n_split(m, "fig3", (1e3,)),
+        "fig7.split": 4 * n_cross, "fig8.split": 4 * n_split(m, "fig8", ()),
+        "fig4.split": 2, "fig6.split": len(m.grid_eps) * len(m.ratio_mu),
+        "fig9.spinners": 2 * len(m.spinner_taus),
     }
     if m.sizes:
         rows["sizes"] = len(m.size_eps) * len(m.size_mu) * (len(m.sizes) + 1)
     return rows
+
+
+def n_split(m, key: str, taus) -> int:
+    """How many times a figure's split is evaluated at (evidence.split_taus)."""
+    return len({t for t in taus if t < m.tau[key]} | {m.tau[key]})
 
 
 def numbers(cell):
@@ -156,3 +167,64 @@ def test_report_regenerates_from_the_database_alone(quick, tmp_path):
     a = json.loads((tmp / "out" / "tables.json").read_text())
     b = json.loads((tmp_path / "again" / "tables.json").read_text())
     assert a["tables"] == b["tables"] and a["verdicts"] == b["verdicts"]
+
+
+#: the figures that compare with theory and so carry the DSMC curve (issue 12)
+DSMC_FIGURES = ("fig2", "fig3", "fig4", "fig6", "fig7", "fig8", "fig9")
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # NaN-only columns (generate() too)
+def test_every_theory_figure_draws_the_dsmc_reference(quick, monkeypatch):
+    """Each figure comparing with theory has the Boltzmann (DSMC) entry in a legend and draws
+    it: a broad DSMC-style line with finite data (a star or dot marker in figures 4 and 6)."""
+    from reproduce.data import Store
+    tmp, _, _ = quick
+    drawn = {}
+
+    def keep(fig, path, *a, **k):
+        drawn[Path(path).stem] = fig
+    monkeypatch.setattr(figures, "finish", keep)
+    store = Store.open(str(tmp / "quick.db"))
+    try:
+        for key in DSMC_FIGURES:
+            figures.PLOTS[key](store, MODE, str(tmp / f"{key}.png"))
+            fig = drawn.pop(key)
+            legends = [lg for ax in fig.axes for lg in [ax.get_legend()] if lg] + fig.legends
+            texts = [t.get_text() for lg in legends for t in lg.get_texts()]
+            assert any(figures.DSMC_LABEL in t for t in texts), (key, texts)
+            lines = [ln for ax in fig.axes for ln in ax.get_lines()]
+            if key in ("fig4", "fig6"):
+                marks = [ln for ln in lines if ln.get_marker() in (figures.DSMC_MARK, ".")
+                         and np.isfinite(np.asarray(ln.get_ydata(), float)).any()]
+                assert marks, key
+            else:
+                broad = [ln for ln in lines if ln.get_linewidth() == figures.DSMC_STYLE[
+                    "linewidth"] and np.isfinite(np.asarray(ln.get_ydata(), float)).sum() > 1]
+                assert broad, key
+            figures.plt.close(fig)
+    finally:
+        store.close()
+
+
+def test_report_splits_every_deviation(quick):
+    tmp, _, _ = quick
+    out = json.loads((tmp / "out" / "tables.json").read_text())
+    verdicts = {v["figure"]: v["verdict"] for v in out["verdicts"]}
+    for fig in ("2", "3", "8"):
+        assert "closure" in verdicts[fig] and "spatial" in verdicts[fig], verdicts[fig]
+        assert re.search(r"spatial [+-]\d+\.\d ± \d+\.\d %", verdicts[fig]), verdicts[fig]
+    assert "closure part" in verdicts["7"] and "spatial part" in verdicts["7"]
+    assert "median |closure|" in verdicts["6"] and "DSMC" in verdicts["4"]
+    assert "DSMC (N =" in verdicts["9"] and "half of R is held by" in verdicts["9"]
+    # the split's numbers: every row of every split table has its three parts as numbers
+    for name in ("fig2.split", "fig3.split", "fig7.split", "fig8.split"):
+        t = out["tables"][name]
+        cols = [t["columns"].index(c) for c in ("EDMD vs theory", "closure: DSMC vs theory",
+                                                "spatial: EDMD vs DSMC")]
+        for row in t["rows"]:
+            if row[3] == "T":
+                assert all(isinstance(row[c], list) for c in cols), (name, row)
+    spin = out["tables"]["fig9.spinners"]
+    assert {r[0].split(" ")[0] for r in spin["rows"]} == {"EDMD", "DSMC"}
+    md = (tmp / "out" / "REPRODUCTION.md").read_text()
+    assert md.count("closure: DSMC vs theory") >= 4 and "The fast spinners counted" in md

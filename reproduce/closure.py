@@ -1,0 +1,250 @@
+"""How much of each deviation from theory is the Gaussian closure and how much is spatial.
+
+Beside every event-driven (EDMD) point of the reproduction a DSMC sweep solves the homogeneous
+Boltzmann-Enskog equation with the same collision rule (``figures.dsmc_companion``,
+docs/DSMC.md).  ``roughgas_service.boltzmann.split`` factors the deviation of the simulation
+from a theory, T_sim/T_th = (1 + closure)(1 + spatial): closure = DSMC vs theory, spatial =
+EDMD vs DSMC.  This module evaluates that split at the late times the verdicts use, with the
+standard errors of the replica means (``split_at``, ``split_table``), does the same for the
+late R/T of figure 6 and the phases of figure 4, and counts figure 9's fast spinners in both
+methods.  Pure functions of the stored results; it writes nothing.
+"""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from roughgas_service import boltzmann
+
+from .data import Point, gauss_half, gauss_share
+from .figures import EARLY_TAU, THEORIES, mu_text
+from .tables import Table, ms, pct
+
+QUANTITIES = boltzmann.QUANTITIES
+PARTS = ("total", "closure", "spatial")
+#: the column heads of the parts
+PART_TEXT = {"total": "EDMD vs theory", "closure": "closure: DSMC vs theory",
+             "spatial": "spatial: EDMD vs DSMC"}
+
+
+def split_at(p: Point, tau: float) -> dict[str, Any] | None:
+    """The split of ``p``'s deviation from each theory at its sample ``tau``: {"tau",
+    "replicas", "dsmc_replicas", "dsmc_n", "theory": {theory: {quantity: {part: (value, se)}}}}
+    with part in PARTS, values relative (0.05 = 5 %), se the standard error from the EDMD and
+    DSMC replica means (the theory has none); None without DSMC runs or without a sample at
+    tau.  The values are ``boltzmann.split``'s at that one sample."""
+    ref = p.boltzmann
+    hit = np.flatnonzero(np.isclose(p.tau, tau, rtol=1e-9, atol=0.0))
+    if ref is None or not hit.size:
+        return None
+    i = int(hit[0])
+    cut = slice(0, i + 1)
+    mean = {q: p.mean_se(q) for q in QUANTITIES}
+    curve = {"tau": p.tau[cut], **{q: mean[q][0][cut] for q in QUANTITIES}}
+    ref_cut = dict(ref, **{k: np.asarray(v)[cut] for k, v in ref.items() if k != "replicas"})
+    theory = {t: c if "error" in c else {q: np.asarray(c[q])[cut] for q in QUANTITIES}
+              for t, c in p.theory.items()}
+    parts = boltzmann.split(curve, ref_cut, theory, tau_from=float(p.tau[i]))
+    out: dict[str, Any] = {"tau": float(p.tau[i]), "replicas": p.n,
+                           "dsmc_replicas": int(ref["replicas"]),
+                           "dsmc_n": int(p.dsmc.params["n_particles"]), "theory": {}}
+    for t, by_q in parts["theory"].items():
+        if "error" in by_q:
+            continue
+        out["theory"][t] = {}
+        for q in QUANTITIES:
+            e, e_se = mean[q][0][i], mean[q][1][i]
+            d, d_se = ref[q][i], ref[f"{q}_se"][i]
+            th_q = theory[t][q][i]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                se = {"total": e_se / th_q, "closure": d_se / th_q,
+                      "spatial": e / d * math.hypot(e_se / e, d_se / d)}
+            out["theory"][t][q] = {
+                k: (math.nan if by_q[q][k]["final"] is None else by_q[q][k]["final"],
+                    float(se[k]) if np.isfinite(se[k]) else math.nan) for k in PARTS}
+    return out
+
+
+def _pct_pair(v: tuple[float, float]) -> Any:
+    return (pct(v[0]), pct(v[1])) if math.isfinite(v[0]) else "n/a (zero)"
+
+
+def split_table(name: str, rows: list[tuple[str, Point, float]]) -> Table:
+    """One row per point, time, theory and quantity: the deviation and its two parts."""
+    cols = ["point", "τ", "theory", "quantity", *PART_TEXT.values(), "replicas EDMD / DSMC (N)"]
+    tab = Table(name, cols, {"τ": "{:g}", **{c: "{:+.1f}%" for c in PART_TEXT.values()}})
+    for text, p, tau in rows:
+        s = split_at(p, tau)
+        if s is None:
+            why = "no DSMC run" if p.dsmc is None else f"no sample at τ = {tau:g}"
+            tab.add(text, tau, "both", "T, R", *([f"n/a ({why})"] * 3), f"{p.n} / 0")
+            continue
+        for t in THEORIES:
+            if t not in s["theory"]:
+                continue
+            for q in QUANTITIES:
+                tab.add(text, s["tau"], t, q, *[_pct_pair(s["theory"][t][q][k]) for k in PARTS],
+                        f"{s['replicas']} / {s['dsmc_replicas']} ({s['dsmc_n']})")
+    return tab
+
+
+def split_text(s: dict[str, Any] | None, quantities=QUANTITIES) -> str:
+    """The split as a clause of a verdict: per quantity the spatial part and, per theory, the
+    deviation and its closure part (mean ± SE, per cent)."""
+    if s is None:
+        return "no DSMC reference stored"
+
+    def f(v: tuple[float, float]) -> str:
+        return "n/a" if not math.isfinite(v[0]) else (
+            f"{pct(v[0]):+.1f} ± {pct(v[1]) if math.isfinite(v[1]) else 0:.1f} %")
+
+    out = []
+    for q in quantities:
+        ths = [t for t in THEORIES if t in s["theory"]]
+        if not ths:
+            continue
+        sp = s["theory"][ths[0]][q]["spatial"]
+        per = "; ".join(f"{t} {f(s['theory'][t][q]['total'])} = closure "
+                        f"{f(s['theory'][t][q]['closure'])}" for t in ths)
+        out.append(f"{q}: {per}, spatial {f(sp)}")
+    return (f"at τ = {s['tau']:g} (EDMD {s['replicas']} replicas, DSMC {s['dsmc_replicas']} "
+            f"at N = {s['dsmc_n']}) " + " | ".join(out))
+
+
+def dominant(s: dict[str, Any] | None, q: str = "T", theory: str = "consistent") -> str:
+    """Which part is larger in magnitude, "closure" or "spatial" (or "neither" when both are
+    within two standard errors of zero)."""
+    if s is None or theory not in s["theory"]:
+        return "n/a"
+    c, sp = s["theory"][theory][q]["closure"], s["theory"][theory][q]["spatial"]
+    sig = [abs(v) > 2 * (e if math.isfinite(e) else 0) for v, e in (c, sp)]
+    if not any(sig):
+        return "neither"
+    return "closure" if abs(c[0]) >= abs(sp[0]) else "spatial"
+
+
+# ============================================================================ figures 4 and 6
+def _ratio_ms(r: np.ndarray) -> tuple[float, float]:
+    """Mean and standard error of per-replica ratios (NaN-free)."""
+    r = r[np.isfinite(r) & (r > 0)]
+    if not r.size:
+        return math.nan, math.nan
+    return float(r.mean()), float(r.std(ddof=1) / math.sqrt(r.size)) if r.size > 1 else math.nan
+
+
+def ratio_split(p: Point, asymptote: float | None) -> dict[str, Any] | None:
+    """Figure 6's late R/T (over the last decade) and R/T at EARLY_TAU of EDMD and DSMC, and
+    the split of the late one against the consistent ``asymptote``: closure = DSMC/asymptote
+    - 1, spatial = EDMD/DSMC - 1, each (value, se)."""
+    d = p.dsmc
+    if d is None:
+        return None
+    e, dd = _ratio_ms(p.late_ratio()), _ratio_ms(d.late_ratio())
+    ee, de = _ratio_ms(p.ratio_at(EARLY_TAU)), _ratio_ms(d.ratio_at(EARLY_TAU))
+
+    def rel(a, b):
+        if not (math.isfinite(a[0]) and math.isfinite(b[0]) and b[0] > 0):
+            return (math.nan, math.nan)
+        se = a[0] / b[0] * math.hypot(np.nan_to_num(a[1]) / a[0], np.nan_to_num(b[1]) / b[0])
+        return (a[0] / b[0] - 1.0, se)
+
+    asym = (asymptote, 0.0) if asymptote else (math.nan, math.nan)
+    return {"edmd": e, "dsmc": dd, "closure": rel(dd, asym), "spatial": rel(e, dd),
+            "early_spatial": rel(ee, de), "edmd_phase": p.majority(),
+            "dsmc_phase": d.majority()}
+
+
+def fig6(pts: list[Point], asymptote) -> SimpleNamespace:
+    """The late R/T split at every point of figure 6 and the medians over the points where
+    both methods keep a constant ratio and the consistent theory has an asymptote."""
+    tab = Table("fig6.split", ["μ", "ε", "EDMD late R/T", "DSMC late R/T",
+                               "consistent asymptote", "closure: DSMC vs asymptote",
+                               "spatial: EDMD vs DSMC", f"spatial at τ = {EARLY_TAU:g}",
+                               "phase EDMD / DSMC"],
+                {"EDMD late R/T": "{:.3g}", "DSMC late R/T": "{:.3g}",
+                 "consistent asymptote": "{:.3g}", "closure: DSMC vs asymptote": "{:+.0f}%",
+                 "spatial: EDMD vs DSMC": "{:+.0f}%", f"spatial at τ = {EARLY_TAU:g}": "{:+.1f}%"})
+    both: list[dict[str, Any]] = []
+    for p in sorted(pts, key=lambda p: (p.mu, p.eps)):
+        a = asymptote(p)
+        s = ratio_split(p, a)
+        if s is None:
+            continue
+        if (s["edmd_phase"] == s["dsmc_phase"] == "constant_ratio" and a
+                and math.isfinite(s["closure"][0]) and math.isfinite(s["spatial"][0])):
+            both.append(s)
+        tab.add(mu_text(p.mu), f"{p.eps:g}", s["edmd"], s["dsmc"],
+                a if a else "none (rotation survives)", _pct_pair(s["closure"]),
+                _pct_pair(s["spatial"]), _pct_pair(s["early_spatial"]),
+                f"{s['edmd_phase'].replace('_', ' ')} / {s['dsmc_phase'].replace('_', ' ')}")
+    med = {k: float(np.median([abs(s[k][0]) for s in both])) if both else math.nan
+           for k in ("closure", "spatial", "early_spatial")}
+    n_spatial = sum(abs(s["spatial"][0]) > abs(s["closure"][0]) for s in both)
+    return SimpleNamespace(tab=tab, both=len(both), med=med, n_spatial=n_spatial)
+
+
+def fig4(pts: list[Point], predicted) -> SimpleNamespace:
+    """The phases of figure 4 split: of the points where EDMD's measured phase differs from a
+    theory's R(0) = 0 prediction, those where DSMC shows the EDMD phase (the Boltzmann equation
+    itself leaves the theory: closure) and those where DSMC shows the theory's (spatial)."""
+    tab = Table("fig4.split", ["theory", "EDMD phase ≠ theory", "of these: DSMC = EDMD (closure)",
+                               "DSMC = theory (spatial)", "DSMC undetermined or other",
+                               "DSMC phase = theory (all determined DSMC points)"])
+    out = {}
+    for t in THEORIES:
+        c = {"wrong": 0, "closure": 0, "spatial": 0, "other": 0, "dsmc_ok": 0, "dsmc_det": 0}
+        for p in pts:
+            if p.dsmc is None:
+                continue
+            pr, e, d = predicted(p, t)["reached"], p.majority(), p.dsmc.majority()
+            if d != "undetermined":
+                c["dsmc_det"] += 1
+                c["dsmc_ok"] += int(d == pr)
+            if e == "undetermined" or e == pr:
+                continue
+            c["wrong"] += 1
+            c["closure" if d == e else "spatial" if d == pr else "other"] += 1
+        tab.add(t, c["wrong"], c["closure"], c["spatial"], c["other"],
+                f"{c['dsmc_ok']}/{c['dsmc_det']}")
+        out[t] = c
+    return SimpleNamespace(tab=tab, counts=out)
+
+
+# ============================================================================ figure 9
+def spinner_table(points: list[tuple[str, Point]], taus, k_ref: int) -> SimpleNamespace:
+    """The fast spinners of figure 9 at ``taus`` for each (method text, point): the share of
+    R of the 5 fastest, of the fastest fraction 5/N_ref (the EDMD run's 5 fastest), of the
+    fastest 1 %, and how many particles hold half of R (count and fraction of N), mean ± std
+    over replicas, against a Gaussian (Maxwell) ω."""
+    f_ref = 5.0 / k_ref
+    fracs = (f_ref, 0.01)
+    cols = ["method", "N", "τ", "replicas", "share of R: 5 fastest",
+            f"share of R: fastest {pct(f_ref):.3g} % (= 5 of {k_ref})", "share of R: fastest 1 %",
+            "particles holding half of R", "their fraction of N (%)",
+            "Gaussian ω: fraction holding half (%)"]
+    fmt = {"N": "{:d}", "τ": "{:g}", "replicas": "{:d}", "particles holding half of R": "{:.4g}",
+           "their fraction of N (%)": "{:.3g}", "Gaussian ω: fraction holding half (%)": "{:.3g}"}
+    tab = Table("fig9.spinners", cols, {**fmt, **{c: "{:.3f}" for c in cols[4:7]}})
+    rows: dict[tuple[str, float], dict[str, Any]] = {}
+    gh = pct(gauss_half(1_000_000) / 1_000_000)
+    for text, p in points:
+        n = int(p.params["n_particles"])
+        counts = p.spinners(taus, 5, fracs)
+        for t in sorted(counts):
+            cs = counts[t]
+            if not cs:
+                tab.add(text, n, t, 0, *(["n/a (no snapshot)"] * 5), gh)
+                continue
+            half = np.array([c["half"] for c in cs], dtype=float)
+            r = {"n": n, "top5": ms([c["top"] for c in cs]),
+                 "ref": ms([c["frac"][f_ref] for c in cs]),
+                 "one": ms([c["frac"][0.01] for c in cs]), "half": ms(half),
+                 "half_frac": ms(half / n * 100.0)}
+            rows[(text, t)] = r
+            tab.add(text, n, t, len(cs), r["top5"], r["ref"], r["one"], r["half"],
+                    r["half_frac"], gh)
+    return SimpleNamespace(tab=tab, rows=rows, f_ref=f_ref, gauss_ref=gauss_share(f_ref),
+                           gauss_half_pct=gh)

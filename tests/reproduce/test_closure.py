@@ -1,0 +1,104 @@
+"""reproduce.closure: the split of a deviation from theory into its closure part (DSMC vs theory)
+and its spatial part (EDMD vs DSMC), T_sim/T_th = (1 + closure)(1 + spatial), with the standard
+errors of the replica means, on constructed points whose answer is known; and the split of
+figure 4's phase disagreements.
+
+No ``__init__.py`` here on purpose (see test_reproduce.py)."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from reproduce import closure  # noqa: E402
+from reproduce.data import Point, Run  # noqa: E402
+
+TAU = np.array([0.0, 1.0, 10.0, 100.0])
+PARAMS = {"eps": 0.9, "mu": 0.2, "beta0": 0.5, "beta_min": -1.0, "cohesion": 0.0,
+          "n_particles": 1000}
+
+
+def run(T, R, method="edmd", phase="constant_ratio", n=1000) -> Run:
+    params = dict(PARAMS, n_particles=n, **({"method": "dsmc"} if method == "dsmc" else {}))
+    return Run(job_id=0, seed=0, params=params, summary={"measured": phase},
+               curves={"tau": TAU, "T": np.asarray(T, float), "R": np.asarray(R, float)},
+               created_at=0.0, started_at=None, finished_at=None)
+
+
+def point(edmd_T, dsmc_T, theory_T=(1.0, 1.0, 1.0, 1.0), edmd_phase="constant_ratio",
+          dsmc_phase="constant_ratio") -> Point:
+    """An EDMD point whose DSMC reference and theory are given (R = T / 2 throughout)."""
+    p = Point(PARAMS, [run(T, np.asarray(T) / 2, phase=edmd_phase) for T in edmd_T])
+    d_runs = [run(T, np.asarray(T) / 2, "dsmc", dsmc_phase, 10**5) for T in dsmc_T]
+    d = Point(d_runs[0].params, d_runs)
+    th = np.asarray(theory_T, float)
+    p.__dict__["dsmc"] = d  # the cached properties a stored point computes from the store
+    p.__dict__["theory"] = {"consistent": {"T": th, "R": th / 2},
+                            "paper": {"error": "not applicable here"}}
+    return p
+
+
+def test_split_at_factors_the_deviation():
+    # theory 1; DSMC 1.0 and 1.2 (mean 1.1, SE 0.1); EDMD 1.21 +- 0.11 (mean 1.21, SE 0.11)
+    p = point(edmd_T=[[1, 1, 1, 1.10], [1, 1, 1, 1.32]], dsmc_T=[[1, 1, 1, 1.0], [1, 1, 1, 1.2]])
+    s = closure.split_at(p, 100.0)
+    assert s["tau"] == 100.0 and s["replicas"] == 2 and s["dsmc_replicas"] == 2
+    assert s["dsmc_n"] == 10**5 and set(s["theory"]) == {"consistent"}
+    for q in ("T", "R"):
+        parts = s["theory"]["consistent"][q]
+        assert parts["closure"][0] == pytest.approx(0.10)
+        assert parts["spatial"][0] == pytest.approx(0.10)
+        assert parts["total"][0] == pytest.approx(0.21)
+        assert (1 + parts["closure"][0]) * (1 + parts["spatial"][0]) == pytest.approx(
+            1 + parts["total"][0])
+        assert parts["closure"][1] == pytest.approx(0.1)        # SE of the DSMC mean / theory
+        assert parts["total"][1] == pytest.approx(0.11)         # SE of the EDMD mean / theory
+        assert parts["spatial"][1] == pytest.approx(1.1 * math.hypot(0.11 / 1.21, 0.1 / 1.1))
+
+
+def test_split_at_an_earlier_time_and_where_there_is_none():
+    p = point(edmd_T=[[1, 1, 0.5, 1]] * 2, dsmc_T=[[1, 1, 0.4, 1]] * 2)
+    s = closure.split_at(p, 10.0)  # the value at tau = 10, not at the last sample
+    assert s["theory"]["consistent"]["T"]["spatial"][0] == pytest.approx(0.25)
+    assert s["theory"]["consistent"]["T"]["closure"][0] == pytest.approx(-0.6)
+    assert closure.split_at(p, 50.0) is None      # not a sample time
+    alone = Point(PARAMS, p.runs)
+    alone.__dict__["dsmc"] = None
+    assert closure.split_at(alone, 10.0) is None  # no DSMC run stored
+    tab = closure.split_table("t", [("x", alone, 10.0)])
+    assert "no DSMC run" in tab.rows[0][4]
+
+
+def test_dominant_part():
+    big_spatial = point(edmd_T=[[1, 1, 1, 1.5], [1, 1, 1, 1.52]],
+                        dsmc_T=[[1, 1, 1, 1.01], [1, 1, 1, 1.0]])
+    assert closure.dominant(closure.split_at(big_spatial, 100.0)) == "spatial"
+    big_closure = point(edmd_T=[[1, 1, 1, 0.6], [1, 1, 1, 0.62]],
+                        dsmc_T=[[1, 1, 1, 0.6], [1, 1, 1, 0.61]])
+    assert closure.dominant(closure.split_at(big_closure, 100.0)) == "closure"
+    noise = point(edmd_T=[[1, 1, 1, 0.9], [1, 1, 1, 1.1]], dsmc_T=[[1, 1, 1, 0.95],
+                                                                    [1, 1, 1, 1.05]])
+    assert closure.dominant(closure.split_at(noise, 100.0)) == "neither"
+
+
+def test_fig4_split_counts_the_side_dsmc_takes():
+    pred = {"consistent": "constant_ratio", "paper": "surviving_rotation"}
+    pts = [point([[1, 1, 1, 1]] * 3, [[1, 1, 1, 1]] * 2, edmd_phase=e, dsmc_phase=d)
+           for e, d in (("surviving_rotation", "surviving_rotation"),   # closure vs consistent
+                        ("surviving_rotation", "constant_ratio"),       # spatial vs consistent
+                        ("constant_ratio", "constant_ratio"),           # agrees with consistent
+                        ("surviving_rotation", "undetermined"))]
+    out = closure.fig4(pts, lambda p, t: {"reached": pred[t]})
+    c = out.counts["consistent"]
+    assert (c["wrong"], c["closure"], c["spatial"], c["other"]) == (3, 1, 1, 1)
+    assert (c["dsmc_ok"], c["dsmc_det"]) == (2, 3)
+    p = out.counts["paper"]  # the paper theory predicts survival: only the third point differs
+    assert (p["wrong"], p["closure"], p["spatial"]) == (1, 1, 0)
+    assert len(out.tab.rows) == 2
