@@ -93,13 +93,18 @@ def split_table(name: str, rows: list[tuple[str, Point, float]]) -> Table:
 
 def split_text(s: dict[str, Any] | None, quantities=QUANTITIES) -> str:
     """The split as a clause of a verdict: per quantity the spatial part and, per theory, the
-    deviation and its closure part (mean ± SE, per cent)."""
+    deviation and its closure part (mean ± SE, per cent; from ±100 % on as the factor 1 + x,
+    "×7.2e+03 ± 6.4e+02")."""
     if s is None:
         return "no DSMC reference stored"
 
     def f(v: tuple[float, float]) -> str:
-        return "n/a" if not math.isfinite(v[0]) else (
-            f"{pct(v[0]):+.1f} ± {pct(v[1]) if math.isfinite(v[1]) else 0:.1f} %")
+        se = v[1] if math.isfinite(v[1]) else 0.0
+        if not math.isfinite(v[0]):
+            return "n/a"
+        if abs(v[0]) >= 1.0:  # a factor reads better than thousands of per cent
+            return f"×{1 + v[0]:.3g} ± {se:.2g}"
+        return f"{pct(v[0]):+.1f} ± {pct(se):.1f} %"
 
     out = []
     for q in quantities:

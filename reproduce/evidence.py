@@ -464,8 +464,10 @@ def fig9(res: Results) -> Numbers:
             mm = ms(vals)
             worst[name] = min(worst.get(name, math.inf), mm[0])
             ov.add(name, f"τ = {a:g} and {b:g}", mm, chance, mm[0] / chance)
-    pts = [(f"EDMD (N = {n})", p)] + ([(f"DSMC (N = {p.dsmc.params['n_particles']})",
-                                         p.dsmc)] if p.dsmc is not None else [])
+    same = res.store.sweep(label(m, figures.same_n_key(m)), method="dsmc")
+    dsmc = [d for d in ([p.dsmc] + (same.points if same else [])) if d is not None]
+    pts = [(f"EDMD (N = {n})", p)] + [(f"DSMC (N = {d.params['n_particles']})", d)
+                                      for d in dsmc]
     spin = closure.spinner_table(pts, m.spinner_taus, n)
     return Numbers(n=n, rows=rows, st=st, taus=taus, ov=ov, worst=worst, spin=spin,
                    methods=[t for t, _ in pts],

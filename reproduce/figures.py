@@ -123,6 +123,12 @@ def dsmc_companion(mode: Mode, key: str, kw: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def same_n_key(mode: Mode) -> str:
+    """The sweep key of figure 8's DSMC run at the event-driven N (figure 9: is a difference
+    in the fast spinners spatial, or only the larger N?)."""
+    return f"fig8-dsmc-N{mode.n_particles}"
+
+
 def snapshot_values(plan: dict[str, dict[str, Any]]) -> int:
     """The largest n_particles x len(snapshot_taus) of a plan (the server's cap must allow it)."""
     return max((kw["n_particles"] * len(set(kw.get("snapshot_taus") or ()))
@@ -160,6 +166,9 @@ def sweeps(mode: Mode) -> dict[str, dict[str, Any]]:
     for key in ("fig2", "fig3", "grid", "ratio", "fig7", "fig8"):
         if key in out and (key if key != "ratio" else "grid") in mode.dsmc:
             out[f"{key}-dsmc"] = dsmc_companion(mode, key, out[key])
+    if "fig8-dsmc" in out:  # figure 9's fast spinners in DSMC at the EDMD's N as well
+        out[same_n_key(mode)] = dict(out["fig8-dsmc"], n_particles=mode.n_particles,
+                                     replicas=mode.replicas)
     for k, kw in out.items():
         kw["label"] = label(mode, k)
     return out
@@ -633,10 +642,9 @@ def plot_fig9(store: Store, mode: Mode, path: str) -> None:
 def share_panel(ax, p: Point, mode: Mode) -> None:
     """Figure 9, right: the share of R held by the fastest fraction f of the particles, EDMD
     (markers, replica mean) and DSMC (broad lines) at each of ``mode.spinner_taus``."""
-    cmap = plt.get_cmap("plasma")
     taus = sorted(mode.spinner_taus)
     for i, t in enumerate(taus):
-        color = cmap(0.1 + 0.7 * i / max(1, len(taus) - 1))
+        color = ("C0", "C3", "C2", "C1")[i % 4]
         for q, dsmc in ((p, False), (p.dsmc, True)):
             counts = q.spinners([t])[t] if q is not None else []
             if not counts:

@@ -394,10 +394,11 @@ times faster than the bulk; they hold most of the rotational energy.
 {self.table(ov)}
 **The fast spinners counted.** The same parameters in DSMC at N = {n.spin_n} (the homogeneous
 Boltzmann-Enskog equation: no positions, no clusters, no correlations; right panel of the
-figure), against the event-driven runs, at τ = {', '.join(f'{t:g}' for t in m.spinner_taus)}:
+figure) and, to tell the spatial correlations from the size of the sample, in DSMC at the
+event-driven N, against the event-driven runs, at τ = {', '.join(f'{t:g}' for t in m.spinner_taus)}:
 the share of R (the rotational energy of the k fastest spinners over the total) and how many
 particles hold half of it (mean ± std over replicas). The fraction {pct(n.spin.f_ref):.3g} %
-is the event-driven run's 5 fastest particles; in DSMC it is {n.spin_k} particles.
+is the event-driven run's 5 fastest particles; at N = {n.spin_n} it is {n.spin_k} particles.
 
 {self.table(n.spin.tab)}
 {self.verdict('9', 'non-Gaussian ω dominated by few fast spinners whose identity persists', v)}"""

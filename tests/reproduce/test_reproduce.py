@@ -76,7 +76,7 @@ def expected_rows() -> dict[str, int]:
         "fig2.split": 4 * n_split(m, "fig2", (1e4,)), "fig3.split": 4 * n_split(m, "fig3", (1e3,)),
         "fig7.split": 4 * n_cross, "fig8.split": 4 * n_split(m, "fig8", ()),
         "fig4.split": 2, "fig6.split": len(m.grid_eps) * len(m.ratio_mu),
-        "fig9.spinners": 2 * len(m.spinner_taus),
+        "fig9.spinners": 3 * len(m.spinner_taus),  # EDMD, DSMC at large N and at EDMD's N
     }
     if m.sizes:
         rows["sizes"] = len(m.size_eps) * len(m.size_mu) * (len(m.sizes) + 1)
@@ -212,7 +212,7 @@ def test_report_splits_every_deviation(quick):
     verdicts = {v["figure"]: v["verdict"] for v in out["verdicts"]}
     for fig in ("2", "3", "8"):
         assert "closure" in verdicts[fig] and "spatial" in verdicts[fig], verdicts[fig]
-        assert re.search(r"spatial [+-]\d+\.\d ± \d+\.\d %", verdicts[fig]), verdicts[fig]
+        assert re.search(r"spatial ([+-]\d+\.\d ± \d+\.\d %|×\S+ ± \S+)", verdicts[fig]), verdicts[fig]
     assert "closure part" in verdicts["7"] and "spatial part" in verdicts["7"]
     assert "median |closure|" in verdicts["6"] and "DSMC" in verdicts["4"]
     assert "DSMC (N =" in verdicts["9"] and "half of R is held by" in verdicts["9"]
