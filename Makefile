@@ -41,7 +41,7 @@ help:
 	@echo "make validate  slow physics validations (more seeds, the paper's N, later times)"
 	@echo "make fuzz-api  the HTTP API's fuzz of make test, ten times the cases, for FUZZ_SECONDS"
 	@echo "make soak      kill -9 of workers and server mid-sweep, then 20 clients for 60 s (minutes)"
-	@echo "make reproduce the paper's figures end to end: docs/REPRODUCTION.md (about 5 min)"
+	@echo "make reproduce the paper's figures end to end, with their DSMC companions: docs/REPRODUCTION.md (about 25 min on 2 shared cores)"
 	@echo "make reproduce-quick  the same, small and short, into docs/reproduction-quick/"
 	@echo "make docker    build the container image (needs a Docker engine)"
 	@echo "make clean     remove build products"

@@ -222,16 +222,18 @@ def fig4(pts: list[Point], predicted) -> SimpleNamespace:
 def spinner_table(points: list[tuple[str, Point]], taus, k_ref: int) -> SimpleNamespace:
     """The fast spinners of figure 9 at ``taus`` for each (method text, point): the share of
     R of the 5 fastest, of the fastest fraction 5/N_ref (the EDMD run's 5 fastest), of the
-    fastest 1 %, and how many particles hold half of R (count and fraction of N), mean ± std
-    over replicas, against a Gaussian (Maxwell) ω."""
+    fastest 1 % (mean ± std over replicas), and how many particles hold half of R (median and
+    range over replicas: a replica without a fast spinner skews a mean; and the median's
+    fraction of N), against a Gaussian (Maxwell) ω."""
     f_ref = 5.0 / k_ref
     fracs = (f_ref, 0.01)
     cols = ["method", "N", "τ", "replicas", "share of R: 5 fastest",
             f"share of R: fastest {pct(f_ref):.3g} % (= 5 of {k_ref})", "share of R: fastest 1 %",
-            "particles holding half of R", "their fraction of N (%)",
+            "particles holding half of R: median (range)", "their fraction of N (%, median)",
             "Gaussian ω: fraction holding half (%)"]
-    fmt = {"N": "{:d}", "τ": "{:g}", "replicas": "{:d}", "particles holding half of R": "{:.4g}",
-           "their fraction of N (%)": "{:.3g}", "Gaussian ω: fraction holding half (%)": "{:.3g}"}
+    fmt = {"N": "{:d}", "τ": "{:g}", "replicas": "{:d}",
+           "their fraction of N (%, median)": "{:.3g}",
+           "Gaussian ω: fraction holding half (%)": "{:.3g}"}
     tab = Table("fig9.spinners", cols, {**fmt, **{c: "{:.3f}" for c in cols[4:7]}})
     rows: dict[tuple[str, float], dict[str, Any]] = {}
     gh = pct(gauss_half(1_000_000) / 1_000_000)
@@ -246,10 +248,11 @@ def spinner_table(points: list[tuple[str, Point]], taus, k_ref: int) -> SimpleNa
             half = np.array([c["half"] for c in cs], dtype=float)
             r = {"n": n, "top5": ms([c["top"] for c in cs]),
                  "ref": ms([c["frac"][f_ref] for c in cs]),
-                 "one": ms([c["frac"][0.01] for c in cs]), "half": ms(half),
-                 "half_frac": ms(half / n * 100.0)}
+                 "one": ms([c["frac"][0.01] for c in cs]), "half": float(np.median(half)),
+                 "half_range": (float(half.min()), float(half.max())),
+                 "half_frac": float(np.median(half)) / n * 100.0}
             rows[(text, t)] = r
-            tab.add(text, n, t, len(cs), r["top5"], r["ref"], r["one"], r["half"],
-                    r["half_frac"], gh)
+            tab.add(text, n, t, len(cs), r["top5"], r["ref"], r["one"],
+                    f"{r['half']:.4g} ({half.min():.0f} to {half.max():.0f})", r["half_frac"], gh)
     return SimpleNamespace(tab=tab, rows=rows, f_ref=f_ref, gauss_ref=gauss_share(f_ref),
                            gauss_half_pct=gh)

@@ -145,9 +145,11 @@ in the database (the service deduplicates identical jobs) and only redraws.
 * {n_jobs} distinct jobs, kernel {', '.join(sorted(kernel))}, first submitted {when}; the
   workers were busy for {busy:.0f} s of wall time ({busy / 60:.1f} min) and {cpu:.0f} s of worker
   time in all (from the jobs' stored timestamps; starting the server and drawing add about
-  half a minute).
-* Spread: bands in the figures are the range over replicas, markers their geometric mean;
-  "a ± b" in the tables is the mean and standard deviation over replicas.
+  a minute).
+* Spread: bands in the figures are the range over replicas, markers their geometric mean; the
+  DSMC curve (broad translucent line, "Boltzmann (DSMC)") is the arithmetic mean over its
+  replicas with a ±2 SE band; "a ± b" in the tables is the mean and standard deviation over
+  replicas, except in the split tables and clauses, where b is the standard error.
 """)
 
     def fig1(self) -> str:

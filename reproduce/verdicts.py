@@ -229,15 +229,34 @@ def fig9(n: Numbers) -> str:
         if got:
             parts.append(f"{method}: at τ = " + ", ".join(f"{t:g}" for t, _ in got)
                          + " half of R is held by " + ", ".join(
-                             f"{r['half'][0]:.4g} ({r['half_frac'][0]:.2g} ± "
-                             f"{r['half_frac'][1]:.1g} % of N)" for _, r in got)
+                             f"{r['half']:.4g} ({r['half_frac']:.2g} % of N)" for _, r in got)
                          + f" particles, the fastest {pct(sp.f_ref):.3g} % hold " + ", ".join(
                              f"{pct(r['ref'][0]):.0f} ± {pct(r['ref'][1]):.0f} %" for _, r in got)
                          + " of R")
     parts.append(f"Gaussian ω: {sp.gauss_half_pct:.3g} % of N hold half, the fastest "
-                 f"{pct(sp.f_ref):.3g} % hold {pct(sp.gauss_ref):.1f} %")
+                 f"{pct(sp.f_ref):.3g} % hold {pct(sp.gauss_ref):.1f} % (medians of the "
+                 "replicas for the particles holding half)")
+    parts.append(_spinner_origin(n))
     return ("reproduced: " if ok1 and ok2 else "reproduced in part: " if ok1 or ok2 else
             "differs: ") + "; ".join(parts)
+
+
+def _spinner_origin(n: Numbers) -> str:
+    """Closure or spatial? The share of R of the fastest 5/N_EDMD at the last spinner time in
+    DSMC at the event-driven N against the event-driven runs."""
+    rows = n.spin.rows
+    last = max((t for _, t in rows), default=None)
+    edmd = rows.get((n.methods[0], last))
+    same = next((r for (m, t), r in rows.items() if t == last and m != n.methods[0]
+                 and r["n"] == n.n), None)
+    if edmd is None or same is None:
+        return "no DSMC run at the event-driven N to tell closure from spatial"
+    d, e = same["ref"][0], edmd["ref"][0]
+    kind = ("a Boltzmann-level effect (closure: the homogeneous kinetic equation makes them "
+            "without any spatial correlation, and the Gaussian closure cannot hold them)"
+            if d >= 0.5 else "not reproduced by the homogeneous kinetic equation (spatial)")
+    return (f"at τ = {last:g} the fastest {pct(n.spin.f_ref):.3g} % hold {pct(d):.0f} % of R "
+            f"in DSMC at N = {n.n} and {pct(e):.0f} % in EDMD: the fast spinners are {kind}")
 
 
 def fig10(n: Numbers) -> str:
