@@ -27,7 +27,7 @@ SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 CTEST_HDR  := $(wildcard tests/kernel/*.h)
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-python check bench validate clean fuzz fuzz-kernel fuzz-quick \
+.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-python check bench bench-n1e7 validate clean fuzz fuzz-kernel fuzz-quick \
         fuzz-api soak
 .DELETE_ON_ERROR:
 
@@ -38,6 +38,7 @@ help:
 	@echo "make check     the kernel's C tests under AddressSanitizer and UBSan"
 	@echo "make fuzz      the fuzzers for FUZZ_SECONDS (600) each; make fuzz-kernel: the kernel's alone"
 	@echo "make bench     benchmarks (kernel, theory, service), one JSON line per workload"
+	@echo "make bench-n1e7  the kernel at N = 10^7 (minutes): collision rate, peak RSS"
 	@echo "make validate  slow physics validations (more seeds, the paper's N, later times)"
 	@echo "make fuzz-api  the HTTP API's fuzz of make test, ten times the cases, for FUZZ_SECONDS"
 	@echo "make soak      kill -9 of workers and server mid-sweep, then 20 clients for 60 s (minutes)"
@@ -216,6 +217,10 @@ bench: $(BUILD)/rg-bench venv
 	$(VPY) service/bench/bench_theory.py
 	$(VPY) service/bench/bench_service.py
 	$(VPY) service/bench/bench_dask.py
+
+# N = 10^7 in at most 2 GB: minutes of setup and run, so only on demand (collision rate, peak RSS)
+bench-n1e7: $(BUILD)/rg-bench
+	$(BUILD)/rg-bench n1e7
 
 validate: $(CTESTS) venv
 	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)

@@ -1,20 +1,23 @@
 /*
  * bench.c -- the kernel benchmark behind `make bench`.  One JSON line per workload with the keys
  * workload, n_particles, volume_fraction, collisions, events, wall_s, collisions_per_s,
- * events_per_s, bytes_per_particle (plus seeds and setup_s).  Wall time is one core's, measured
+ * events_per_s, bytes_per_particle (plus seeds, setup_s and peak_rss_mb, the process's peak
+ * resident memory so far).  Wall time is one core's, measured
  * around rg_run_until only: creation and equilibration are excluded (reported as setup_s).
  * cpu_s and collisions_per_cpu_s count the process's CPU time over the same stretch: on a loaded
  * machine they say what the wall time cannot (the time the process was not running is left out;
  * what other processes do to the caches is not).  The
  * dsmc workloads run the DSMC method, whose events are its candidate pairs.
  *
- * Usage: rg-bench [WORKLOAD ...]   (default: all workloads)
+ * Usage: rg-bench [WORKLOAD ...]   (default: all workloads but the on-demand n1e7)
  */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+
+#include <sys/resource.h>
 
 #include "roughgas.h"
 
@@ -27,20 +30,28 @@ typedef struct workload {
     int seeds;
     double equilibration;
     int method;
+    int on_demand;           /* run only when named (it takes minutes)          */
 } workload;
 
 static const workload WORKLOADS[] = {
-    {"paper", 3250, 0.101, 0.97, 0.092, 0.44, 1e5, 0.0, 4, 200.0, RG_METHOD_EDMD},
-    {"smooth2916", 2916, 0.1, 0.9, 0.0, 0.5, 0.0, 300.0, 3, 200.0, RG_METHOD_EDMD},
-    {"rough2916", 2916, 0.1, 0.9, INFINITY, 0.5, 0.0, 300.0, 3, 200.0, RG_METHOD_EDMD},
+    {"paper", 3250, 0.101, 0.97, 0.092, 0.44, 1e5, 0.0, 4, 200.0, RG_METHOD_EDMD, 0},
+    {"smooth2916", 2916, 0.1, 0.9, 0.0, 0.5, 0.0, 300.0, 3, 200.0, RG_METHOD_EDMD, 0},
+    {"rough2916", 2916, 0.1, 0.9, INFINITY, 0.5, 0.0, 300.0, 3, 200.0, RG_METHOD_EDMD, 0},
     /* large systems: 20 collisions per particle of equilibration keep setup short while
        mixing the initial lattice order over some 20 cells */
-    {"n1e5", 100000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0, RG_METHOD_EDMD},
-    {"n1e6", 1000000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0, RG_METHOD_EDMD},
+    {"n1e5", 100000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0, RG_METHOD_EDMD, 0},
+    {"n1e6", 1000000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 20.0, RG_METHOD_EDMD, 0},
+    /* the workloads of Smallenburg's EDMD benchmark (smooth, eps 0.9, phi 0.1, N = 4 k^3 as its
+       FCC start needs; here the kernel's own preparation), equilibration + measured collisions
+       per particle 4 + 40 and 2 + 4: docs/KERNEL_PERFORMANCE.md runs that code beside these */
+    {"sb1e5", 97556, 0.1, 0.9, 0.0, 0.5, 0.0, 40.0, 1, 4.0, RG_METHOD_EDMD, 0},
+    {"sb1e6", 1000188, 0.1, 0.9, 0.0, 0.5, 0.0, 4.0, 1, 2.0, RG_METHOD_EDMD, 0},
+    /* 10^7 particles in at most 2 GB: on demand only (make bench-n1e7) */
+    {"n1e7", 10000000, 0.101, 0.97, 0.092, 0.44, 0.0, 2.0, 1, 2.0, RG_METHOD_EDMD, 1},
     /* DSMC of the homogeneous Boltzmann-Enskog equation, soda-lime glass: accepted collisions
        per second (events are candidates) */
-    {"dsmc1e4", 10000, 0.101, 0.97, 0.092, 0.44, 0.0, 400.0, 3, 0.0, RG_METHOD_DSMC},
-    {"dsmc1e6", 1000000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 0.0, RG_METHOD_DSMC},
+    {"dsmc1e4", 10000, 0.101, 0.97, 0.092, 0.44, 0.0, 400.0, 3, 0.0, RG_METHOD_DSMC, 0},
+    {"dsmc1e6", 1000000, 0.101, 0.97, 0.092, 0.44, 0.0, 20.0, 1, 0.0, RG_METHOD_DSMC, 0},
 };
 
 static double clock_s(clockid_t clock)
@@ -51,6 +62,13 @@ static double clock_s(clockid_t clock)
 }
 
 static double now_s(void) { return clock_s(CLOCK_MONOTONIC); }
+
+/* The process's peak resident memory so far, in bytes (0 if unknown). */
+static double peak_rss(void)
+{
+    struct rusage ru;
+    return getrusage(RUSAGE_SELF, &ru) == 0 ? (double)ru.ru_maxrss * 1024.0 : 0.0;
+}
 
 static int run(const workload *w)
 {
@@ -107,10 +125,11 @@ static int run(const workload *w)
     printf("{\"workload\": \"%s\", \"n_particles\": %u, \"volume_fraction\": %g, "
            "\"collisions\": %llu, \"events\": %llu, \"wall_s\": %.4f, "
            "\"collisions_per_s\": %.0f, \"events_per_s\": %.0f, \"bytes_per_particle\": %.1f, "
-           "\"seeds\": %d, \"setup_s\": %.3f, \"cpu_s\": %.4f, \"collisions_per_cpu_s\": %.0f}\n",
+           "\"seeds\": %d, \"setup_s\": %.3f, \"cpu_s\": %.4f, \"collisions_per_cpu_s\": %.0f, "
+           "\"peak_rss_mb\": %.1f}\n",
            w->name, w->n, w->phi, (unsigned long long)collisions, (unsigned long long)events,
            wall, (double)collisions / wall, (double)events / wall, bytes, w->seeds, setup, cpu,
-           (double)collisions / cpu);
+           (double)collisions / cpu, peak_rss() / 1048576.0);
     fflush(stdout);
     return 0;
 }
@@ -120,7 +139,7 @@ int main(int argc, char **argv)
     size_t count = sizeof WORKLOADS / sizeof WORKLOADS[0];
     int status = 0;
     for (size_t i = 0; i < count; i++) {
-        int wanted = argc < 2;
+        int wanted = argc < 2 && !WORKLOADS[i].on_demand;
         for (int a = 1; a < argc; a++)
             wanted |= strcmp(argv[a], WORKLOADS[i].name) == 0;
         if (wanted)
