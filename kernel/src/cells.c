@@ -19,7 +19,7 @@ uint32_t rg_cells_per_edge(uint32_t n, double box)
     /* At low density cap the grid at 8 cells per particle: more empty cells cost memory and save
        nothing.  Below the cap the smallest cells (edge a) are the fastest: a scan's pair tests
        cost more than the cell crossings that larger cells would save (measured: cells of 1.11 a
-       were 10 % slower than cells of 1.0 a at phi = 0.1).  Coordinates are packed in 10 bits. */
+       were 10 % slower than cells of 1.0 a at phi = 0.1).  Coordinates are packed in 9 bits. */
     double cap = fmin(fmax(3.0, floor(cbrt(8.0 * (double)n))), (double)(1u << RG_COORD_BITS));
     if (m > cap)
         m = cap;
@@ -35,32 +35,22 @@ int rg_cells_init(rg_cells *c, uint32_t n, double box)
     size_t ncell = (size_t)c->m * c->m * c->m;
     c->none = n;
     c->head = rg_alloc_array(ncell * sizeof *c->head);
-    c->next = rg_alloc_array(((size_t)n + 1) * sizeof *c->next);
-    c->prev = rg_alloc_array(((size_t)n + 1) * sizeof *c->prev);
-    if (c->head == NULL || c->next == NULL || c->prev == NULL) {
-        rg_cells_free(c);
+    if (c->head == NULL)
         return RG_ERR_NOMEM;
-    }
     for (size_t i = 0; i < ncell; i++)
         c->head[i] = n;
-    /* the sentinel n links to itself, so that a list walk may read next[] of an empty slot */
-    c->next[n] = n;
-    c->prev[n] = n;
     return RG_OK;
 }
 
 void rg_cells_free(rg_cells *c)
 {
     free(c->head);
-    free(c->next);
-    free(c->prev);
-    c->head = c->next = c->prev = NULL;
+    c->head = NULL;
 }
 
-size_t rg_cells_bytes(uint32_t m, uint32_t n)
+size_t rg_cells_bytes(uint32_t m)
 {
-    size_t ncell = (size_t)m * m * m;
-    return ncell * sizeof(uint32_t) + 2 * ((size_t)n + 1) * sizeof(uint32_t);
+    return (size_t)m * m * m * sizeof(uint32_t);
 }
 
 uint32_t rg_cells_locate(const rg_cells *c, const double x[3])
@@ -77,23 +67,19 @@ uint32_t rg_cells_locate(const rg_cells *c, const double x[3])
     return (idx[2] * c->m + idx[1]) * c->m + idx[0];
 }
 
-void rg_cells_insert(rg_cells *c, uint32_t i, uint32_t cell)
+void rg_cells_insert(rg_cells *c, rg_particle *p, uint32_t i, uint32_t cell)
 {
-    uint32_t h = c->head[cell];
-    c->next[i] = h;
-    c->prev[i] = c->none;
-    if (h != c->none)
-        c->prev[h] = i;
+    p[i].next = c->head[cell];
     c->head[cell] = i;
 }
 
-void rg_cells_remove(rg_cells *c, uint32_t i, uint32_t cell)
+/* Unlink i from its cell's list, found by a walk from the head: lists are short (a cell of edge
+   about a holds one sphere or none at low density), and the walk reads records that the scans
+   touch anyway, where a back link would be one more cache line per move. */
+void rg_cells_remove(rg_cells *c, rg_particle *p, uint32_t i, uint32_t cell)
 {
-    uint32_t nx = c->next[i], pv = c->prev[i];
-    if (pv != c->none)
-        c->next[pv] = nx;
-    else
-        c->head[cell] = nx;
-    if (nx != c->none)
-        c->prev[nx] = pv;
+    uint32_t *link = &c->head[cell];
+    while (*link != i)
+        link = &p[*link].next;
+    *link = p[i].next;
 }

@@ -88,7 +88,7 @@ static inline void scan_begin(rg_scan *sc, const rg_sim *s, uint32_t i, double n
     sc->partner = partner;
     sc->k = 0;
     double dt = now - pi->t;
-    rg_unpack_cell(pi->cell, sc->c);
+    rg_unpack_cell(rg_cell_of(&s->pred[i]), sc->c);
     neighbour_coords(m, sc->c, sc->nc);
     for (int d = 0; d < 3; d++) {
         sc->vi[d] = pi->v[d];
@@ -160,14 +160,15 @@ static inline void scan_cell(rg_scan *sc, int ox, int oy, int oz)
     sc->cand[sc->k] = j;
     sc->code[sc->k] = code;
     sc->k += (uint32_t)((j != none) & (j != i));
-    j = cl->next[j]; /* the sentinel's next is itself */
+    const rg_particle *P = sc->s->p;
+    j = P[j].next; /* the sentinel's next is itself */
     while (j != none) {
         if (sc->k + 28 > RG_BATCH)
             scan_test(sc);
         sc->cand[sc->k] = j;
         sc->code[sc->k] = code;
         sc->k += (uint32_t)(j != i);
-        j = cl->next[j];
+        j = P[j].next;
     }
 }
 
@@ -209,9 +210,10 @@ static inline void scan_layer(rg_scan *sc, int d, int o)
 static void predict_crossing(rg_sim *s, uint32_t i)
 {
     const rg_particle *pi = &s->p[i];
+    rg_prediction *pr = &s->pred[i];
     const double w = s->cells.width;
     uint32_t c[3];
-    rg_unpack_cell(pi->cell, c);
+    rg_unpack_cell(rg_cell_of(pr), c);
     double gap = 1.0, speed = 0.0; /* the earliest so far: gap / speed (speed 0: none) */
     int face = 0;
     for (int d = 0; d < 3; d++) {
@@ -225,9 +227,8 @@ static void predict_crossing(rg_sim *s, uint32_t i)
         gap = better ? g : gap;
         speed = better ? a : speed;
     }
-    rg_prediction *pr = &s->pred[i];
     pr->t_cross = speed > 0.0 ? pi->t + gap / speed : INFINITY;
-    pr->cross = face;
+    pr->place = rg_cell_of(pr) | (uint32_t)face << RG_CELL_BITS;
 }
 
 static inline void schedule(rg_sim *s, uint32_t i)
@@ -269,11 +270,11 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
     rg_cells *cl = &s->cells;
     const uint32_t m = cl->m;
     advance(pi, t);
-    int d = pr->cross >> 1;
-    int up = pr->cross & 1;
+    int d = rg_face_of(pr) >> 1;
+    int up = rg_face_of(pr) & 1;
     uint32_t c[3];
-    rg_unpack_cell(pi->cell, c);
-    rg_cells_remove(cl, i, rg_cell_index(m, c));
+    rg_unpack_cell(rg_cell_of(pr), c);
+    rg_cells_remove(cl, s->p, i, rg_cell_index(m, c));
     if (up) {
         c[d] = c[d] + 1 == m ? 0 : c[d] + 1;
         pi->x[d] = (double)c[d] * cl->width;
@@ -286,8 +287,8 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
             c[d] -= 1;
         }
     }
-    pi->cell = rg_pack_cell(c);
-    rg_cells_insert(cl, i, rg_cell_index(m, c));
+    pr->place = rg_pack_cell(c);
+    rg_cells_insert(cl, s->p, i, rg_cell_index(m, c));
     predict_crossing(s, i);
 
     int valid = pr->partner != RG_NONE && s->p[pr->partner].ncoll == pr->partner_ncoll;
@@ -368,8 +369,8 @@ void rg_engine_file(rg_sim *s, uint32_t i)
     c[0] = idx % m;
     c[1] = (idx / m) % m;
     c[2] = idx / (m * m);
-    s->p[i].cell = rg_pack_cell(c);
-    rg_cells_insert(&s->cells, i, idx);
+    s->pred[i].place = rg_pack_cell(c);
+    rg_cells_insert(&s->cells, s->p, i, idx);
 }
 
 /*
@@ -377,14 +378,16 @@ void rg_engine_file(rg_sim *s, uint32_t i)
  * one chain of dependent steps.  The queue knows which particles are due soon, so their data are
  * fetched a few events ahead, in three stages, each using what the one before has brought in:
  * three buckets ahead, the particle's two records; two buckets ahead, its neighbourhood's cell
- * heads, its partner's records, its cell link and its queue node; one bucket ahead, the first
- * particle of each neighbour cell and that particle's cell link.
+ * heads, its partner's records and its queue node; one bucket ahead, the first particle of each
+ * neighbour cell (its record holds its cell link).  Visiting every entry of those buckets, and
+ * fetching exactly the cells that each kind of event scans, measured no better
+ * (docs/KERNEL_PERFORMANCE.md).
  */
 /* The neighbour coordinates and rows of particle i's cell. */
 static inline void neighbourhood(const rg_sim *s, uint32_t i, uint32_t nc[3][3], uint32_t row[3][3])
 {
     uint32_t c[3];
-    rg_unpack_cell(s->p[i].cell, c);
+    rg_unpack_cell(rg_cell_of(&s->pred[i]), c);
     neighbour_coords(s->cells.m, c, nc);
     neighbour_rows(s->cells.m, nc, row);
 }
@@ -409,7 +412,6 @@ static inline void prefetch_soon(const rg_sim *s)
             RG_PREFETCH(&s->p[partner]);
             RG_PREFETCH(&s->pred[partner]);
         }
-        RG_PREFETCH(&cl->next[b]);
         RG_PREFETCH(&s->queue.node[b]);
     }
     uint32_t d = rg_queue_soon(&s->queue, 1);
@@ -417,11 +419,8 @@ static inline void prefetch_soon(const rg_sim *s)
         neighbourhood(s, d, nc, row);
         for (int z = 0; z < 3; z++)
             for (int y = 0; y < 3; y++)
-                for (int x = 0; x < 3; x++) { /* j = n, the sentinel, is a valid address too */
-                    uint32_t j = cl->head[row[z][y] + nc[0][x]];
-                    RG_PREFETCH(&s->p[j]);
-                    RG_PREFETCH(&cl->next[j]);
-                }
+                for (int x = 0; x < 3; x++) /* j = n, the sentinel, is a valid address too */
+                    RG_PREFETCH(&s->p[cl->head[row[z][y] + nc[0][x]]]);
     }
 }
 

@@ -20,14 +20,15 @@
 
 /*
  * The hot data of one sphere: position at its own time stamp t (Lubachevsky's delayed update: the
- * true position at time s is x + v (s - t)), velocity, its cell and its collision counter, which
- * marks predictions made with its old velocity as stale.  64 bytes, one cache line.
+ * true position at time s is x + v (s - t)), velocity, the next particle of its cell's list and
+ * its collision counter, which marks predictions made with its old velocity as stale.  64 bytes,
+ * one cache line: a neighbourhood scan reads one line per candidate, its link included.
  */
 typedef struct rg_particle {
     double x[3];
     double v[3];
     double t;
-    uint32_t cell;
+    uint32_t next;  /* next particle in the same cell, or the sentinel n */
     uint32_t ncoll;
 } rg_particle;
 
@@ -43,7 +44,8 @@ typedef struct rg_prediction {
     double t_cross;         /* time of the next cell-boundary crossing               */
     uint32_t partner;       /* the collision partner                                 */
     uint32_t partner_ncoll; /* the partner's counter when predicted (stale if changed) */
-    int32_t cross;          /* crossing: dimension * 2 + (1 if upward)               */
+    uint32_t place;         /* its cell (rg_pack_cell) | the face of the next crossing,
+                               dimension * 2 + (1 if upward), << RG_CELL_BITS          */
     uint32_t last_partner;  /* partner of the particle's previous collision          */
     double w[3];            /* angular velocity                                      */
     double t_last;          /* time of the previous collision (t_c rule)             */
@@ -52,22 +54,26 @@ typedef struct rg_prediction {
 _Static_assert(sizeof(rg_particle) == 64, "the hot record is one cache line");
 _Static_assert(sizeof(rg_prediction) == 64, "the side record is one cache line");
 
-/* The periodic cell grid: cells of edge >= a, doubly linked lists of their particles. */
+/*
+ * The periodic cell grid: cells of edge >= a, singly linked lists of their particles threaded
+ * through the particles' records (rg_particle.next; the record of the sentinel n links to itself).
+ */
 typedef struct rg_cells {
     uint32_t m;          /* cells per edge (>= 3)        */
     double width;        /* cell edge, >= a              */
     double box;          /* box edge L                   */
     uint32_t none;       /* the sentinel id n: end of list, empty cell */
     uint32_t *head;      /* m^3 list heads                */
-    uint32_t *next;      /* n + 1 links (the sentinel's links to itself) */
-    uint32_t *prev;      /* n + 1 links                   */
 } rg_cells;
 
 #define RG_NONE UINT32_MAX /* no collision partner */
 
-/* A particle's cell is filed as its three coordinates packed 10 bits each (m <= 1024). */
-#define RG_COORD_BITS 10u
+/* A particle's cell is filed as its three coordinates packed 9 bits each (m <= 512), beside the
+   face of its next crossing (rg_prediction.place). */
+#define RG_COORD_BITS 9u
 #define RG_COORD_MASK ((1u << RG_COORD_BITS) - 1u)
+#define RG_CELL_BITS (3u * RG_COORD_BITS)
+#define RG_CELL_MASK ((1u << RG_CELL_BITS) - 1u)
 
 static inline uint32_t rg_pack_cell(const uint32_t c[3])
 {
@@ -80,6 +86,10 @@ static inline void rg_unpack_cell(uint32_t packed, uint32_t c[3])
     c[1] = (packed >> RG_COORD_BITS) & RG_COORD_MASK;
     c[2] = packed >> (2 * RG_COORD_BITS);
 }
+
+static inline uint32_t rg_cell_of(const rg_prediction *pr) { return pr->place & RG_CELL_MASK; }
+
+static inline int rg_face_of(const rg_prediction *pr) { return (int)(pr->place >> RG_CELL_BITS); }
 
 static inline uint32_t rg_cell_index(uint32_t m, const uint32_t c[3])
 {
@@ -94,7 +104,7 @@ struct rg_sim {
     rg_params params;
     uint32_t n;
 
-    rg_particle *p;             /* N hot records                                         */
+    rg_particle *p;             /* N hot records, and the cell lists' sentinel's (p[N])   */
     rg_prediction *pred;        /* N predictions and angular velocities                  */
     rg_cells cells;
     rg_queue queue;
@@ -184,9 +194,9 @@ uint32_t rg_cells_per_edge(uint32_t n, double box);
 int rg_cells_init(rg_cells *c, uint32_t n, double box);
 void rg_cells_free(rg_cells *c);
 uint32_t rg_cells_locate(const rg_cells *c, const double x[3]);
-void rg_cells_insert(rg_cells *c, uint32_t i, uint32_t cell);
-void rg_cells_remove(rg_cells *c, uint32_t i, uint32_t cell);
-size_t rg_cells_bytes(uint32_t m, uint32_t n); /* heads of m^3 cells, links of n */
+void rg_cells_insert(rg_cells *c, rg_particle *p, uint32_t i, uint32_t cell);
+void rg_cells_remove(rg_cells *c, rg_particle *p, uint32_t i, uint32_t cell);
+size_t rg_cells_bytes(uint32_t m); /* heads of m^3 cells */
 
 /* init.c */
 int rg_init_state(rg_sim *sim, gsl_rng *rng);

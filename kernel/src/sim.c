@@ -98,8 +98,8 @@ static size_t handle_bytes(int method, uint32_t n, uint32_t m)
 {
     if (method == RG_METHOD_DSMC)
         return sizeof(rg_sim) + rg_dsmc_bytes(n);
-    return sizeof(rg_sim) + (size_t)n * (sizeof(rg_particle) + sizeof(rg_prediction)) +
-           rg_cells_bytes(m, n) + rg_queue_bytes(n);
+    return sizeof(rg_sim) + ((size_t)n + 1) * sizeof(rg_particle) + (size_t)n * sizeof(rg_prediction) +
+           rg_cells_bytes(m) + rg_queue_bytes(n);
 }
 
 /* Heap memory creating that handle takes: the handle plus the preparation's lattice indices. */
@@ -140,11 +140,14 @@ static int allocate(rg_sim *s)
     if (s->params.method == RG_METHOD_DSMC)
         return rg_dsmc_create(s);
     const size_t n = s->n;
-    /* both per-particle records are one cache line each, so align them to one */
-    s->p = rg_alloc_array(n * sizeof *s->p);
+    /* both per-particle records are one cache line each, so align them to one; p[n] is the
+       cell lists' sentinel, which links to itself so that a list walk may read its link */
+    s->p = rg_alloc_array((n + 1) * sizeof *s->p);
     s->pred = rg_alloc_array(n * sizeof *s->pred);
     if (s->p == NULL || s->pred == NULL)
         return RG_ERR_NOMEM;
+    memset(&s->p[n], 0, sizeof s->p[n]);
+    s->p[n].next = s->n;
     if (rg_cells_init(&s->cells, s->n, rg_box_length(s->n, s->params.volume_fraction)) != RG_OK)
         return RG_ERR_NOMEM;
     if (rg_queue_init(&s->queue, s->n) != RG_OK)
