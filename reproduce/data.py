@@ -312,9 +312,10 @@ class Store:
 
     def _runs(self, sweep_id: int) -> list[Run]:
         jobs, _ = self.catalog.list_sweep_jobs(sweep_id, state="done", limit=1_000_000)
+        stored = self.catalog.get_curves([j.id for j in jobs])
         out = []
         for j in jobs:
-            curves = self.catalog.get_curve(j.id)
+            curves = stored.get(j.id)
             if curves is not None:
                 out.append(Run(job_id=j.id, seed=j.seed, params=j.params,
                                summary=j.summary or {}, curves=curves,
@@ -341,9 +342,9 @@ class Store:
 
     def dsmc(self, point: Point) -> Point | None:
         """The done DSMC jobs of every sweep that share ``point``'s collision rule
-        (``boltzmann.match_key``), as one Point: those that reach the end of ``point``'s run
-        if any do (a shorter run would leave the reference undefined there), and of these the
-        ones with the largest N."""
+        (``boltzmann.match_key``), as one Point: ``boltzmann.preferred`` of them (those that
+        reach the end of ``point``'s run if any do, and of these the ones with the largest N),
+        the rule of the API's boltzmann block."""
         if self._dsmc is None:
             self._dsmc, seen = {}, set()
             for s in self.sweeps():
@@ -353,10 +354,7 @@ class Store:
                             seen.add(r.job_id)
                             self._dsmc.setdefault(boltzmann.match_key(r.params), []).append(r)
         runs = self._dsmc.get(boltzmann.match_key(point.params), [])
-        covering = [r for r in runs if r.tau.max() >= point.tau.max() * (1 - 1e-9)]
-        runs = covering or runs
-        if not runs:
+        chosen = boltzmann.preferred([(r.params, r.curves) for r in runs], point.tau.max())
+        if not chosen:
             return None
-        n = max(int(r.params["n_particles"]) for r in runs)  # the least noisy of them
-        runs = [r for r in runs if int(r.params["n_particles"]) == n]
-        return Point(runs[0].params, runs)
+        return Point(runs[chosen[0]].params, [runs[i] for i in chosen])

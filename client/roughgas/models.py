@@ -624,8 +624,6 @@ def allowed(model: type[BaseModel], name: str) -> str | None:
     if field is None:
         return None
     item = list_item(field.annotation)
-    if item is not None and typing.get_origin(item) is Literal:
-        return "each value " + " or ".join(f'"{c}"' for c in typing.get_args(item))
     if item is not None:
         text = _item_text(item)
         return f"each value {text}" if text else None

@@ -235,12 +235,14 @@ def _finite(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def _max_abs(a: np.ndarray) -> float | None:
+def max_abs_finite(a: np.ndarray) -> float | None:
+    """The largest magnitude among the finite values of a, None if there are none."""
     a = a[np.isfinite(a)]
     return float(np.max(np.abs(a))) if a.size else None
 
 
-def _last(a: np.ndarray) -> float | None:
+def last_finite(a: np.ndarray) -> float | None:
+    """The last finite value of a, None if there is none."""
     a = a[np.isfinite(a)]
     return float(a[-1]) if a.size else None
 
@@ -285,8 +287,9 @@ def summarize(curves: Mapping[str, np.ndarray], params: Mapping[str, Any],
         dT = relative_deviation(T[late], tT[late])
         dR = relative_deviation(R[late], tR[late])
         entry.update(final_T=float(tT[-1]), final_R=float(tR[-1]),
-                     deviation={"T_final": _last(dT), "R_final": _last(dR),
-                                "T_max_abs": _max_abs(dT), "R_max_abs": _max_abs(dR)})
+                     deviation={"T_final": last_finite(dT), "R_final": last_finite(dR),
+                                "T_max_abs": max_abs_finite(dT),
+                                "R_max_abs": max_abs_finite(dR)})
         summary["theory"][name] = entry
     picked = summary["theory"][reference]
     summary["verdict"] = {"theory": reference, "agrees": picked.get("agrees"),

@@ -17,19 +17,26 @@ rule, every kernel parameter equal except the ones the homogeneous Boltzmann-Ens
 not depend on (``UNMATCHED``): the method itself, the number of particles (only the noise
 depends on it), the volume fraction (tau counts Enskog collision times, which absorb the
 Enskog factor chi(phi)) and the equilibration (DSMC starts from the Maxwellian equilibrium that
-the EDMD equilibration produces).  The replicas of all matching DSMC jobs are combined
+the EDMD equilibration produces).  The replicas of the preferred matching DSMC jobs are combined
 (``reference``): the mean of T and R at each of the EDMD job's sample times, interpolated
 linearly in log tau - log T where a DSMC grid differs, with the standard error of that mean.
-``reference_filters`` is the search (``Catalog.find_jobs``) that finds those jobs in a store:
-done, method "dsmc", every MATCHED parameter equal, in SQL.
+Of the matching runs, ``preferred`` keeps those that reach the EDMD run's end (if any do) and,
+of these, the ones of the largest N.  ``reference_filters`` is the search
+(``Catalog.find_jobs``) that finds those jobs in a store: done, method "dsmc", every MATCHED
+parameter equal, in SQL; ``reference_block`` reads them and makes the API's ``boltzmann``
+block (the reproduction applies the same ``preferred`` rule to its own runs).
 """
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
+if TYPE_CHECKING:  # pragma: no cover
+    from .storage import Catalog
+
+from .analysis import LATE_TAU_MIN, last_finite, max_abs_finite, relative_deviation
 from .jobs import JobFilters, ParamFilter, canonical_param
 from .params import JOB_DEFAULTS, KERNEL_PARAMS
 
@@ -100,15 +107,8 @@ def reference(tau: Sequence[float], runs: Sequence[Mapping[str, Sequence[float]]
     return out
 
 
-def _relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(b > 0, a / b - 1.0, np.nan)
-
-
 def _final_and_max(d: np.ndarray) -> dict[str, float | None]:
-    finite = d[np.isfinite(d)]
-    return {"final": float(finite[-1]) if finite.size else None,
-            "max_abs": float(np.max(np.abs(finite))) if finite.size else None}
+    return {"final": last_finite(d), "max_abs": max_abs_finite(d)}
 
 
 def split(curve: Mapping[str, Sequence[float]], ref: Mapping[str, Any],
@@ -124,7 +124,7 @@ def split(curve: Mapping[str, Sequence[float]], ref: Mapping[str, Any],
     out: dict[str, Any] = {"replicas": int(ref["replicas"]), "spatial": {}, "theory": {}}
     for q in QUANTITIES:
         sim, dsmc = np.asarray(curve[q], dtype=float)[late], np.asarray(ref[q])[late]
-        spatial = _relative(sim, dsmc)
+        spatial = relative_deviation(sim, dsmc)
         rel_se = np.asarray(ref[f"{q}_se"])[late] / np.where(dsmc > 0, dsmc, np.nan)
         both = np.isfinite(spatial)
         out["spatial"][q] = dict(_final_and_max(spatial), reference_se_final=(
@@ -137,7 +137,8 @@ def split(curve: Mapping[str, Sequence[float]], ref: Mapping[str, Any],
         for q in QUANTITIES:
             sim, dsmc = np.asarray(curve[q], dtype=float)[late], np.asarray(ref[q])[late]
             th = np.asarray(entry[q], dtype=float)[late]
-            closure, spatial, total = _relative(dsmc, th), _relative(sim, dsmc), _relative(sim, th)
+            closure, spatial, total = (relative_deviation(a, b) for a, b in
+                                       ((dsmc, th), (sim, dsmc), (sim, th)))
             common = np.isfinite(closure) & np.isfinite(spatial) & np.isfinite(total)
             parts[q] = {k: _final_and_max(np.where(common, d, np.nan)) for k, d in
                         (("closure", closure), ("spatial", spatial), ("total", total))}
@@ -145,5 +146,45 @@ def split(curve: Mapping[str, Sequence[float]], ref: Mapping[str, Any],
     return out
 
 
+def preferred(runs: Sequence[tuple[Mapping[str, Any], Mapping[str, Any]]],
+              tau_end: float) -> list[int]:
+    """Which of the matching DSMC runs, (params, curve) pairs, a reference combines (their
+    indices): those whose curve reaches ``tau_end`` (the EDMD run's last time) if any do, since
+    a shorter run leaves the reference undefined there; of these, the ones with the largest
+    n_particles (the least noisy; replicas of one N, so the standard error is that of one
+    ensemble)."""
+    covering = [i for i, (_, c) in enumerate(runs)
+                if np.max(c["tau"]) >= tau_end * (1 - 1e-9)]
+    chosen = covering or list(range(len(runs)))
+    if not chosen:
+        return []
+    most = max(int(runs[i][0]["n_particles"]) for i in chosen)
+    return [i for i in chosen if int(runs[i][0]["n_particles"]) == most]
+
+
+def reference_block(catalog: "Catalog", params: Mapping[str, Any],
+                    curve: Mapping[str, np.ndarray],
+                    theory: Mapping[str, Mapping[str, Any]]) -> dict[str, Any] | None:
+    """The Boltzmann-level reference of an event-driven job (its ``params``, stored ``curve``
+    and ``theory`` columns) read from ``catalog``: the done DSMC jobs of its collision rule
+    (one search, reference_filters; at most MAX_RUNS, then one read of their T and R), the
+    ``preferred`` of them combined on the job's grid (``reference``), their ``job_ids``, and
+    the ``split`` from tau_from = max(tau_min, analysis.LATE_TAU_MIN) on.  None for a DSMC job
+    or without a reference.  The only function here that reads a store."""
+    if params.get("method") == "dsmc":
+        return None
+    found, _ = catalog.find_jobs(reference_filters(params), limit=MAX_RUNS)
+    curves = catalog.get_curves([j.id for j in found], CURVE_COLUMNS)
+    candidates = [(j, curves[j.id]) for j in found if j.id in curves]
+    chosen = [candidates[i] for i in preferred([(j.params, c) for j, c in candidates],
+                                               float(np.max(curve["tau"])))]
+    ref = reference(curve["tau"], [c for _, c in chosen])
+    if ref is None:
+        return None
+    tau_from = max(float(params.get("tau_min", 0.0)), LATE_TAU_MIN)
+    return {**ref, "job_ids": [j.id for j, _ in chosen],
+            "split": {"tau_from": tau_from, **split(curve, ref, theory, tau_from)}}
+
+
 __all__ = ["UNMATCHED", "MATCHED", "QUANTITIES", "CURVE_COLUMNS", "MAX_RUNS", "match_key",
-           "reference_filters", "reference", "split"]
+           "reference_filters", "reference", "split", "preferred", "reference_block"]

@@ -71,3 +71,14 @@ def test_split_factors_the_deviation_from_theory():
     assert out["spatial"]["T"]["final"] == pytest.approx(0.03)
     assert out["spatial"]["R"]["reference_se_final"] == pytest.approx(0.004 / 0.95)
     assert out["replicas"] == 3
+
+
+def test_preferred_runs_reach_the_end_and_have_the_largest_n():
+    """A reference combines the matching runs that reach the EDMD run's last time (when any
+    do) and, of these, those of the largest N: one ensemble, the least noisy."""
+    def run(n, end):
+        return {"n_particles": n}, {"tau": np.array([0.0, 1.0, end])}
+    runs = [run(1000, 100.0), run(10**5, 10.0), run(3250, 100.0), run(3250, 100.0)]
+    assert boltzmann.preferred(runs, 100.0) == [2, 3]
+    assert boltzmann.preferred(runs, 1e3) == [1]  # none reaches 1e3: the largest N of all
+    assert boltzmann.preferred([], 100.0) == []

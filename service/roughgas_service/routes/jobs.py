@@ -20,7 +20,7 @@ from fastapi.responses import Response
 from .. import analysis, boltzmann
 from ..models import (BoltzmannRequest, CurveOut, HistogramsOut, JobCurveQuery, JobId, JobOut,
                       JobPage, JobQuery, SnapshotsOut, SweepCreatedOut)
-from ..storage import Catalog, JobRecord
+from ..storage import JobRecord
 from .deps import Auth, SettingsDep, StorageDep, conflict, found, require_done
 from .sweeps import stored_sweep
 from .views import job_out, page
@@ -72,6 +72,10 @@ def _listed(entry: dict[str, Any]) -> dict[str, Any]:
     return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in entry.items()}
 
 
+def _listed_or_none(entry: dict[str, Any] | None) -> dict[str, Any] | None:
+    return None if entry is None else _listed(entry)
+
+
 @router.get("/{job_id}/curve", response_model=CurveOut,
             responses={200: {"content": {"text/csv": {}}}})
 def job_curve(job_id: JobId, q: Annotated[JobCurveQuery, Query()], store: StorageDep):
@@ -85,32 +89,12 @@ def job_curve(job_id: JobId, q: Annotated[JobCurveQuery, Query()], store: Storag
     return {"job_id": job.id, "tau": curve["tau"].tolist(),
             "simulation": {k: curve[k].tolist() for k in SIMULATION_FIELDS},
             "theory": {name: _listed(entry) for name, entry in theory.items()},
-            "boltzmann": boltzmann_block(store, job, curve, theory)}
+            "boltzmann": _listed_or_none(boltzmann.reference_block(store, job.params, curve,
+                                                                    theory))}
 
 
 def is_dsmc(job: JobRecord) -> bool:
     return job.params.get("method") == "dsmc"
-
-
-def boltzmann_block(store: Catalog, job: JobRecord, curve: dict[str, np.ndarray],
-                    theory: dict[str, dict]) -> dict[str, Any] | None:
-    """The ``boltzmann`` block of an event-driven job's curve (models.BoltzmannOut): the done
-    DSMC jobs of its collision rule (one search in SQL, boltzmann.reference_filters, then their
-    T and R in one read) combined on the job's grid, and the split of its deviation from each
-    theory from tau_from = max(tau_min, analysis.LATE_TAU_MIN) on; None for a DSMC job or
-    without a reference."""
-    if is_dsmc(job):
-        return None
-    found_jobs, _ = store.find_jobs(boltzmann.reference_filters(job.params),
-                                    limit=boltzmann.MAX_RUNS)
-    runs = store.get_curves([j.id for j in found_jobs], boltzmann.CURVE_COLUMNS)
-    ids = [j.id for j in found_jobs if j.id in runs]
-    ref = boltzmann.reference(curve["tau"], [runs[i] for i in ids])
-    if ref is None:
-        return None
-    tau_from = max(float(job.params.get("tau_min", 0.0)), analysis.LATE_TAU_MIN)
-    return {**_listed(ref), "job_ids": ids,
-            "split": {"tau_from": tau_from, **boltzmann.split(curve, ref, theory, tau_from)}}
 
 
 @router.post("/{job_id}/boltzmann", status_code=201, response_model=SweepCreatedOut,

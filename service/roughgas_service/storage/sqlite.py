@@ -620,12 +620,7 @@ class SQLiteStorage:
 
     # -- results ------------------------------------------------------------------------
     def get_curve(self, job_id: int) -> dict[str, np.ndarray] | None:
-        with self._read() as c:
-            rows = c.execute("SELECT name, data FROM curves WHERE job_id = ?",
-                             (int(job_id),)).fetchall()
-        if not rows:
-            return None
-        return {r["name"]: _array(r["data"]) for r in rows}
+        return self.get_curves([job_id]).get(int(job_id))
 
     def get_curves(self, job_ids: Sequence[int], names: Sequence[str] | None = None
                    ) -> dict[int, dict[str, np.ndarray]]:
