@@ -13,6 +13,11 @@
 3. ``theory_latency``: p50/p90 of GET /theory/critical and /theory/curve (100 points) over 200
    requests with parameters varied at random (no two alike), and over 200 identical requests.
    Target: p50 < 30 ms.
+4. ``reference_lookup``: the Boltzmann reference of an event-driven job's curve (the search of
+   the done DSMC jobs of its collision rule and the read of their T and R,
+   ``boltzmann.reference_block``) in a store of --reference-jobs done jobs (default 20 000; a
+   quarter as many collision rules, each with two EDMD and two DSMC replicas): p50/p90 over 50
+   jobs drawn at random.  The cost must not grow with the store (the search is an index lookup).
 Each server is a subprocess on a free loopback port with a temporary database.
 """
 from __future__ import annotations
@@ -33,8 +38,12 @@ from pathlib import Path
 import httpx
 import numpy as np
 
+from roughgas_service import boltzmann
 from roughgas_service.binding import Simulation
+from roughgas_service.jobs import JobSpec
+from roughgas_service.params import JOB_DEFAULTS
 from roughgas_service.runner import sample_times
+from roughgas_service.storage import JobResult, SQLiteStorage
 
 PAPER = {"n_particles": 3250, "volume_fraction": 0.101, "eps": [0.97], "mu": [0.092],
          "beta0": [0.44], "samples": 100, "tau_min": 0.01}
@@ -191,15 +200,56 @@ def theory_latency(folder: str, n: int) -> list[dict]:
     return out
 
 
+def reference_store(path: Path, n_jobs: int) -> list[int]:
+    """A store of n_jobs done jobs: n_jobs / 4 collision rules (eps and mu on a grid), each with
+    two EDMD and two DSMC replicas of 20-point curves; the ids of the EDMD jobs."""
+    store = SQLiteStorage(path)
+    specs = []
+    for k in range(n_jobs // 4):
+        rule = dict(JOB_DEFAULTS, eps=0.5 + 0.49 * (k % 1000) / 1000, mu=0.01 + k // 1000 / 100)
+        specs += [JobSpec(dict(rule, method=m), seed, "bench") for m in ("edmd", "dsmc")
+                  for seed in (1, 2)]
+    ids = store.create_sweep({"label": "reference bench"}, 1, 0, specs).job_ids
+    tau = np.logspace(-2, 3, 20)
+    curve = {"tau": tau, "T": (1 + tau / 10) ** -2.0, "R": 0.5 * (1 + tau / 10) ** -2.0}
+    while (job := store.claim("bench", 60.0)) is not None:
+        store.complete(job.id, "bench", JobResult(curves=curve))
+    store.close()
+    return [i for i, s in zip(ids, specs) if s.params["method"] == "edmd"]
+
+
+def reference_lookup(folder: str, n_jobs: int, lookups: int = 50) -> dict:
+    path = Path(folder) / "reference.db"
+    t0 = time.perf_counter()
+    edmd = reference_store(path, n_jobs)
+    built = time.perf_counter() - t0
+    store = SQLiteStorage(path)
+    times = []
+    for job_id in random.Random(3).sample(edmd, lookups):
+        job = store.get_job(job_id)
+        curve = store.get_curve(job_id)
+        t0 = time.perf_counter()
+        block = boltzmann.reference_block(store, job.params, curve, {})
+        times.append(time.perf_counter() - t0)
+        assert block is not None and len(block["job_ids"]) == 2, block
+    store.close()
+    ms = np.array(times) * 1e3
+    return {"workload": "reference_lookup", "jobs": n_jobs, "lookups": lookups,
+            "p50_ms": round(float(np.median(ms)), 2), "p90_ms": round(float(np.percentile(ms, 90)), 2),
+            "store_built_s": round(built, 1)}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs (smoke test)")
-    ap.add_argument("--only", choices=("paper", "scaling", "theory"), action="append",
+    ap.add_argument("--only", choices=("paper", "scaling", "theory", "reference"), action="append",
                     help="run only these workloads (repeatable)")
     ap.add_argument("--repeats", type=int, default=5,
                     help="repeats of the paper workload (medians are reported; default 5)")
+    ap.add_argument("--reference-jobs", type=int, default=20_000,
+                    help="done jobs in the reference_lookup store (default 20 000)")
     args = ap.parse_args()
-    only = set(args.only or ("paper", "scaling", "theory"))
+    only = set(args.only or ("paper", "scaling", "theory", "reference"))
     with tempfile.TemporaryDirectory(prefix="roughgas-bench-") as folder:
         if "paper" in only:
             for tau_max in ((1e3,) if args.quick else (1e5, 1e6)):
@@ -209,6 +259,8 @@ def main() -> int:
         if "theory" in only:
             for line in theory_latency(folder, 20 if args.quick else 200):
                 emit(line)
+        if "reference" in only:
+            emit(reference_lookup(folder, 2000 if args.quick else args.reference_jobs))
     return 0
 
 

@@ -22,12 +22,14 @@ the EDMD equilibration produces).  The replicas of the preferred matching DSMC j
 linearly in log tau - log T where a DSMC grid differs, with the standard error of that mean.
 Of the matching runs, ``preferred`` keeps those that reach the EDMD run's end (if any do) and,
 of these, the ones of the largest N.  ``reference_filters`` is the search
-(``Catalog.find_jobs``) that finds those jobs in a store: done, method "dsmc", every MATCHED
-parameter equal, in SQL; ``reference_block`` reads them and makes the API's ``boltzmann``
-block (the reproduction applies the same ``preferred`` rule to its own runs).
+(``Catalog.find_jobs``) that finds those jobs in a store: done, method "dsmc", of the same
+``reference_key`` (the hash of match_key, an indexed column of the store); ``reference_block``
+reads them and makes the API's ``boltzmann`` block (the reproduction applies the same
+``preferred`` rule to its own runs).
 """
 from __future__ import annotations
 
+import hashlib
 import math
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
@@ -37,7 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .storage import Catalog
 
 from .analysis import LATE_TAU_MIN, last_finite, max_abs_finite, relative_deviation
-from .jobs import JobFilters, ParamFilter, canonical_param
+from .jobs import JobFilters, ParamFilter, canonical_json, canonical_param
 from .params import JOB_DEFAULTS, KERNEL_PARAMS
 
 #: kernel parameters a DSMC reference need not share with the EDMD job (module docstring)
@@ -54,21 +56,25 @@ MAX_RUNS = 500
 
 def match_key(params: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
     """The parameters a DSMC reference must share with a job (MATCHED), canonical (eps=1 is 1.0,
-    mu inf is "inf"): two jobs are each other's reference when their keys are equal and their
-    methods differ."""
-    return tuple((name, canonical_param(name, params[name])) for name in MATCHED
-                 if name in params)
+    mu inf is "inf"; one a job was stored without has its default, params.JOB_DEFAULTS): two
+    jobs are each other's reference when their keys are equal and their methods differ."""
+    return tuple((name, canonical_param(name, params.get(name, JOB_DEFAULTS[name])))
+                 for name in MATCHED)
+
+
+def reference_key(params: Mapping[str, Any]) -> str:
+    """match_key as one string, the SHA-256 of its canonical JSON: storage keeps it with every
+    job in an indexed column (schema v4), so that the search for a reference is an index lookup
+    however many jobs the store holds.  Stored keys follow MATCHED: changing it needs a schema
+    step that computes them again."""
+    return hashlib.sha256(canonical_json(dict(match_key(params))).encode()).hexdigest()
 
 
 def reference_filters(params: Mapping[str, Any]) -> JobFilters:
-    """The search for the reference of a job with ``params``: done jobs of method "dsmc" whose
-    MATCHED parameters equal the job's (match_key), compared in SQL as job identity compares
-    them; a job stored before a parameter existed has its default (params.JOB_DEFAULTS).  The
-    method comes first: it rules out the event-driven jobs at the first condition."""
-    conditions = [ParamFilter("method", values=("dsmc",), default=JOB_DEFAULTS["method"])]
-    conditions += [ParamFilter(name, values=(value,), default=JOB_DEFAULTS[name])
-                   for name, value in match_key(params)]
-    return JobFilters(params=tuple(conditions), states=("done",))
+    """The search for the reference of a job with ``params``: done jobs of method "dsmc" with
+    the job's reference_key (a job stored before ``method`` existed has its default, "edmd")."""
+    method = ParamFilter("method", values=("dsmc",), default=JOB_DEFAULTS["method"])
+    return JobFilters(params=(method,), states=("done",), reference_key=reference_key(params))
 
 
 def _on_grid(tau: np.ndarray, tau_ref: np.ndarray, y_ref: np.ndarray) -> np.ndarray:
@@ -187,4 +193,4 @@ def reference_block(catalog: "Catalog", params: Mapping[str, Any],
 
 
 __all__ = ["UNMATCHED", "MATCHED", "QUANTITIES", "CURVE_COLUMNS", "MAX_RUNS", "match_key",
-           "reference_filters", "reference", "split", "preferred", "reference_block"]
+           "reference_key", "reference_filters", "reference", "split", "preferred", "reference_block"]

@@ -27,7 +27,8 @@ post of a sweep may change.  The label is part of it: a sweep posted under anoth
 another sweep (its jobs are reused all the same).  Storage returns the existing sweep to a post of
 the same identity that would hold exactly its jobs (``Catalog.create_sweep``).
 
-Search.  ``JobFilters`` (``ParamFilter`` on any job parameter, states, sweep, kernel versions)
+Search.  ``JobFilters`` (``ParamFilter`` on any job parameter, states, sweep, kernel versions,
+the collision rule's reference key)
 and ``JobSort`` say what ``Catalog.find_jobs`` returns; ``job_filters`` and ``job_sort`` build
 them from a flat query (``eps=0.9``, ``mu_min=0.1``, ``sort=-finished_at``).  A parameter added
 after jobs were first stored (``method``) is absent from their rows: a filter or a sort on it
@@ -299,11 +300,12 @@ class JobSort:
 class JobFilters:
     """What a search keeps: jobs meeting every ParamFilter, in one of ``states`` (any when
     empty), held by sweep ``sweep_id`` (when given), of one of ``kernel_versions`` (any when
-    empty)."""
+    empty), of the collision rule ``reference_key`` (boltzmann.reference_key, when given)."""
     params: tuple[ParamFilter, ...] = ()
     states: tuple[str, ...] = ()
     sweep_id: int | None = None
     kernel_versions: tuple[str, ...] = ()
+    reference_key: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", tuple(self.params))

@@ -46,7 +46,7 @@ def db_counts(server) -> dict[str, int]:
 
 def test_health(server, client):
     h = client.get("/health").json()
-    assert h["status"] == "ok" and h["kernel_version"] == kernel_version() and h["schema_version"] == 3
+    assert h["status"] == "ok" and h["kernel_version"] == kernel_version() and h["schema_version"] == 4
     assert h["workers_alive"] == 2 and len(h["workers"]) == 2
     assert set(h["jobs"]) == {"queued", "running", "done", "failed", "cancelled"}
     assert client.get("/openapi.json").status_code == 200

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from roughgas_service import boltzmann
 from roughgas_service import storage as st
 from roughgas_service.binding import kernel_version
 from roughgas_service.jobs import (JOB_STATES, JobFilters, JobSpec, ParamFilter, job_identity,
@@ -54,7 +55,7 @@ def test_protocol_wal_and_busy_timeout(db, tmp_path):
     conn = db._conn()
     assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     assert conn.execute("PRAGMA busy_timeout").fetchone()[0] == 10_000
-    assert db.schema_version == st.SCHEMA_VERSION == 3
+    assert db.schema_version == st.SCHEMA_VERSION == 4
     assert (tmp_path / "sub" / "rg.db").exists()
 
 
@@ -74,14 +75,14 @@ def test_migrates_a_version_1_database(tmp_path):
     conn.close()
 
     s = SQLiteStorage(path)
-    assert s.schema_version == 3
+    assert s.schema_version == 4
     job = s.get_job(1)
     assert job.priority == 7 and job.state == "queued" and job.sweep_ids == [1]  # backfilled
     assert s.get_snapshots(1) == [] and s.workers_alive(10) == []
     assert s.claim("w", 5.0).id == 1
-    assert s._conn().execute("PRAGMA user_version").fetchone()[0] == 3  # every step recorded
+    assert s._conn().execute("PRAGMA user_version").fetchone()[0] == 4  # every step recorded
     s.close()
-    assert SQLiteStorage(path).schema_version == 3  # idempotent
+    assert SQLiteStorage(path).schema_version == 4  # idempotent
 
 
 def test_newer_schema_is_refused(tmp_path):
@@ -306,13 +307,16 @@ def test_a_database_written_before_the_split_keeps_its_jobs(tmp_path):
         path, "SELECT sweep_id, position, job_id FROM sweep_jobs") if s == sid)] for sid in (1, 2)}
 
     s = SQLiteStorage(path)  # migrates: the version moves to PRAGMA user_version
-    assert s.schema_version == 3
-    assert raw_rows(path, "PRAGMA user_version") == [(3,)]
+    assert s.schema_version == 4
+    assert raw_rows(path, "PRAGMA user_version") == [(4,)]
     assert raw_rows(path, "SELECT name FROM sqlite_master WHERE name = 'schema_version'") == []
     for jid, (identity, state, params, seed, kversion) in old_jobs.items():
         job = s.get_job(jid)
         assert (job.identity, job.state) == (identity, state)
         assert job_identity(json.loads(params), seed, kversion) == identity  # the rule is unchanged
+    assert raw_rows(path, "SELECT id, reference_key FROM jobs ORDER BY id") == [
+        (jid, boltzmann.reference_key(json.loads(params)))
+        for jid, (_, _, params, _, _) in sorted(old_jobs.items())]  # v4 backfilled them
 
     # the results as stored
     for jid in (1, 2, 3):
@@ -383,7 +387,7 @@ def test_a_legacy_version_table_at_version_1_is_migrated(tmp_path):
     conn.execute("INSERT INTO schema_version VALUES (1, 0)")
     conn.close()
     s = SQLiteStorage(path)
-    assert s.schema_version == 3 and raw_rows(path, "PRAGMA user_version") == [(3,)]
+    assert s.schema_version == 4 and raw_rows(path, "PRAGMA user_version") == [(4,)]
     assert "priority" in [r[1] for r in raw_rows(path, "PRAGMA table_info(jobs)")]  # step 2 ran
     assert raw_rows(path, "SELECT name FROM sqlite_master WHERE name = 'schema_version'") == []
     s.close()
@@ -540,7 +544,7 @@ def test_a_read_only_database_reads_and_refuses_every_write(tmp_path):
     s.close()
     sizes = table_sizes(path)
     ro = SQLiteStorage(path, read_only=True)
-    assert ro.schema_version == 3 and ro.get_job(job.id).lease_owner == "w"
+    assert ro.schema_version == 4 and ro.get_job(job.id).lease_owner == "w"
     assert_unavailable(write_calls(ro, job.id, created.job_ids[1], created.sweep.id),
                        "read-only", path)
     assert table_sizes(path) == sizes
@@ -720,7 +724,7 @@ def test_migrating_to_version_3_computes_the_identity_of_every_stored_sweep(tmp_
                      "VALUES (0, ?, ?, 0, 0, 8)", (json.dumps(body), seed))
     conn.close()
     s = SQLiteStorage(path)
-    assert s.schema_version == 3
+    assert s.schema_version == 4
     assert raw_rows(path, "SELECT identity FROM sweeps ORDER BY id") == [
         (sweep_identity(body, seed),) for body, seed in specs]
     assert ("sweeps_identity",) in raw_rows(path, "SELECT name FROM sqlite_master WHERE "
@@ -728,4 +732,32 @@ def test_migrating_to_version_3_computes_the_identity_of_every_stored_sweep(tmp_
     plan = " ".join(r[3] for r in raw_rows(path, "EXPLAIN QUERY PLAN SELECT id FROM sweeps "
                                                  "WHERE identity = 'x'"))
     assert "INDEX sweeps_identity" in plan
+    s.close()
+
+
+def test_version_4_keeps_each_jobs_reference_key_in_an_index(tmp_path):
+    """Migration 3 -> 4: the reference key of every stored job (boltzmann.reference_key, here of
+    an EDMD job stored before ``method`` existed and of a DSMC job of the same collision rule
+    with another N, and of another rule) computed into its column; a job stored afterwards gets
+    it too; the reference search reads the index (reference_key, state), not every job."""
+    path = tmp_path / "v3.db"
+    conn = sqlite3.connect(path, isolation_level=None)
+    assert schema.migrate(conn, target=3) == 3
+    rows = [P, dict(P, method="dsmc", n_particles=10**5), dict(P, eps=0.8, method="dsmc")]
+    for k, params in enumerate(rows):
+        conn.execute("INSERT INTO jobs (identity, param_hash, params, seed, kernel_version, "
+                     "state, created_at, updated_at) VALUES (?, 'h', ?, 1, '0.1.0', 'done', 0, 0)",
+                     (f"id{k}", json.dumps(params)))
+    conn.close()
+    s = SQLiteStorage(path)
+    keys = raw_rows(path, "SELECT reference_key FROM jobs ORDER BY id")
+    assert keys == [(boltzmann.reference_key(p),) for p in rows]
+    assert keys[0] == keys[1] != keys[2]
+    new = s.create_sweep({}, 1, 0, [JobSpec(dict(P, method="dsmc", n_particles=7), 1, "0.1.0")])
+    assert raw_rows(path, f"SELECT reference_key FROM jobs WHERE id = {new.job_ids[0]}") == keys[:1]
+    found, _ = s.find_jobs(boltzmann.reference_filters(P))
+    assert [j.id for j in found] == [2]  # done, DSMC, the same rule; not the queued new one
+    plan = " ".join(r[3] for r in raw_rows(path, "EXPLAIN QUERY PLAN SELECT id FROM jobs "
+                                                 "WHERE reference_key = 'x' AND state = 'done'"))
+    assert "INDEX jobs_reference" in plan
     s.close()

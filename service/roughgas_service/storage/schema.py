@@ -5,7 +5,8 @@ in ``PRAGMA user_version`` (in the database header, written in the same transact
 it records).  Databases written before that kept it in a ``schema_version`` table (one row per
 step); ``migrate`` moves its highest version into ``user_version`` and drops the table, in the
 transaction of the first step it runs (or alone, when there is none).  The schema itself did not
-change with that move (version 2).  Version 3 adds the sweeps' identities.
+change with that move (version 2).  Version 3 adds the sweeps' identities, version 4 the jobs'
+reference keys.
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import json
 import sqlite3
 from typing import Callable, Iterable
 
+from ..boltzmann import reference_key
 from ..jobs import sweep_identity
 
 SCHEMA_V1 = """
@@ -116,9 +118,22 @@ def schema_v3(conn: sqlite3.Connection) -> None:
     conn.execute("CREATE INDEX jobs_state_finished ON jobs (state, finished_at)")
 
 
+def schema_v4(conn: sqlite3.Connection) -> None:
+    """v4: each job's reference key (boltzmann.reference_key of its parameters: its collision
+    rule) in a column, computed for the jobs already stored, with the index (reference_key,
+    state) that makes the search for the Boltzmann reference of a curve an index lookup (with
+    100k jobs, an exact match on the parameters read every DSMC job)."""
+    conn.execute("ALTER TABLE jobs ADD COLUMN reference_key TEXT NOT NULL DEFAULT ''")
+    conn.executemany("UPDATE jobs SET reference_key = ? WHERE id = ?",
+                     [(reference_key(json.loads(params)), job_id)
+                      for job_id, params in conn.execute("SELECT id, params FROM jobs")])
+    conn.execute("CREATE INDEX jobs_reference ON jobs (reference_key, state)")
+
+
 #: MIGRATIONS[i] takes the schema from version i to version i + 1: a script, or a function run in
 #: the step's transaction (for what SQL alone cannot compute)
-MIGRATIONS: list[str | Callable[[sqlite3.Connection], None]] = [SCHEMA_V1, SCHEMA_V2, schema_v3]
+MIGRATIONS: list[str | Callable[[sqlite3.Connection], None]] = [SCHEMA_V1, SCHEMA_V2, schema_v3,
+                                                                 schema_v4]
 SCHEMA_VERSION = len(MIGRATIONS)
 #: the table that held the version before PRAGMA user_version did
 LEGACY_VERSION_TABLE = "schema_version"

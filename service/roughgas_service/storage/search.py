@@ -16,7 +16,9 @@ No index serves a parameter (json_extract over a bound path is not indexable): a
 parameters reads every job the other filters leave.  Measured with 100k jobs on a loaded 2-core
 machine: an exact value 50-200 ms, a range 140-300 ms (a page, and a count unless the page is
 the last); with a sweep filter only its jobs are read (10k jobs: 20-60 ms).  Jobs in a state by
-finish time come from the index (state, finished_at) in under 3 ms (90 ms without it).
+finish time come from the index (state, finished_at) in under 3 ms (90 ms without it), the jobs
+of a collision rule (``reference_key``, the Boltzmann reference's search) from the index
+(reference_key, state).
 """
 from __future__ import annotations
 
@@ -88,6 +90,9 @@ def where_clause(filters: JobFilters, args: dict[str, Any]) -> str:
     if filters.sweep_id is not None:
         args["sweep_id"] = filters.sweep_id
         conds.append("id IN (SELECT job_id FROM sweep_jobs WHERE sweep_id = :sweep_id)")
+    if filters.reference_key is not None:
+        args["reference_key"] = filters.reference_key
+        conds.append("reference_key = :reference_key")
     return " AND ".join(conds)
 
 

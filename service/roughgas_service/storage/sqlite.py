@@ -28,6 +28,7 @@ from typing import Any, Iterator, NamedTuple, Sequence
 
 import numpy as np
 
+from ..boltzmann import reference_key
 from ..jobs import (FINISHED, JOB_STATES, JobFilters, JobSort, JobSpec, canonical_json,
                     canonical_value, job_progress, service_status, sweep_identity,
                     sweep_progress, sweep_state)
@@ -103,15 +104,16 @@ def _job(row: sqlite3.Row) -> JobRecord:
 
 
 class _NewJob(NamedTuple):
-    """A job spec with what storing it takes (JobSpec.stored)."""
+    """A job spec with what storing it takes (JobSpec.stored, boltzmann.reference_key)."""
     spec: JobSpec
     params_json: str
     param_hash: str
     identity: str
+    reference_key: str
 
     @classmethod
     def of(cls, spec: JobSpec) -> "_NewJob":
-        return cls(spec, *spec.stored())
+        return cls(spec, *spec.stored(), reference_key(spec.params))
 
 
 #: a sweep's state in SQL over the columns of _SWEEP_SELECT: the form of jobs.sweep_state that
@@ -294,9 +296,11 @@ class SQLiteStorage:
             return int(reused["id"])
         return int(c.execute(
             "INSERT INTO jobs (identity, param_hash, params, seed, kernel_version, state, "
-            "attempts, priority, created_at, updated_at) VALUES (?, ?, ?, ?, ?, 'queued', 0, ?, "
-            "?, ?)", (job.identity, job.param_hash, job.params_json, int(job.spec.seed),
-                      job.spec.kernel_version, int(job.spec.priority), now, now)).lastrowid)
+            "attempts, priority, reference_key, created_at, updated_at) VALUES (?, ?, ?, ?, ?, "
+            "'queued', 0, ?, ?, ?, ?)", (job.identity, job.param_hash, job.params_json,
+                                          int(job.spec.seed), job.spec.kernel_version,
+                                          int(job.spec.priority), job.reference_key, now,
+                                          now)).lastrowid)
 
     @staticmethod
     def _same_sweep(c: sqlite3.Connection, identity: str, found: list) -> int | None:
