@@ -200,10 +200,23 @@ def test_job_page_shows_provenance_summary_and_histograms(browser, api, finished
     shoot(browser, "job", path)
 
 
+def split_cells(browser) -> dict[tuple[str, str], list[float]]:
+    """The job page's split table: (theory, quantity) -> the numbers of its cells (each part's
+    value at the end and its largest |value|, then the DSMC noise), None for a dash."""
+    out = {}
+    for row in browser.driver.find_elements(By.CSS_SELECTOR, "#boltzmann tbody tr"):
+        cells = [c.text for c in row.find_elements(By.TAG_NAME, "td")]
+        tokens = re.findall(r"-?[\d.]+(?:e-?\d+)?|–", " ".join(cells[2:]))
+        out[cells[0], cells[1]] = [None if x == "–" else float(x) for x in tokens]
+    return out
+
+
 def test_job_page_draws_the_boltzmann_reference(browser, api):
     """An event-driven job with a done DSMC job of its collision rule: the job page's plots
     have the "Boltzmann (DSMC)" series, the values of the curve's boltzmann block, and the
-    legend names it."""
+    legend names it; its split table holds the block's split (for T and R against both
+    theories: total, closure and spatial at the end and at most, and the DSMC noise) and links
+    the DSMC job."""
     created = post_sweep(api, {"label": "both methods", "eps": [0.8], "mu": [0.3],
                                "beta0": [0.5], "method": ["edmd", "dsmc"], "n_particles": 400,
                                "tau_max": 40.0, "samples": 20, "equilibration": 10.0,
@@ -221,7 +234,42 @@ def test_job_page_draws_the_boltzmann_reference(browser, api):
     assert close(one["data"][-1], [v if v and v > 0 else None for t, v in
                                    zip(block["tau"], block["T"]) if t > 0])
     assert "Boltzmann level (DSMC)" in browser.driver.find_element(By.ID, "figures").text
+    split, table = block["split"], split_cells(browser)
+    assert sorted(table) == [(n, q) for n in ("consistent", "paper") for q in ("R", "T")]
+    for (name, q), numbers in table.items():
+        parts = split["theory"][name][q]
+        want = [parts[k][m] for k in ("total", "closure", "spatial") for m in ("final", "max_abs")]
+        assert close(numbers, want + [split["spatial"][q]["reference_se_final"]], rel=6e-3)
+    links = browser.driver.find_elements(By.CSS_SELECTOR, "#boltzmann a.job")
+    assert [a.text for a in links] == [f"#{i}" for i in block["job_ids"]]
     shoot(browser, "job-boltzmann", path)
+
+
+def test_job_page_queues_the_boltzmann_reference_of_a_job_without_one(browser, api):
+    """An event-driven job with no DSMC job of its collision rule: the job page says so and its
+    button queues the reference (POST /jobs/{id}/boltzmann), then links the new sweep."""
+    created = post_sweep(api, {"label": "no reference yet", "eps": [0.7], "mu": [0.05],
+                               "beta0": [0.3], "n_particles": 200, "tau_max": 5.0,
+                               "samples": 5, "equilibration": 5.0, "seed": 23})
+    wait_for(lambda: api.get(f"/sweeps/{created['sweep']['id']}").json()["state"] == "done",
+             120, what="the sweep done")
+    job = created["job_ids"][0]
+    path = f"/ui/jobs/{job}"
+    browser.open(path)
+    browser.assert_clean()
+    box = browser.driver.find_element(By.ID, "boltzmann")
+    assert "No done DSMC job of this collision rule" in box.text
+    box.find_element(By.TAG_NAME, "button").click()
+    wait_for(lambda: "Queued as sweep" in box.text, 20, 0.05, "the queued sweep")
+    sweep_id = int(re.search(r"sweep (\d+)", box.text).group(1))
+    sweep = api.get(f"/sweeps/{sweep_id}").json()
+    try:
+        assert sweep["label"] == f"Boltzmann (DSMC) reference of job {job}"
+        assert box.find_element(By.TAG_NAME, "a").get_attribute("href").endswith(
+            f"/ui/sweeps/{sweep_id}")
+        shoot(browser, "job-boltzmann-queued", path)
+    finally:
+        api.post(f"/sweeps/{sweep_id}/cancel")
 
 
 # ------------------------------------------------------------------------- the form

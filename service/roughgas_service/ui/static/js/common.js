@@ -237,12 +237,13 @@ export function fillPairs(dl, pairs) {
   dl.replaceChildren(...pairs.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
 }
 
-// the cancel button of a sweep or a job; ``done`` receives the updated record
-export function cancelButton(path, what, done) {
+// a button that POSTs to ``path`` (with the API token) and hands the response to ``done``:
+// after ``ask`` is confirmed when given; a 401 says that the token is missing
+export function postButton(path, label, what, done, { ask = null, cls = "" } = {}) {
   return el("button", {
-    class: "danger", type: "button",
+    class: cls, type: "button",
     onclick: async (event) => {
-      if (!window.confirm(`Cancel ${what}?`)) return;
+      if (ask && !window.confirm(ask)) return;
       event.target.disabled = true;
       try {
         done(await api(path, { method: "POST" }));
@@ -253,7 +254,12 @@ export function cancelButton(path, what, done) {
           : err);
       }
     },
-  }, "Cancel");
+  }, label);
+}
+
+// the cancel button of a sweep or a job; ``done`` receives the updated record
+export function cancelButton(path, what, done) {
+  return postButton(path, "Cancel", what, done, { ask: `Cancel ${what}?`, cls: "danger" });
 }
 
 // poll(f, interval(result)): run f, then again after the interval it returns (null: stop);

@@ -1,8 +1,9 @@
-// The page of one job: parameters, provenance, summary, its cooling curves against both
-// theories and the histograms of ln|w| (and |v|) at the requested taus.
+// The page of one job: parameters, provenance, summary, the split of its deviation from theory
+// at its Boltzmann-level (DSMC) reference, its cooling curves against both theories and the
+// histograms of ln|w| (and |v|) at the requested taus.
 import {
   ACTIVE, MEASURED, api, badge, cancelButton, el, fillPairs, fmt, fmtDuration, fmtInt,
-  fmtPercent, fmtTime, fmtValue, link, poll, registry,
+  fmtPercent, fmtTime, fmtValue, jobLinks, link, poll, postButton, registry,
 } from "./common.js";
 import { THEORIES, pointFigures } from "./curves.js";
 import { figure, legend, positive } from "./plots.js";
@@ -82,6 +83,47 @@ function renderSummary(s) {
      "largest |deviation| (T / R)"], theories.map((n) => theoryRow(n, s.theory[n]))) : "");
 }
 
+// a part of the split: its relative deviation at the last sample, and the largest |.| after
+const part = (d) => `${fmt(d.final)} (${fmt(d.max_abs)})`;
+
+// The Boltzmann-level reference (the curve's ``boltzmann`` block, docs/DSMC.md): which DSMC runs
+// it is, and per theory and quantity the split of the deviation from theory into closure
+// (DSMC against theory) and spatial correlations (simulation against DSMC); without one, a
+// button that queues it (POST /jobs/{id}/boltzmann).
+function renderBoltzmann(job, block) {
+  const box = document.getElementById("boltzmann");
+  if (job.params.method === "dsmc") {
+    box.replaceChildren(el("p", { class: "muted" }, "This is a DSMC job: the Boltzmann-level "
+      + "reference of the event-driven jobs of its collision rule."));
+    return;
+  }
+  if (!block) {
+    const queued = (created) => box.replaceChildren(el("p", {},
+      "Queued as ", link(`/ui/sweeps/${created.sweep.id}`, `sweep ${created.sweep.id}`),
+      ": its curve and the split appear here once one of its jobs is done."));
+    box.replaceChildren(el("p", { class: "muted" }, "No done DSMC job of this collision rule "
+      + "yet, so the deviation from theory cannot be split into closure and spatial parts. "),
+      postButton(`/jobs/${job.id}/boltzmann`, "Queue a DSMC reference",
+                 `the DSMC reference of job ${job.id}`, queued));
+    return;
+  }
+  const sp = block.split;
+  const rows = THEORIES.filter((n) => sp.theory[n]).flatMap((n) => {
+    const t = sp.theory[n];
+    if (t.error) return [[n, "", el("span", { class: "note" }, t.error), "", "", ""]];
+    return ["T", "R"].map((q) => [n, q, part(t[q].total), part(t[q].closure),
+                                  part(t[q].spatial), fmt(sp.spatial[q].reference_se_final)]);
+  });
+  box.replaceChildren(
+    el("p", {}, `The mean of ${block.replicas} DSMC run${block.replicas === 1 ? "" : "s"} (`,
+       ...jobLinks(block.job_ids.map((id) => ({ id, state: "done" }))),
+       `). Relative deviations from τ ${fmt(sp.tau_from)} on, at the last sample (the largest `
+       + "|deviation| in brackets); total = (1 + closure) (1 + spatial) − 1."),
+    table(["theory", "quantity", "total: simulation / theory − 1",
+           "closure: DSMC / theory − 1", "spatial: simulation / DSMC − 1",
+           "DSMC noise (relative SE at the end)"], rows));
+}
+
 // one plot per quantity: a series per tau, the probability density over the bin centres
 function renderHistograms(histograms) {
   const box = document.getElementById("histograms");
@@ -125,6 +167,7 @@ async function refresh() {
     const [curve, hist] = await Promise.all([api(`/jobs/${job.id}/curve`),
                                              api(`/jobs/${job.id}/histograms`)]);
     renderSummary(job.summary);
+    renderBoltzmann(job, curve.boltzmann);
     pointFigures(document.getElementById("figures"), [curve],
                  { name: "job", theory: "consistent", sync: "job" });
     renderHistograms(hist.histograms);
