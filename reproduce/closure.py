@@ -19,7 +19,7 @@ import numpy as np
 
 from roughgas_service import boltzmann
 
-from .data import Point, gauss_half, gauss_share
+from .data import Point, gauss_half, gauss_share, mean_std
 from .figures import EARLY_TAU, THEORIES, mu_text
 from .tables import Table, ms, pct
 
@@ -42,8 +42,8 @@ def split_at(p: Point, tau: float) -> dict[str, Any] | None:
         return None
     i = int(hit[0])
     cut = slice(0, i + 1)
-    mean = {q: p.mean_se(q) for q in QUANTITIES}
-    curve = {"tau": p.tau[cut], **{q: mean[q][0][cut] for q in QUANTITIES}}
+    sim = boltzmann.reference(p.tau, [r.curves for r in p.runs])  # the replicas' mean and SE
+    curve = {"tau": p.tau[cut], **{q: sim[q][cut] for q in QUANTITIES}}
     ref_cut = dict(ref, **{k: np.asarray(v)[cut] for k, v in ref.items() if k != "replicas"})
     theory = {t: c if "error" in c else {q: np.asarray(c[q])[cut] for q in QUANTITIES}
               for t, c in p.theory.items()}
@@ -56,7 +56,7 @@ def split_at(p: Point, tau: float) -> dict[str, Any] | None:
             continue
         out["theory"][t] = {}
         for q in QUANTITIES:
-            e, e_se = mean[q][0][i], mean[q][1][i]
+            e, e_se = sim[q][i], sim[f"{q}_se"][i]
             d, d_se = ref[q][i], ref[f"{q}_se"][i]
             th_q = theory[t][q][i]
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -72,12 +72,13 @@ def _pct_pair(v: tuple[float, float]) -> Any:
     return (pct(v[0]), pct(v[1])) if math.isfinite(v[0]) else "n/a (zero)"
 
 
-def split_table(name: str, rows: list[tuple[str, Point, float]]) -> Table:
-    """One row per point, time, theory and quantity: the deviation and its two parts."""
+def split_table(name: str, rows: list[tuple[str, Point, float, dict[str, Any] | None]]
+                ) -> Table:
+    """One row per point, time, theory and quantity: the deviation and its two parts, from
+    each row's ``split_at(p, tau)``."""
     cols = ["point", "τ", "theory", "quantity", *PART_TEXT.values(), "replicas EDMD / DSMC (N)"]
     tab = Table(name, cols, {"τ": "{:g}", **{c: "{:+.1f}%" for c in PART_TEXT.values()}})
-    for text, p, tau in rows:
-        s = split_at(p, tau)
+    for text, p, tau, s in rows:
         if s is None:
             why = "no DSMC run" if p.dsmc is None else f"no sample at τ = {tau:g}"
             tab.add(text, tau, "both", "T, R", *([f"n/a ({why})"] * 3), f"{p.n} / 0")
@@ -133,11 +134,10 @@ def dominant(s: dict[str, Any] | None, q: str = "T", theory: str = "consistent")
 
 # ============================================================================ figures 4 and 6
 def _ratio_ms(r: np.ndarray) -> tuple[float, float]:
-    """Mean and standard error of per-replica ratios (NaN-free)."""
-    r = r[np.isfinite(r) & (r > 0)]
-    if not r.size:
-        return math.nan, math.nan
-    return float(r.mean()), float(r.std(ddof=1) / math.sqrt(r.size)) if r.size > 1 else math.nan
+    """Mean and standard error of the positive per-replica ratios (NaN-free; the error NaN
+    with one)."""
+    m, sd, k = mean_std(r[r > 0])
+    return m, sd / math.sqrt(k) if k > 1 else math.nan
 
 
 def ratio_split(p: Point, asymptote: float | None) -> dict[str, Any] | None:
@@ -240,8 +240,7 @@ def spinner_table(points: list[tuple[str, Point]], taus, k_ref: int) -> SimpleNa
     for text, p in points:
         n = int(p.params["n_particles"])
         counts = p.spinners(taus, 5, fracs)
-        for t in sorted(counts):
-            cs = counts[t]
+        for t, cs in counts.items():  # in tau order
             if not cs:
                 tab.add(text, n, t, 0, *(["n/a (no snapshot)"] * 5), gh)
                 continue

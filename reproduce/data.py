@@ -44,7 +44,7 @@ class Run:
     finished_at: float | None
     kernel_version: str = ""
     store: "Store" = field(repr=False, default=None)  # type: ignore[assignment]
-    _spinners: dict = field(repr=False, default_factory=dict)
+    _shares: dict | None = field(repr=False, default=None)  # snapshot tau -> spin_shares
 
     @property
     def tau(self) -> np.ndarray:
@@ -69,13 +69,11 @@ class Run:
         return self.store.catalog.get_snapshots(self.job_id)
 
     def spinners(self, top: int, fracs: tuple[float, ...]) -> dict[float, dict[str, Any]]:
-        """``spinner_counts`` of each snapshot by its tau (computed once per run: a DSMC
-        snapshot of 10^6 particles is 48 MB)."""
-        key = (top, tuple(fracs))
-        if key not in self._spinners:
-            self._spinners[key] = {s.tau: spinner_counts(s.w, top, fracs)
-                                   for s in self.snapshots()}
-        return self._spinners[key]
+        """``spinner_counts`` of each snapshot by its tau (the snapshots read and sorted once
+        per run, whatever ``top`` and ``fracs``: a DSMC snapshot of 10^6 particles is 48 MB)."""
+        if self._shares is None:
+            self._shares = {s.tau: spin_shares(s.w) for s in self.snapshots()}
+        return {tau: shares_counts(c, top, fracs) for tau, c in self._shares.items()}
 
 
 @dataclass
@@ -115,13 +113,6 @@ class Point:
     def stack(self, name: str) -> np.ndarray:
         """(replicas, samples) array of a curve (replicas share the tau grid)."""
         return np.vstack([r.curves[name] for r in self.runs])
-
-    def mean_se(self, name: str) -> tuple[np.ndarray, np.ndarray]:
-        """The replica mean of a curve and its standard error (NaN with one replica)."""
-        y = self.stack(name)
-        se = (y.std(axis=0, ddof=1) / math.sqrt(self.n) if self.n > 1
-              else np.full(y.shape[1], np.nan))
-        return y.mean(axis=0), se
 
     @cached_property
     def dsmc(self) -> "Point | None":
@@ -214,6 +205,7 @@ def spin_shares(w: np.ndarray) -> np.ndarray:
     """c[k-1] = the share of the rotational energy held by the k fastest spinners, k = 1..N
     (a particle's rotational energy is proportional to |w|^2: equal masses and moments of
     inertia); NaN where no particle spins."""
+    w = np.asarray(w, dtype=float)
     e = np.sort(np.einsum("ij,ij->i", w, w))[::-1]
     total = e.sum()
     return np.cumsum(e) / total if total > 0 else np.full(e.shape, np.nan)
@@ -225,7 +217,12 @@ def spinner_counts(w: np.ndarray, top: int = 5, fracs: tuple[float, ...] = ()
     of R held by the ``top`` fastest; "frac", {f: share held by the round(f N) fastest};
     "half", how many particles hold half of R (the fewest whose share reaches 1/2);
     "curve", the share held by the top fraction SHARE_FRACTIONS of N (NaN below 1/N)."""
-    c = spin_shares(np.asarray(w, dtype=float))
+    return shares_counts(spin_shares(w), top, fracs)
+
+
+def shares_counts(c: np.ndarray, top: int = 5, fracs: tuple[float, ...] = ()
+                  ) -> dict[str, Any]:
+    """spinner_counts from the snapshot's spin_shares ``c``."""
     n = c.size
     k = np.ceil(SHARE_FRACTIONS * n - 1e-9).astype(int)
     return {"n": n, "top": float(c[min(top, n) - 1]),

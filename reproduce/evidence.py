@@ -177,10 +177,12 @@ def one_point(res: Results, key: str, text: str, taus: tuple[float, ...] = ()) -
     closure/spatial split at ``split_taus(p, taus)`` (``split``: the last of them)."""
     p = res.sweep(key).points[0]
     late = split_taus(p, taus)
+    splits = [closure.split_at(p, t) for t in late]
     return Numbers(p=p, lt=late_table(f"{key}.late", [(text, p)]),
                    dv=deviation_table(f"{key}.deviation", [(text, p)]),
-                   sp=closure.split_table(f"{key}.split", [(text, p, t) for t in late]),
-                   splits=[closure.split_at(p, t) for t in late])
+                   sp=closure.split_table(f"{key}.split", [(text, p, t, s) for t, s
+                                                           in zip(late, splits)]),
+                   splits=splits)
 
 
 def curves(res: Results, key: str, order: Callable[[Point], float],
@@ -406,8 +408,9 @@ def fig7(res: Results) -> Numbers:
                    if p.majority() != "undetermined") for t in THEORIES}
     n.det = sum(p.majority() != "undetermined" for p in pts)
     n.m1, n.tmax, n.Tend, n.ttab, n.dev_end = m1, tmax, Tend, ttab, dev_end
-    n.sp = closure.split_table("fig7.split", [(text, p, tmax) for text, p in n.named])
     n.splits = {p.mu: closure.split_at(p, tmax) for p in pts}
+    n.sp = closure.split_table("fig7.split", [(text, p, tmax, n.splits[p.mu])
+                                              for text, p in n.named])
     return n
 
 

@@ -19,8 +19,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from roughgas.analysis import combine, relative_deviation  # noqa: E402
-from roughgas.plotting import (ENERGY_LABEL, THEORY_STYLES, draw_band, draw_residual,  # noqa: E402
-                               draw_theory, finish_residual_axes)
+from roughgas.plotting import (BOLTZMANN_LABEL, ENERGY_LABEL, THEORY_STYLES,  # noqa: E402
+                               draw_band, draw_residual, draw_theory, finish_residual_axes)
 from roughgas_service import theory as th  # noqa: E402
 
 from .data import SHARE_FRACTIONS, Point, Store, SweepData, gauss_share  # noqa: E402
@@ -217,7 +217,7 @@ def band(ax, point: Point, name: str, color, label: str | None, marker="o", ever
 #: the Boltzmann-level (DSMC) curve: a broad translucent line under the simulation's markers and
 #: the theories' thin lines (visible where they coincide), in the curve's colour
 DSMC_STYLE = {"linestyle": "-", "linewidth": 4.5, "alpha": 0.38, "solid_capstyle": "butt"}
-DSMC_LABEL = "Boltzmann (DSMC)"
+DSMC_LABEL = BOLTZMANN_LABEL  # the client's name of the DSMC curve
 DSMC_MARK = "*"
 
 
@@ -387,9 +387,9 @@ def plot_fig4(store: Store, mode: Mode, path: str) -> None:
         seen.add(m)
         if p.dsmc is not None:
             dm = p.dsmc.majority()
-            dmk, dc, _ = PHASE_MARK[dm]
+            _, dc, dlab = PHASE_MARK[dm]
             ax.plot(p.eps, p.mu, ".", color=dc, ms=6, label=None if ("d", dm) in seen else
-                    f"{DSMC_LABEL}: " + PHASE_MARK[dm][2].split(": ", 1)[1])
+                    f"{DSMC_LABEL}: " + dlab.split(": ", 1)[1])
             seen.add(("d", dm))
     ax.set_xlabel(r"normal restitution $\epsilon$")
     ax.set_ylabel(r"Coulomb friction $\mu$")

@@ -179,6 +179,8 @@ def _fig7_split(n: Numbers) -> str:
 
     def rng(part: str) -> str:
         v = [x[part] for x in got.values() if math.isfinite(x[part][0])]
+        if not v:
+            return "n/a"
         lo, hi = min(v, key=lambda x: x[0]), max(v, key=lambda x: x[0])
         se = max(np.nan_to_num(x[1]) for x in v)
         return f"{pct(lo[0]):+.1f} to {pct(hi[0]):+.1f} % (SE ≤ {pct(se):.1f} %)"
@@ -225,7 +227,7 @@ def fig9(n: Numbers) -> str:
              f"(overlap {worst.get('top 5 %', 0):.2f}, chance 0.05)"]
     sp = n.spin
     for method in n.methods:
-        got = [(t, r) for (m, t), r in sorted(sp.rows.items()) if m == method]
+        got = [(t, r) for (m, t), r in sp.rows.items() if m == method]  # in tau order
         if got:
             parts.append(f"{method}: at τ = " + ", ".join(f"{t:g}" for t, _ in got)
                          + " half of R is held by " + ", ".join(

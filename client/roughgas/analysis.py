@@ -120,6 +120,13 @@ def _check_theory(theory: str) -> None:
         raise ValueError(f'theory must be "consistent" or "paper", got {theory!r}')
 
 
+def _se_band(mean: np.ndarray, se: np.ndarray, n: np.ndarray) -> Band:
+    """A band whose range is not known (a DSMC reference carries none): mean -+ se stands for
+    it (Band.interval("se"))."""
+    lo, hi = Band(mean, se, mean, mean, n).interval("se")
+    return Band(mean, se, lo, hi, n)
+
+
 @dataclass(frozen=True)
 class BoltzmannCurve:
     """The DSMC reference of an event-driven job on its tau grid: the mean ``T`` and ``R`` of
@@ -140,8 +147,7 @@ class BoltzmannCurve:
         if quantity not in ("T", "R"):
             raise ValueError(f'quantity must be "T" or "R", got {quantity!r}')
         mean, se = (self.T, self.T_se) if quantity == "T" else (self.R, self.R_se)
-        width = np.nan_to_num(se, nan=0.0)
-        return Band(mean, se, mean - width, mean + width, np.full(mean.shape, self.replicas))
+        return _se_band(mean, se, np.full(mean.shape, self.replicas))
 
     def closure(self, quantity: str, theory: np.ndarray) -> Band:
         """DSMC/theory - 1 with its standard error (se/theory): the closure part of a
@@ -149,8 +155,7 @@ class BoltzmannCurve:
         b = self.band(quantity)
         mean = relative_deviation(b.mean, theory)
         se = relative_deviation(b.se, theory) + 1.0  # se / theory, NaN where that has none
-        width = np.nan_to_num(se, nan=0.0)
-        return Band(mean, se, mean - width, mean + width, b.n)
+        return _se_band(mean, se, b.n)
 
 
 @dataclass(frozen=True)

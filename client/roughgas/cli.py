@@ -170,12 +170,24 @@ def _sweep_line(s: Sweep) -> str:
             f"{c.running}, queued {c.queued}, failed {c.failed}, cancelled {c.cancelled}")
 
 
+def _created_json(sweep: Sweep) -> dict[str, Any]:
+    """A created (or found again) sweep as --json prints it."""
+    return {"sweep": sweep.status.model_dump(), "jobs_new": sweep.jobs_new,
+            "jobs_reused": sweep.jobs_reused, "job_ids": sweep.job_ids}
+
+
+def _write_rows(rows: list[dict[str, Any]], path: str) -> None:
+    """Rows as CSV to path ("-": standard output), saying how many when it is a file."""
+    write_csv(rows, path)
+    if path != "-":
+        print(f"wrote {len(rows)} rows to {path}", file=sys.stderr)
+
+
 def cmd_submit(client: Client, args: argparse.Namespace) -> int:
     sweep = client.submit(**given(args, SweepRequest))
     if not args.wait:
         if args.json:
-            print_json({"sweep": sweep.status.model_dump(), "jobs_new": sweep.jobs_new,
-                        "jobs_reused": sweep.jobs_reused, "job_ids": sweep.job_ids})
+            print_json(_created_json(sweep))
         else:
             print(_sweep_line(sweep))
         return EXIT_OK
@@ -251,9 +263,7 @@ def cmd_results(client: Client, args: argparse.Namespace) -> int:
         sweep.wait(progress=not args.no_progress, timeout=args.wait_timeout)
     rows = summary_rows(sweep, args.theory)
     if args.csv:
-        write_csv(rows, args.csv)
-        if args.csv != "-":
-            print(f"wrote {len(rows)} rows to {args.csv}", file=sys.stderr)
+        _write_rows(rows, args.csv)
     elif args.json:
         print_json(rows)
     else:
@@ -294,9 +304,7 @@ def cmd_find(client: Client, args: argparse.Namespace) -> int:
         return EXIT_OK
     rows = [r.row() for r in found]
     if args.csv:
-        write_csv(rows, args.csv)
-        if args.csv != "-":
-            print(f"wrote {len(rows)} rows to {args.csv}", file=sys.stderr)
+        _write_rows(rows, args.csv)
     elif not rows:
         print("no jobs found")
     else:
@@ -312,8 +320,7 @@ def cmd_boltzmann(client: Client, args: argparse.Namespace) -> int:
             print(_sweep_line(sweep), flush=True)
         sweep.wait(progress=not args.no_progress, timeout=args.wait_timeout)
     if args.json:
-        print_json({"sweep": sweep.status.model_dump(), "jobs_new": sweep.jobs_new,
-                    "jobs_reused": sweep.jobs_reused, "job_ids": sweep.job_ids})
+        print_json(_created_json(sweep))
     else:
         print(_sweep_line(sweep))
     return _failed_exit(sweep) if args.wait else EXIT_OK

@@ -25,7 +25,7 @@ pyplot is never touched: an Agg canvas works without a display.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
@@ -159,7 +159,7 @@ def draw_boltzmann(ax: "Axes", ref: BoltzmannCurve, label: str | None = BOLTZMAN
                    ) -> None:
     """The DSMC reference's T and R as lines in BOLTZMANN_STYLE over their mean -+ standard
     error band (none with one DSMC run), between the simulation's markers and the theories."""
-    tau = np.asarray(ref.tau, dtype=float)
+    tau = ref.tau
     for q in ("T", "R"):
         band = ref.band(q)
         lo, hi = band.interval("se")
@@ -189,22 +189,22 @@ def _pct(x: Any) -> str:
     return "–" if x is None else f"{100 * x:+.1f}%"
 
 
-def split_text(split: dict[str, Any], theory: str) -> str | None:
+def split_text(split: Mapping[str, Any], theory: str) -> str | None:
     """The server's split at the last sample, in words: "T: total -1.7% = closure +1.8%,
     spatial -3.5%" a quantity; None when the theory has none."""
     parts = (split.get("theory") or {}).get(theory) or {}
-    if parts.get("error") or not parts.get("T"):
+    if parts.get("error") or not (parts.get("T") and parts.get("R")):
         return None
     lines = [f"split vs {theory} at the end (DSMC ×{split.get('replicas')}):"]
     for q in ("T", "R"):
-        p = parts.get(q) or {}
+        p = parts[q]
         lines.append(f"{q}: total {_pct(p['total']['final'])} = closure "
                      f"{_pct(p['closure']['final'])}, spatial {_pct(p['spatial']['final'])}")
     return "\n".join(lines)
 
 
 def _write_split(ax: "Axes", ref: BoltzmannCurve, theory: str) -> None:
-    text = split_text(dict(ref.split), theory)
+    text = split_text(ref.split, theory)
     if text:
         ax.text(0.01, 0.96, text, transform=ax.transAxes, fontsize="x-small", va="top",
                 ha="left", color="0.15", zorder=Z_THEORY + 1,

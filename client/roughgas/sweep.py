@@ -132,6 +132,7 @@ class Result:
         self._client = client
         self.job = job
         self._curve = curve
+        self._boltzmann: BoltzmannCurve | None = None  # of _curve, built at the first use
         self._histograms: list[Histogram] | None = None
 
     # -- identity and metadata ---------------------------------------------------------------
@@ -170,7 +171,7 @@ class Result:
         """Re-read the job from the server (state, progress, summary; its curve and
         Boltzmann reference at the next use)."""
         self.job = self._client.job(self.id)
-        self._curve = None
+        self._curve = self._boltzmann = None
         return self
 
     # -- arrays ------------------------------------------------------------------------------
@@ -221,11 +222,11 @@ class Result:
         The server computes it when the curve is read: :meth:`refresh` and read again once
         a requested reference is done."""
         b = self.curve.boltzmann
-        if b is None:
-            return None
-        return BoltzmannCurve(_array(b.tau), _array(b.T), _array(b.R), _array(b.T_se),
-                              _array(b.R_se), b.replicas, tuple(b.job_ids),
-                              decode(b.split.model_dump()))
+        if b is not None and self._boltzmann is None:
+            self._boltzmann = BoltzmannCurve(_array(b.tau), _array(b.T), _array(b.R),
+                                             _array(b.T_se), _array(b.R_se), b.replicas,
+                                             tuple(b.job_ids), decode(b.split.model_dump()))
+        return None if b is None else self._boltzmann
 
     @property
     def boltzmann_split(self) -> dict[str, Any] | None:

@@ -270,8 +270,9 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
     rg_cells *cl = &s->cells;
     const uint32_t m = cl->m;
     advance(pi, t);
-    int d = rg_face_of(pr) >> 1;
-    int up = rg_face_of(pr) & 1;
+    const int face = rg_face_of(pr);
+    int d = face >> 1;
+    int up = face & 1;
     uint32_t c[3];
     rg_unpack_cell(rg_cell_of(pr), c);
     rg_cells_remove(cl, s->p, i, rg_cell_index(m, c));

@@ -54,6 +54,11 @@ CURVE_COLUMNS = ("tau", *QUANTITIES)
 MAX_RUNS = 500
 
 
+def is_dsmc(params: Mapping[str, Any]) -> bool:
+    """A job of method "dsmc" (a reference itself); one stored without a method is "edmd"."""
+    return params.get("method", JOB_DEFAULTS["method"]) == "dsmc"
+
+
 def match_key(params: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
     """The parameters a DSMC reference must share with a job (MATCHED), canonical (eps=1 is 1.0,
     mu inf is "inf"; one a job was stored without has its default, params.JOB_DEFAULTS): two
@@ -128,9 +133,11 @@ def split(curve: Mapping[str, Sequence[float]], ref: Mapping[str, Any],
     tau = np.asarray(curve["tau"], dtype=float)
     late = tau >= tau_from
     out: dict[str, Any] = {"replicas": int(ref["replicas"]), "spatial": {}, "theory": {}}
+    late_of: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # q -> sim, dsmc, spatial
     for q in QUANTITIES:
         sim, dsmc = np.asarray(curve[q], dtype=float)[late], np.asarray(ref[q])[late]
         spatial = relative_deviation(sim, dsmc)
+        late_of[q] = sim, dsmc, spatial
         rel_se = np.asarray(ref[f"{q}_se"])[late] / np.where(dsmc > 0, dsmc, np.nan)
         both = np.isfinite(spatial)
         out["spatial"][q] = dict(_final_and_max(spatial), reference_se_final=(
@@ -141,10 +148,9 @@ def split(curve: Mapping[str, Sequence[float]], ref: Mapping[str, Any],
             continue
         parts: dict[str, Any] = {}
         for q in QUANTITIES:
-            sim, dsmc = np.asarray(curve[q], dtype=float)[late], np.asarray(ref[q])[late]
+            sim, dsmc, spatial = late_of[q]
             th = np.asarray(entry[q], dtype=float)[late]
-            closure, spatial, total = (relative_deviation(a, b) for a, b in
-                                       ((dsmc, th), (sim, dsmc), (sim, th)))
+            closure, total = relative_deviation(dsmc, th), relative_deviation(sim, th)
             common = np.isfinite(closure) & np.isfinite(spatial) & np.isfinite(total)
             parts[q] = {k: _final_and_max(np.where(common, d, np.nan)) for k, d in
                         (("closure", closure), ("spatial", spatial), ("total", total))}
@@ -159,11 +165,11 @@ def preferred(runs: Sequence[tuple[Mapping[str, Any], Mapping[str, Any]]],
     a shorter run leaves the reference undefined there; of these, the ones with the largest
     n_particles (the least noisy; replicas of one N, so the standard error is that of one
     ensemble)."""
+    if not runs:
+        return []
     covering = [i for i, (_, c) in enumerate(runs)
                 if np.max(c["tau"]) >= tau_end * (1 - 1e-9)]
     chosen = covering or list(range(len(runs)))
-    if not chosen:
-        return []
     most = max(int(runs[i][0]["n_particles"]) for i in chosen)
     return [i for i in chosen if int(runs[i][0]["n_particles"]) == most]
 
@@ -177,7 +183,7 @@ def reference_block(catalog: "Catalog", params: Mapping[str, Any],
     ``preferred`` of them combined on the job's grid (``reference``), their ``job_ids``, and
     the ``split`` from tau_from = max(tau_min, analysis.LATE_TAU_MIN) on.  None for a DSMC job
     or without a reference.  The only function here that reads a store."""
-    if params.get("method") == "dsmc":
+    if is_dsmc(params):
         return None
     found, _ = catalog.find_jobs(reference_filters(params), limit=MAX_RUNS)
     curves = catalog.get_curves([j.id for j in found], CURVE_COLUMNS)
@@ -192,5 +198,6 @@ def reference_block(catalog: "Catalog", params: Mapping[str, Any],
             "split": {"tau_from": tau_from, **split(curve, ref, theory, tau_from)}}
 
 
-__all__ = ["UNMATCHED", "MATCHED", "QUANTITIES", "CURVE_COLUMNS", "MAX_RUNS", "match_key",
-           "reference_key", "reference_filters", "reference", "split", "preferred", "reference_block"]
+__all__ = ["UNMATCHED", "MATCHED", "QUANTITIES", "CURVE_COLUMNS", "MAX_RUNS", "is_dsmc",
+           "match_key", "reference_key", "reference_filters", "reference", "split", "preferred",
+           "reference_block"]

@@ -408,12 +408,6 @@ def _like(name: str, kind: Any) -> Any:
     return Annotated[kind, Field(description=_SWEEP[name].description)]
 
 
-def _default(name: str) -> Any:
-    """The sweep field's default (its first value for a grid axis): the paper's case."""
-    default = _SWEEP[name].default
-    return default[0] if isinstance(default, list) else default
-
-
 def _mu_query(v: Any) -> Any:
     """mu from a query string: a number, or "inf" (a number beyond the float range, 1e400, is
     refused as it is in a JSON body: infinity is "inf")."""
@@ -431,7 +425,7 @@ def _mu_query(v: Any) -> Any:
 
 MuQuery = Annotated[float, BeforeValidator(_mu_query),
                     PlainSerializer(mu_out, return_type=Any, when_used="always"),
-                    WithJsonSchema({**MU_SCHEMA, "default": _default("mu")}),
+                    WithJsonSchema({**MU_SCHEMA, "default": JOB_DEFAULTS["mu"]}),
                     Allowed(text=MU_TEXT)]
 
 
@@ -450,24 +444,24 @@ TheoryChoice = Annotated[TheoryName, Field(
 
 class _TheoryQuery(QueryModel):
     theory: TheoryChoice = DEFAULT_THEORY
-    q: _like("q", qreal(KERNEL_MIN_Q, KERNEL_MAX_Q)) = _default("q")  # what a sphere allows
+    q: _like("q", qreal(KERNEL_MIN_Q, KERNEL_MAX_Q)) = JOB_DEFAULTS["q"]  # what a sphere allows
 
 
 class CriticalQuery(_TheoryQuery):
-    eps: _like("eps", qreal(0.0, 1.0)) = _default("eps")
-    beta0: _like("beta0", qreal(-1.0, 1.0, lo_open=True)) = _default("beta0")
+    eps: _like("eps", qreal(0.0, 1.0)) = JOB_DEFAULTS["eps"]
+    beta0: _like("beta0", qreal(-1.0, 1.0, lo_open=True)) = JOB_DEFAULTS["beta0"]
 
 
 class AsymptoteQuery(CriticalQuery):
-    mu: _like("mu", MuQuery) = _default("mu")
+    mu: _like("mu", MuQuery) = JOB_DEFAULTS["mu"]
     R0: Annotated[qreal(0.0, math.inf), Field(description="R(0)/T(0), the initial ratio")
                   ] = 0.0
 
 
 class CurveQuery(AsymptoteQuery):
-    beta_min: _like("beta_min", qreal(-1.0, 1.0)) = _default("beta_min")
-    tau_min: _like("tau_min", qreal(0.0, 1e12, lo_open=True)) = _default("tau_min")
-    tau_max: _like("tau_max", qreal(0.0, 1e12, lo_open=True)) = _default("tau_max")
+    beta_min: _like("beta_min", qreal(-1.0, 1.0)) = JOB_DEFAULTS["beta_min"]
+    tau_min: _like("tau_min", qreal(0.0, 1e12, lo_open=True)) = JOB_DEFAULTS["tau_min"]
+    tau_max: _like("tau_max", qreal(0.0, 1e12, lo_open=True)) = JOB_DEFAULTS["tau_max"]
     n: Annotated[qint(2, 10_000), Field(description="number of log-spaced times")] = 100
 
     @model_validator(mode="after")

@@ -72,7 +72,7 @@ def test_split_at_an_earlier_time_and_where_there_is_none():
     alone = Point(PARAMS, p.runs)
     alone.__dict__["dsmc"] = None
     assert closure.split_at(alone, 10.0) is None  # no DSMC run stored
-    tab = closure.split_table("t", [("x", alone, 10.0)])
+    tab = closure.split_table("t", [("x", alone, 10.0, closure.split_at(alone, 10.0))])
     assert "no DSMC run" in tab.rows[0][4]
 
 

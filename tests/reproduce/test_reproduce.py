@@ -221,8 +221,10 @@ def test_report_splits_every_deviation(quick):
         t = out["tables"][name]
         cols = [t["columns"].index(c) for c in ("EDMD vs theory", "closure: DSMC vs theory",
                                                 "spatial: EDMD vs DSMC")]
-        for row in t["rows"]:
-            if row[3] == "T":
+        assert t["rows"], name
+        for row in t["rows"]:  # a row of "T, R" would say that the point has no DSMC run
+            assert row[3] in ("T", "R"), (name, row)
+            if row[3] == "T":  # R may be n/a: at mu = 0 it stays zero
                 assert all(isinstance(row[c], list) for c in cols), (name, row)
     spin = out["tables"]["fig9.spinners"]
     assert {r[0].split(" ")[0] for r in spin["rows"]} == {"EDMD", "DSMC"}

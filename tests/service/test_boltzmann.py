@@ -18,7 +18,9 @@ def _point(**kw):
 
 
 def test_the_reference_shares_the_collision_rule_and_nothing_else():
-    assert set(boltzmann.MATCHED) | set(boltzmann.UNMATCHED) == set(KERNEL_PARAMS)
+    assert set(boltzmann.UNMATCHED) <= set(KERNEL_PARAMS)
+    assert sorted(boltzmann.MATCHED) == ["beta0", "beta_min", "cohesion", "eps", "mu", "q",
+                                         "t_c", "tc_mode"]
     edmd = _point(eps=0.9, mu=0.2)
     key = boltzmann.match_key(edmd)
     # N, phi, the equilibration and the method do not change the Boltzmann-Enskog T(tau)

@@ -20,7 +20,6 @@ from fastapi.responses import Response
 from .. import analysis, boltzmann
 from ..models import (BoltzmannRequest, CurveOut, HistogramsOut, JobCurveQuery, JobId, JobOut,
                       JobPage, JobQuery, SnapshotsOut, SweepCreatedOut)
-from ..storage import JobRecord
 from .deps import Auth, SettingsDep, StorageDep, conflict, found, require_done
 from .sweeps import stored_sweep
 from .views import job_out, page
@@ -93,10 +92,6 @@ def job_curve(job_id: JobId, q: Annotated[JobCurveQuery, Query()], store: Storag
                                                                     theory))}
 
 
-def is_dsmc(job: JobRecord) -> bool:
-    return job.params.get("method") == "dsmc"
-
-
 @router.post("/{job_id}/boltzmann", status_code=201, response_model=SweepCreatedOut,
              dependencies=[Auth], responses={200: {
                  "model": SweepCreatedOut, "description": "the same reference was requested "
@@ -111,7 +106,7 @@ def request_boltzmann(job_id: JobId, store: StorageDep, settings: SettingsDep,
     (``boltzmann``).  Requested again, the same sweep is returned (200).  409 for a DSMC job:
     it is a reference itself."""
     job = found(store.get_job(job_id), "job", job_id)
-    if is_dsmc(job):
+    if boltzmann.is_dsmc(job.params):
         raise conflict(f"job {job.id} is itself a DSMC job (method dsmc): it is a "
                        "Boltzmann-level reference, not an event-driven job that needs one")
     sweep = (req or BoltzmannRequest()).sweep(job.id, job.params, job.priority)

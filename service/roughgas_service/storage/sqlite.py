@@ -104,16 +104,15 @@ def _job(row: sqlite3.Row) -> JobRecord:
 
 
 class _NewJob(NamedTuple):
-    """A job spec with what storing it takes (JobSpec.stored, boltzmann.reference_key)."""
+    """A job spec with what storing it takes (JobSpec.stored)."""
     spec: JobSpec
     params_json: str
     param_hash: str
     identity: str
-    reference_key: str
 
     @classmethod
     def of(cls, spec: JobSpec) -> "_NewJob":
-        return cls(spec, *spec.stored(), reference_key(spec.params))
+        return cls(spec, *spec.stored())
 
 
 #: a sweep's state in SQL over the columns of _SWEEP_SELECT: the form of jobs.sweep_state that
@@ -265,12 +264,15 @@ class SQLiteStorage:
         this call created for an identity the grid repeats); their ids and the number created."""
         now = time.time()
         made: dict[str, int] = {}
+        keys: dict[str, str] = {}  # param_hash -> reference key: replicas share it
         job_ids: list[int] = []
         new = 0
         for pos, (job, row) in enumerate(zip(prepared, found)):
             if row is None and not force and job.identity in made:
                 row = {"id": made[job.identity], "priority": job.spec.priority}
-            job_id = self._place_job(c, job, row, now)
+            if row is None and job.param_hash not in keys:
+                keys[job.param_hash] = reference_key(job.spec.params)
+            job_id = self._place_job(c, job, row, now, keys.get(job.param_hash, ""))
             if row is None:
                 made[job.identity], new = job_id, new + 1
             c.execute("INSERT INTO sweep_jobs (sweep_id, position, job_id, reused) "
@@ -286,9 +288,10 @@ class SQLiteStorage:
                          (identity,)).fetchone()
 
     @staticmethod
-    def _place_job(c: sqlite3.Connection, job: "_NewJob", reused: Any, now: float) -> int:
+    def _place_job(c: sqlite3.Connection, job: "_NewJob", reused: Any, now: float,
+                   key: str) -> int:
         """The id of the job at one position of a new sweep: the reused one (raised to the
-        job's priority if that is higher) or a new queued job."""
+        job's priority if that is higher) or a new queued job (with reference key ``key``)."""
         if reused is not None:
             if job.spec.priority > reused["priority"]:
                 c.execute("UPDATE jobs SET priority = ? WHERE id = ?",
@@ -299,7 +302,7 @@ class SQLiteStorage:
             "attempts, priority, reference_key, created_at, updated_at) VALUES (?, ?, ?, ?, ?, "
             "'queued', 0, ?, ?, ?, ?)", (job.identity, job.param_hash, job.params_json,
                                           int(job.spec.seed), job.spec.kernel_version,
-                                          int(job.spec.priority), job.reference_key, now,
+                                          int(job.spec.priority), key, now,
                                           now)).lastrowid)
 
     @staticmethod
