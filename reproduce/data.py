@@ -3,7 +3,8 @@
 Everything here reads through the ``Catalog`` interface of ``roughgas_service.storage`` (the
 only package that speaks SQL; ``Store.open`` opens a database file read-only): the newest sweep with a given label, its done jobs, their curves, histograms and snapshots.
 An event-driven (EDMD) point's Boltzmann-level reference (``Point.dsmc``, ``Point.boltzmann``)
-is made of the stored DSMC jobs of the same collision rule (``roughgas_service.boltzmann``).
+is made of the stored DSMC jobs of the same collision rule, found by the service's own search
+(``roughgas_service.boltzmann.candidates``, by the indexed reference key).
 The statistics over replicas (late exponents, late ratios, deviations from theory at fixed tau)
 are pure functions of those arrays; the theory is computed with ``roughgas_service.analysis`` /
 ``roughgas_service.theory`` on the stored tau grids.
@@ -20,11 +21,11 @@ from scipy import stats
 from scipy.optimize import brentq
 
 from roughgas_service import analysis, boltzmann
-from roughgas_service.storage import Catalog, SQLiteStorage
+from roughgas_service.storage import Catalog, JobRecord, SQLiteStorage
 
 POINT_KEYS = ("eps", "mu", "beta0", "beta_min", "cohesion")
 #: a job stored without "method" is an event-driven one (params.LATER_DEFAULTS)
-EDMD, DSMC = "edmd", "dsmc"
+EDMD = "edmd"
 
 
 def as_mu(v: Any) -> float:
@@ -291,7 +292,7 @@ class Store:
     def __init__(self, catalog: Catalog):
         self.catalog = catalog
         self._sweeps = None
-        self._dsmc: dict[tuple, list[Run]] | None = None
+        self._dsmc: dict[str, list[Run]] = {}  # reference_key -> its DSMC runs
 
     @classmethod
     def open(cls, db: str) -> "Store":
@@ -307,19 +308,16 @@ class Store:
             self._sweeps = items
         return self._sweeps
 
+    def _run(self, job: JobRecord, curves: dict[str, np.ndarray]) -> Run:
+        """The Run of a stored job record and its curves."""
+        return Run(job_id=job.id, seed=job.seed, params=job.params, summary=job.summary or {},
+                   curves=curves, created_at=job.created_at, started_at=job.started_at,
+                   finished_at=job.finished_at, kernel_version=job.kernel_version, store=self)
+
     def _runs(self, sweep_id: int) -> list[Run]:
         jobs, _ = self.catalog.list_sweep_jobs(sweep_id, state="done", limit=1_000_000)
         stored = self.catalog.get_curves([j.id for j in jobs])
-        out = []
-        for j in jobs:
-            curves = stored.get(j.id)
-            if curves is not None:
-                out.append(Run(job_id=j.id, seed=j.seed, params=j.params,
-                               summary=j.summary or {}, curves=curves,
-                               created_at=j.created_at, started_at=j.started_at,
-                               finished_at=j.finished_at, kernel_version=j.kernel_version,
-                               store=self))
-        return out
+        return [self._run(j, stored[j.id]) for j in jobs if j.id in stored]
 
     def sweep(self, label: str, method: str | None = EDMD) -> SweepData | None:
         """The newest sweep with this label and its done jobs of ``method`` (None: every
@@ -337,20 +335,18 @@ class Store:
         return SweepData(label=label, sweep_id=s.id, spec=s.spec, n_jobs=s.n_jobs,
                          counts=dict(s.counts), points=points)
 
-    def dsmc(self, point: Point) -> Point | None:
-        """The done DSMC jobs of every sweep that share ``point``'s collision rule
-        (``boltzmann.match_key``), as one Point: ``boltzmann.preferred`` of them (those that
-        reach the end of ``point``'s run if any do, and of these the ones with the largest N),
-        the rule of the API's boltzmann block."""
-        if self._dsmc is None:
-            self._dsmc, seen = {}, set()
-            for s in self.sweeps():
-                if DSMC in (s.spec.get("method") or ()):
-                    for r in self._runs(s.id):
-                        if r.method == DSMC and r.job_id not in seen:  # a job of two sweeps
-                            seen.add(r.job_id)
-                            self._dsmc.setdefault(boltzmann.match_key(r.params), []).append(r)
-        runs = self._dsmc.get(boltzmann.match_key(point.params), [])
+    def dsmc(self, point: Point, n_particles: int | None = None) -> Point | None:
+        """The DSMC reference of ``point`` as one Point: of the done DSMC jobs of its collision
+        rule (``boltzmann.candidates``, the search of the API's boltzmann block), the
+        ``boltzmann.preferred`` ones (those that reach the end of ``point``'s run if any do,
+        and of these the ones with the largest N); with ``n_particles``, those of that N alone
+        (figure 9: DSMC at the event-driven N).  None without such jobs."""
+        key = boltzmann.reference_key(point.params)
+        if key not in self._dsmc:  # each collision rule searched and read once
+            self._dsmc[key] = [self._run(j, c) for j, c in
+                               boltzmann.candidates(self.catalog, point.params, None)]
+        runs = [r for r in self._dsmc[key]
+                if n_particles is None or int(r.params["n_particles"]) == n_particles]
         chosen = boltzmann.preferred([(r.params, r.curves) for r in runs], point.tau.max())
         if not chosen:
             return None

@@ -467,14 +467,18 @@ def fig9(res: Results) -> Numbers:
             mm = ms(vals)
             worst[name] = min(worst.get(name, math.inf), mm[0])
             ov.add(name, f"τ = {a:g} and {b:g}", mm, chance, mm[0] / chance)
-    same = res.store.sweep(label(m, figures.same_n_key(m)), method="dsmc")
-    dsmc = [d for d in ([p.dsmc] + (same.points if same else [])) if d is not None]
-    pts = [(f"EDMD (N = {n})", p)] + [(f"DSMC (N = {d.params['n_particles']})", d)
-                                      for d in dsmc]
+    # DSMC at its own N (the reference, p.dsmc) and at the event-driven N (the sweep of
+    # figures.same_n_key), both found as the reference is: one search of the collision rule
+    d = p.dsmc
+    same = (res.store.dsmc(p, n_particles=n) if d is not None
+            and int(d.params["n_particles"]) != n else None)
+    dsmc = [x for x in (d, same) if x is not None]
+    pts = [(f"EDMD (N = {n})", p)] + [(f"DSMC (N = {x.params['n_particles']})", x)
+                                      for x in dsmc]
     spin = closure.spinner_table(pts, m.spinner_taus, n)
     return Numbers(n=n, rows=rows, st=st, taus=taus, ov=ov, worst=worst, spin=spin,
                    methods=[t for t, _ in pts],
-                   spin_n=int(p.dsmc.params["n_particles"]) if p.dsmc is not None else 0)
+                   spin_n=int(d.params["n_particles"]) if d is not None else 0)
 
 
 def fig10(res: Results) -> Numbers:

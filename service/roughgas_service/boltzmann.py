@@ -23,9 +23,9 @@ linearly in log tau - log T where a DSMC grid differs, with the standard error o
 Of the matching runs, ``preferred`` keeps those that reach the EDMD run's end (if any do) and,
 of these, the ones of the largest N.  ``reference_filters`` is the search
 (``Catalog.find_jobs``) that finds those jobs in a store: done, method "dsmc", of the same
-``reference_key`` (the hash of match_key, an indexed column of the store); ``reference_block``
-reads them and makes the API's ``boltzmann`` block (the reproduction applies the same
-``preferred`` rule to its own runs).
+``reference_key`` (the hash of match_key, an indexed column of the store); ``candidates`` reads
+them with their curves, for the API's ``boltzmann`` block (``reference_block``) and for the
+reproduction (``reproduce.data.Store.dsmc``), each applying ``preferred``.
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .storage import Catalog
+    from .storage import Catalog, JobRecord
 
 from .analysis import LATE_TAU_MIN, last_finite, max_abs_finite, relative_deviation
 from .jobs import JobFilters, ParamFilter, canonical_json, canonical_param
@@ -174,22 +174,32 @@ def preferred(runs: Sequence[tuple[Mapping[str, Any], Mapping[str, Any]]],
     return [i for i in chosen if int(runs[i][0]["n_particles"]) == most]
 
 
+def candidates(catalog: "Catalog", params: Mapping[str, Any],
+               columns: Sequence[str] | None = CURVE_COLUMNS
+               ) -> list[tuple["JobRecord", dict[str, np.ndarray]]]:
+    """The DSMC jobs that may be the reference of a job with ``params``, read from ``catalog``:
+    the done DSMC jobs of its collision rule (one search, reference_filters; at most MAX_RUNS,
+    by id) with their curves (one read, the ``columns`` given; all with None), in the order of
+    their ids; ``preferred`` picks the reference among them.  The one definition of that
+    search, for the API's block and the reproduction alike."""
+    found, _ = catalog.find_jobs(reference_filters(params), limit=MAX_RUNS)
+    curves = catalog.get_curves([j.id for j in found], columns)
+    return [(j, curves[j.id]) for j in found if j.id in curves]
+
+
 def reference_block(catalog: "Catalog", params: Mapping[str, Any],
                     curve: Mapping[str, np.ndarray],
                     theory: Mapping[str, Mapping[str, Any]]) -> dict[str, Any] | None:
     """The Boltzmann-level reference of an event-driven job (its ``params``, stored ``curve``
-    and ``theory`` columns) read from ``catalog``: the done DSMC jobs of its collision rule
-    (one search, reference_filters; at most MAX_RUNS, then one read of their T and R), the
+    and ``theory`` columns) read from ``catalog``: the ``candidates`` (their T and R), the
     ``preferred`` of them combined on the job's grid (``reference``), their ``job_ids``, and
     the ``split`` from tau_from = max(tau_min, analysis.LATE_TAU_MIN) on.  None for a DSMC job
     or without a reference.  The only function here that reads a store."""
     if is_dsmc(params):
         return None
-    found, _ = catalog.find_jobs(reference_filters(params), limit=MAX_RUNS)
-    curves = catalog.get_curves([j.id for j in found], CURVE_COLUMNS)
-    candidates = [(j, curves[j.id]) for j in found if j.id in curves]
-    chosen = [candidates[i] for i in preferred([(j.params, c) for j, c in candidates],
-                                               float(np.max(curve["tau"])))]
+    found = candidates(catalog, params)
+    chosen = [found[i] for i in preferred([(j.params, c) for j, c in found],
+                                          float(np.max(curve["tau"])))]
     ref = reference(curve["tau"], [c for _, c in chosen])
     if ref is None:
         return None
@@ -200,4 +210,4 @@ def reference_block(catalog: "Catalog", params: Mapping[str, Any],
 
 __all__ = ["UNMATCHED", "MATCHED", "QUANTITIES", "CURVE_COLUMNS", "MAX_RUNS", "is_dsmc",
            "match_key", "reference_key", "reference_filters", "reference", "split", "preferred",
-           "reference_block"]
+           "candidates", "reference_block"]

@@ -1,7 +1,8 @@
 """reproduce.data reads through the Catalog interface alone: a Store over a view that hides
 everything else reads the sweeps, points, curves, histograms and snapshots of a stored database
-(tests/service/data/roughgas-pre-split.db), and ``Store.open`` opens a file read-only; the
-fast-spinner counts of figure 9 on constructed angular velocities.
+(tests/service/data/roughgas-pre-split.db), and ``Store.open`` opens a file read-only; a
+point's DSMC reference is the API's; the fast-spinner counts of figure 9 on constructed angular
+velocities.
 
 No ``__init__.py`` here on purpose (see test_reproduce.py)."""
 from __future__ import annotations
@@ -17,7 +18,10 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from roughgas_service.storage import Catalog, SQLiteStorage  # noqa: E402
+from roughgas_service import boltzmann  # noqa: E402
+from roughgas_service.jobs import JobSpec  # noqa: E402
+from roughgas_service.params import JOB_DEFAULTS  # noqa: E402
+from roughgas_service.storage import Catalog, JobResult, SQLiteStorage  # noqa: E402
 
 from reproduce.data import (SHARE_FRACTIONS, Store, gauss_half, gauss_share,  # noqa: E402
                             spinner_counts)
@@ -56,6 +60,40 @@ def test_store_open_reads_a_file_without_writing_it(db_copy):
     assert len(store.sweep("pre-split A").points) == 3
     store.close()
     assert db_copy.read_bytes() == before  # read-only: not even migrated
+
+
+#: an event-driven job: every parameter its default but these
+P = dict(JOB_DEFAULTS, eps=0.9, mu=0.1, n_particles=300, tau_max=2.0, samples=3)
+
+
+def test_the_dsmc_reference_of_a_point_is_the_apis(tmp_path):
+    """Store.dsmc finds a point's DSMC runs by the service's reference search
+    (boltzmann.candidates): of every sweep, the done DSMC jobs of the collision rule, the
+    preferred ones (the largest N) -- the jobs of the API's boltzmann block; with n_particles,
+    those of one N (figure 9's DSMC at the event-driven N)."""
+    s = SQLiteStorage(tmp_path / "rg.db")
+    dsmc = dict(P, method="dsmc")
+    sweeps = [("edmd", [JobSpec(P, 1, "0.1.0")]),
+              ("big", [JobSpec(dict(dsmc, n_particles=10**5), k, "0.1.0") for k in (1, 2)]),
+              ("same N", [JobSpec(dsmc, 1, "0.1.0")]),
+              ("other rule", [JobSpec(dict(dsmc, eps=0.8, n_particles=10**6), 1, "0.1.0")])]
+    ids = {label: s.create_sweep({"label": label}, 1, 0, specs).job_ids
+           for label, specs in sweeps}
+    for k, jid in enumerate(j for label, _ in sweeps for j in ids[label]):
+        assert s.claim("w", 30.0).id == jid
+        assert s.complete(jid, "w", JobResult(curves={
+            "tau": np.arange(3.0), "T": np.full(3, 1.0 + k), "R": np.zeros(3)}))
+    store = Store(Only(s, Catalog))
+    (point,) = store.sweep("edmd").points
+    assert [r.job_id for r in point.dsmc.runs] == ids["big"]
+    assert point.dsmc.params["n_particles"] == 10**5
+    block = boltzmann.reference_block(s, point.params, point.runs[0].curves, {})
+    assert block["job_ids"] == ids["big"]
+    np.testing.assert_allclose(point.boltzmann["T"], block["T"])
+    same = store.dsmc(point, n_particles=300)
+    assert [r.job_id for r in same.runs] == ids["same N"]
+    assert store.dsmc(point, n_particles=1000) is None
+    s.close()
 
 
 # --- the fast spinners of figure 9 (reproduce.data.spinner_counts) ------------------------------
