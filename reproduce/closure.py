@@ -6,14 +6,15 @@ docs/DSMC.md).  ``roughgas_service.boltzmann.split`` factors the deviation of th
 from a theory, T_sim/T_th = (1 + closure)(1 + spatial): closure = DSMC vs theory, spatial =
 EDMD vs DSMC.  This module evaluates that split at the late times the verdicts use, with the
 standard errors of the replica means (``split_at``, ``split_table``), does the same for the
-late R/T of figure 6 and the phases of figure 4, and counts figure 9's fast spinners in both
+late R/T of figure 6 and the phases of figure 4 (from the points ``evidence`` walks; the
+standard error of a ratio is ``ratio_se``'s), and counts figure 9's fast spinners in both
 methods.  Pure functions of the stored results; it writes nothing.
 """
 from __future__ import annotations
 
 import math
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 
@@ -61,7 +62,7 @@ def split_at(p: Point, tau: float) -> dict[str, Any] | None:
             th_q = theory[t][q][i]
             with np.errstate(divide="ignore", invalid="ignore"):
                 se = {"total": e_se / th_q, "closure": d_se / th_q,
-                      "spatial": e / d * math.hypot(e_se / e, d_se / d)}
+                      "spatial": ratio_se(e, e_se, d, d_se)}
             out["theory"][t][q] = {
                 k: (math.nan if by_q[q][k]["final"] is None else by_q[q][k]["final"],
                     float(se[k]) if np.isfinite(se[k]) else math.nan) for k in PARTS}
@@ -133,9 +134,22 @@ def dominant(s: dict[str, Any] | None, q: str = "T", theory: str = "consistent")
 
 
 # ============================================================================ figures 4 and 6
+def ratio_se(a: float, se_a: float, b: float, se_b: float) -> float:
+    """The standard error of the ratio r = a / b of two independent estimates, to first order:
+
+        SE_r ≈ |r| sqrt((SE_a / a)^2 + (SE_b / b)^2).
+
+    A missing standard error (NaN: a mean of one replica has none) gives a missing SE_r, never
+    a smaller one: it is not taken as zero.  An exact b (a theory's value) has SE_b = 0, and
+    then SE_r = SE_a / |b|.  NaN where r is undefined (a or b zero)."""
+    a, b = np.float64(a), np.float64(b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return float(abs(a / b) * math.hypot(se_a / a, se_b / b))
+
+
 def _ratio_ms(r: np.ndarray) -> tuple[float, float]:
-    """Mean and standard error of the positive per-replica ratios (NaN-free; the error NaN
-    with one)."""
+    """Mean and standard error of the positive per-replica ratios (NaN-free; the error NaN,
+    missing, with one)."""
     m, sd, k = mean_std(r[r > 0])
     return m, sd / math.sqrt(k) if k > 1 else math.nan
 
@@ -143,7 +157,8 @@ def _ratio_ms(r: np.ndarray) -> tuple[float, float]:
 def ratio_split(p: Point, asymptote: float | None) -> dict[str, Any] | None:
     """Figure 6's late R/T (over the last decade) and R/T at EARLY_TAU of EDMD and DSMC, and
     the split of the late one against the consistent ``asymptote``: closure = DSMC/asymptote
-    - 1, spatial = EDMD/DSMC - 1, each (value, se)."""
+    - 1, spatial = EDMD/DSMC - 1, each (value, se) with se from ``ratio_se`` (NaN where a
+    side has one replica)."""
     d = p.dsmc
     if d is None:
         return None
@@ -153,8 +168,7 @@ def ratio_split(p: Point, asymptote: float | None) -> dict[str, Any] | None:
     def rel(a, b):
         if not (math.isfinite(a[0]) and math.isfinite(b[0]) and b[0] > 0):
             return (math.nan, math.nan)
-        se = a[0] / b[0] * math.hypot(np.nan_to_num(a[1]) / a[0], np.nan_to_num(b[1]) / b[0])
-        return (a[0] / b[0] - 1.0, se)
+        return (a[0] / b[0] - 1.0, ratio_se(a[0], a[1], b[0], b[1]))
 
     asym = (asymptote, 0.0) if asymptote else (math.nan, math.nan)
     return {"edmd": e, "dsmc": dd, "closure": rel(dd, asym), "spatial": rel(e, dd),
@@ -162,9 +176,11 @@ def ratio_split(p: Point, asymptote: float | None) -> dict[str, Any] | None:
             "dsmc_phase": d.majority()}
 
 
-def fig6(pts: list[Point], asymptote) -> SimpleNamespace:
-    """The late R/T split at every point of figure 6 and the medians over the points where
-    both methods keep a constant ratio and the consistent theory has an asymptote."""
+def fig6(rows: Iterable[tuple[Point, float | None, dict[str, Any] | None]]) -> SimpleNamespace:
+    """The late R/T split of figure 6 from the walk over its points (``evidence.fig6``): per
+    point, in the walk's order, (point, its consistent asymptote, ``ratio_split`` of it), a
+    row where DSMC was run; and the medians over the points where both methods keep a
+    constant ratio and the consistent theory has an asymptote."""
     tab = Table("fig6.split", ["μ", "ε", "EDMD late R/T", "DSMC late R/T",
                                "consistent asymptote", "closure: DSMC vs asymptote",
                                "spatial: EDMD vs DSMC", f"spatial at τ = {EARLY_TAU:g}",
@@ -173,9 +189,7 @@ def fig6(pts: list[Point], asymptote) -> SimpleNamespace:
                  "consistent asymptote": "{:.3g}", "closure: DSMC vs asymptote": "{:+.0f}%",
                  "spatial: EDMD vs DSMC": "{:+.0f}%", f"spatial at τ = {EARLY_TAU:g}": "{:+.1f}%"})
     both: list[dict[str, Any]] = []
-    for p in sorted(pts, key=lambda p: (p.mu, p.eps)):
-        a = asymptote(p)
-        s = ratio_split(p, a)
+    for p, a, s in rows:
         if s is None:
             continue
         if (s["edmd_phase"] == s["dsmc_phase"] == "constant_ratio" and a
@@ -191,20 +205,21 @@ def fig6(pts: list[Point], asymptote) -> SimpleNamespace:
     return SimpleNamespace(tab=tab, both=len(both), med=med, n_spatial=n_spatial)
 
 
-def fig4(pts: list[Point], predicted) -> SimpleNamespace:
-    """The phases of figure 4 split: of the points where EDMD's measured phase differs from a
-    theory's R(0) = 0 prediction, those where DSMC shows the EDMD phase (the Boltzmann equation
-    itself leaves the theory: closure) and those where DSMC shows the theory's (spatial)."""
+def fig4(phases: Iterable[tuple[Mapping[str, str], str, str]]) -> SimpleNamespace:
+    """The phases of figure 4 split, from the walk over its points (``evidence.fig4``): per
+    point with a DSMC run, (each theory's R(0) = 0 prediction, EDMD's measured phase, DSMC's).
+    Of the points where EDMD's phase differs from a theory's, those where DSMC shows the EDMD
+    phase (the Boltzmann equation itself leaves the theory: closure) and those where DSMC
+    shows the theory's (spatial)."""
+    phases = list(phases)
     tab = Table("fig4.split", ["theory", "EDMD phase ≠ theory", "of these: DSMC = EDMD (closure)",
                                "DSMC = theory (spatial)", "DSMC undetermined or other",
                                "DSMC phase = theory (all determined DSMC points)"])
     out = {}
     for t in THEORIES:
         c = {"wrong": 0, "closure": 0, "spatial": 0, "other": 0, "dsmc_ok": 0, "dsmc_det": 0}
-        for p in pts:
-            if p.dsmc is None:
-                continue
-            pr, e, d = predicted(p, t)["reached"], p.majority(), p.dsmc.majority()
+        for predicted, e, d in phases:
+            pr = predicted[t]
             if d != "undetermined":
                 c["dsmc_det"] += 1
                 c["dsmc_ok"] += int(d == pr)

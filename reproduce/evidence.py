@@ -276,6 +276,7 @@ def fig4(res: Results) -> Numbers:
     agree = {t: [0, 0] for t in THEORIES}
     wrong: dict[str, list[str]] = {t: [] for t in THEORIES}
     und = 0
+    phases = []  # (predictions, EDMD phase, DSMC phase) of the points with DSMC: closure.fig4
     for e in epss:
         cells = []
         for mu in mus:
@@ -287,9 +288,12 @@ def fig4(res: Results) -> Numbers:
             letters = "".join(PHASE_LETTER[r.summary.get("measured", "undetermined")]
                               for r in p.runs)
             pr = {t: predicted(p, t)["reached"] for t in THEORIES}
-            dsmc = PHASE_LETTER[p.dsmc.majority()] if p.dsmc is not None else "-"
+            dsmc = p.dsmc.majority() if p.dsmc is not None else None
+            if dsmc is not None:
+                phases.append((pr, maj, dsmc))
             cells.append(f"{letters} (p {PHASE_LETTER[pr['paper']]}, c "
-                         f"{PHASE_LETTER[pr['consistent']]}, DSMC {dsmc})")
+                         f"{PHASE_LETTER[pr['consistent']]}, DSMC "
+                         f"{PHASE_LETTER[dsmc] if dsmc is not None else '-'})")
             if maj == "undetermined":
                 und += 1
                 continue
@@ -307,7 +311,7 @@ def fig4(res: Results) -> Numbers:
         n_ok, n = agree[t]
         sm.add(t, n, n_ok, n_ok / n if n else "n/a (no determined point)")
     return Numbers(pts=pts, grid_tab=grid_tab, sm=sm, agree=agree, wrong=wrong, und=und,
-                   split=closure.fig4(pts, predicted))
+                   split=closure.fig4(phases))
 
 
 def fig5() -> Numbers:
@@ -343,9 +347,12 @@ def fig6(res: Results) -> Numbers:
                  "consistent asymptote": "{:.4g}"})
     close = {t: [0, 0] for t in THEORIES}
     late_close = {t: [0, 0] for t in THEORIES}
+    splits = []  # (point, consistent asymptote, its ratio_split): closure.fig6
     for p in sorted(pts, key=lambda p: (p.mu, p.eps)):
         r = p.late_ratio()
         pr = {t: predicted(p, t) for t in THEORIES}
+        asym = pr["consistent"]["ratio"]
+        splits.append((p, asym, closure.ratio_split(p, asym)))
         sim = ms(r)
         e_sim = ms(p.ratio_at(early))
         e_th = {t: p.theory_at(t, "R", early) / p.theory_at(t, "T", early) for t in THEORIES}
@@ -373,7 +380,7 @@ def fig6(res: Results) -> Numbers:
         summ.add(t, close[t][1], close[t][0], late_close[t][1], late_close[t][0])
     return Numbers(pts=pts, tab=tab, summ=summ, close=close, late_close=late_close,
                    inf_pts=inf_pts, inf_ok=inf_ok,
-                   split=closure.fig6(pts, lambda p: predicted(p, "consistent")["ratio"]))
+                   split=closure.fig6(splits))
 
 
 def fig7(res: Results) -> Numbers:

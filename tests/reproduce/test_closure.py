@@ -88,14 +88,54 @@ def test_dominant_part():
     assert closure.dominant(closure.split_at(noise, 100.0)) == "neither"
 
 
+def test_ratio_se_propagates_a_missing_error():
+    # SE_r = |r| sqrt((SE_a/a)^2 + (SE_b/b)^2)
+    assert closure.ratio_se(1.0, 0.1, 2.0, 0.2) == pytest.approx(0.5 * math.hypot(0.1, 0.1))
+    assert closure.ratio_se(-1.0, 0.1, 2.0, 0.0) == pytest.approx(0.05)  # exact b: SE_a / |b|
+    assert math.isnan(closure.ratio_se(1.0, math.nan, 2.0, 0.2))  # missing, not zero
+    assert math.isnan(closure.ratio_se(1.0, 0.1, 2.0, math.nan))
+    assert math.isnan(closure.ratio_se(0.0, 0.1, 2.0, 0.2))       # r = 0: no relative error
+
+
+def ratio_point(edmd: list[float], dsmc: list[float]) -> Point:
+    """An EDMD point with T = 1 throughout and R/T constant per replica (``edmd``), its DSMC
+    runs likewise (``dsmc``), the consistent theory T = 1, R = 1/2."""
+    p = point(edmd_T=[[1, 1, 1, 1]] * len(edmd), dsmc_T=[[1, 1, 1, 1]] * len(dsmc))
+    for r, k in zip(p.runs + p.dsmc.runs, edmd + dsmc):
+        r.curves["R"] = r.curves["T"] * k
+    return p
+
+
+def test_both_splits_give_a_ratio_the_same_standard_error():
+    """Figure 6's R/T split (ratio_split) and the split at a time (split_at) take the spatial
+    part's SE from ratio_se: with one DSMC replica (no SE) neither has one, where a missing SE
+    taken as zero would have made the figure 6 part look better known than it is."""
+    # EDMD late R/T 0.5 and 0.6: 0.55 +- 0.05; DSMC 0.5 and 0.54: 0.52 +- 0.02
+    two = closure.ratio_split(ratio_point([0.5, 0.6], [0.5, 0.54]), 0.5)
+    assert two["spatial"][0] == pytest.approx(0.55 / 0.52 - 1)
+    assert two["spatial"][1] == pytest.approx(closure.ratio_se(0.55, 0.05, 0.52, 0.02))
+    assert two["closure"][1] == pytest.approx(0.02 / 0.5)  # against an exact asymptote
+    one = closure.ratio_split(ratio_point([0.5, 0.6], [0.5]), 0.5)
+    assert one["spatial"][0] == pytest.approx(0.1)
+    assert math.isnan(one["spatial"][1]) and math.isnan(one["closure"][1])
+    for dsmc, has_se in (([0.5, 0.54], True), ([0.5], False)):
+        s = closure.split_at(ratio_point([0.5, 0.6], dsmc), 100.0)
+        se = s["theory"]["consistent"]["R"]["spatial"][1]
+        if has_se:
+            assert se == pytest.approx(closure.ratio_se(0.55, 0.05, 0.52, 0.02))
+        else:
+            assert math.isnan(se)
+
+
 def test_fig4_split_counts_the_side_dsmc_takes():
     pred = {"consistent": "constant_ratio", "paper": "surviving_rotation"}
-    pts = [point([[1, 1, 1, 1]] * 3, [[1, 1, 1, 1]] * 2, edmd_phase=e, dsmc_phase=d)
-           for e, d in (("surviving_rotation", "surviving_rotation"),   # closure vs consistent
-                        ("surviving_rotation", "constant_ratio"),       # spatial vs consistent
-                        ("constant_ratio", "constant_ratio"),           # agrees with consistent
-                        ("surviving_rotation", "undetermined"))]
-    out = closure.fig4(pts, lambda p, t: {"reached": pred[t]})
+    # per point: the predictions, EDMD's phase and DSMC's, as evidence.fig4's walk gives them
+    phases = [(pred, e, d)
+              for e, d in (("surviving_rotation", "surviving_rotation"),   # closure vs consistent
+                           ("surviving_rotation", "constant_ratio"),       # spatial vs consistent
+                           ("constant_ratio", "constant_ratio"),           # agrees with consistent
+                           ("surviving_rotation", "undetermined"))]
+    out = closure.fig4(phases)
     c = out.counts["consistent"]
     assert (c["wrong"], c["closure"], c["spatial"], c["other"]) == (3, 1, 1, 1)
     assert (c["dsmc_ok"], c["dsmc_det"]) == (2, 3)
