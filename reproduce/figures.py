@@ -22,8 +22,9 @@ from roughgas.analysis import combine, relative_deviation  # noqa: E402
 from roughgas.plotting import (BOLTZMANN_LABEL, ENERGY_LABEL, THEORY_STYLES,  # noqa: E402
                                draw_band, draw_residual, draw_theory, finish_residual_axes)
 from roughgas_service import theory as th  # noqa: E402
+from roughgas_service.storage import Histogram  # noqa: E402
 
-from .data import SHARE_FRACTIONS, Point, Store, SweepData, gauss_share  # noqa: E402
+from .data import SHARE_FRACTIONS, Point, Run, Store, SweepData, gauss_share  # noqa: E402
 
 THEORIES = ("paper", "consistent")
 SEED = 1
@@ -562,6 +563,27 @@ def overlaps(runs, taus) -> dict[str, dict[tuple[float, float], list[float]]]:
     return out
 
 
+def lnw_histogram(run: Run, tau: float) -> Histogram | None:
+    """The run's stored histogram of ln|w| at ``tau``, or None."""
+    return next((h for h in run.histograms() if h.quantity == "ln_w"
+                 and math.isclose(h.tau, tau)), None)
+
+
+def lnw_stairs(ax, point: Point, tau: float, n: int, label: str, **style) -> list[Histogram]:
+    """Each replica's histogram of ln|w| at ``tau`` as stairs in ``style``, in particles per
+    unit of ln|w| (bins differ by replica) scaled from the point's N to ``n``, empty bins
+    left out, ``label`` on the first; the histograms drawn."""
+    hs = [h for r in point.runs if (h := lnw_histogram(r, tau)) is not None]
+    n_point = int(point.params["n_particles"])
+    for i, h in enumerate(hs):
+        dens = h.counts / np.diff(h.edges)
+        if n_point != n:
+            dens = dens * n / n_point
+        ax.stairs(np.where(h.counts > 0, dens, np.nan), h.edges, label=label if i == 0 else None,
+                  **style)
+    return hs
+
+
 def plot_fig9(store: Store, mode: Mode, path: str) -> None:
     sd = _need(store.sweep(label(mode, "fig8")), "fig8")
     p = sd.points[0]
@@ -569,30 +591,16 @@ def plot_fig9(store: Store, mode: Mode, path: str) -> None:
     tau_h = max(mode.histogram_taus)
     fig, axes = plt.subplots(1, 3, figsize=(18, 5.2))
     ax = axes[0]
-    lo_edge, hi_edge = math.inf, -math.inf
     d = p.dsmc
-    for i, r in enumerate(d.runs if d is not None else []):
-        hs = [h for h in r.histograms() if h.quantity == "ln_w" and math.isclose(h.tau, tau_h)]
-        if hs:  # per unit of ln|w|, scaled from the DSMC's N to this N
-            h = hs[0]
-            dens = h.counts / np.diff(h.edges) * n / int(d.params["n_particles"])
-            ax.stairs(np.where(h.counts > 0, dens, np.nan), h.edges, color="C2", lw=3,
-                      alpha=0.45, label=f"{DSMC_LABEL}, N = {d.params['n_particles']}, scaled "
-                      f"to N = {n}" if i == 0 else None)
-    for i, r in enumerate(p.runs):
-        hs = [h for h in r.histograms() if h.quantity == "ln_w" and math.isclose(h.tau, tau_h)]
-        if not hs:
-            continue
-        h = hs[0]
-        lo_edge, hi_edge = min(lo_edge, h.edges[0]), max(hi_edge, h.edges[-1])
-        dens = h.counts / np.diff(h.edges)  # particles per unit of ln|w| (bins differ by replica)
-        ax.stairs(np.where(h.counts > 0, dens, np.nan), h.edges, color="C0", alpha=0.6,
-                  lw=0.9, label="simulation (each replica)" if i == 0 else None)
+    if d is not None:
+        lnw_stairs(ax, d, tau_h, n, color="C2", lw=3, alpha=0.45,
+                   label=f"{DSMC_LABEL}, N = {d.params['n_particles']}, scaled to N = {n}")
+    hs = lnw_stairs(ax, p, tau_h, n, color="C0", alpha=0.6, lw=0.9,
+                    label="simulation (each replica)")
     snaps = [s for r in p.runs for s in r.snapshots() if math.isclose(s.tau, tau_h)]
-    hs0 = [h for h in p.runs[0].histograms() if h.quantity == "ln_w"
-           and math.isclose(h.tau, tau_h)]
-    if snaps and hs0:
-        lnw = np.linspace(lo_edge - 1, hi_edge + 1, 500)
+    if snaps and hs:
+        lnw = np.linspace(min(h.edges[0] for h in hs) - 1, max(h.edges[-1] for h in hs) + 1,
+                          500)
         wv = np.exp(lnw)
         for w2, style, lab in (
                 (np.mean([np.mean(np.sum(s.w ** 2, axis=1)) for s in snaps]), "k--",

@@ -105,9 +105,12 @@ def _on_log(tau: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
 
 def draw_band(ax: "Axes", tau: np.ndarray, center: np.ndarray, lo: np.ndarray | None,
               hi: np.ndarray | None, color: Any, label: str | None = None,
-              marker: str = "o", every: int | None = None, markersize: float = 3.5) -> None:
-    """The simulation: a shaded band lo..hi (skipped when None) and open markers at ``center``
-    (every ``every``-th sample; default: about 30 markers), below the theories."""
+              marker: str = "o", every: int | None = None, markersize: float = 3.5,
+              line: Mapping[str, Any] | None = None, alpha: float = 0.22) -> None:
+    """The simulation: a shaded band lo..hi (skipped when None; where lo or hi is NaN, none)
+    and open markers at ``center`` (every ``every``-th sample; default: about 30 markers),
+    below the theories; with ``line`` (a line style, e.g. BOLTZMANN_STYLE), ``center`` as that
+    line through every sample instead, just below the theories."""
     tau, center = np.asarray(tau, dtype=float), np.asarray(center, dtype=float)
     if lo is not None and hi is not None:
         lo_, hi_ = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
@@ -115,10 +118,14 @@ def draw_band(ax: "Axes", tau: np.ndarray, center: np.ndarray, lo: np.ndarray | 
         if ax.get_yscale() == "log":
             floor = np.where(center > 0, center, np.inf)
             lo_ = np.where(lo_ > 0, lo_, np.minimum(floor, hi_) / 10.0)
-        ax.fill_between(tau[sel], lo_[sel], hi_[sel], color=color, alpha=0.22, linewidth=0,
-                        zorder=Z_BAND)
+        if sel.any():
+            ax.fill_between(tau[sel], lo_[sel], hi_[sel], color=color, alpha=alpha,
+                            linewidth=0, zorder=Z_BAND)
     shown = np.flatnonzero(_on_log(tau, center) if ax.get_yscale() == "log" else
                            _on_log(tau) & np.isfinite(center))
+    if line is not None:
+        ax.plot(tau[shown], center[shown], label=label, zorder=Z_THEORY - 0.5, **line)
+        return
     step = every or max(1, int(math.ceil(shown.size / 30)))
     idx = shown[::step]
     ax.plot(tau[idx], center[idx], linestyle="none", marker=marker, markersize=markersize,
@@ -157,19 +164,17 @@ def draw_residual(ax: "Axes", tau: np.ndarray, deviation: Band, color: Any,
 
 def draw_boltzmann(ax: "Axes", ref: BoltzmannCurve, label: str | None = BOLTZMANN_LABEL
                    ) -> None:
-    """The DSMC reference's T and R as lines in BOLTZMANN_STYLE over their mean -+ standard
-    error band (none with one DSMC run), between the simulation's markers and the theories."""
-    tau = ref.tau
+    """The DSMC reference's T and R as lines in BOLTZMANN_STYLE where they are positive, over
+    their mean -+ standard error band where it stays above 0 (none with one DSMC run), between
+    the simulation's markers and the theories, on any axis (``draw_band`` with a line)."""
     for q in ("T", "R"):
         band = ref.band(q)
         lo, hi = band.interval("se")
-        keep = _on_log(tau, band.mean)
-        shaded = keep & np.isfinite(band.se) & (lo > 0)
-        if shaded.any():
-            ax.fill_between(tau[shaded], lo[shaded], hi[shaded], color=BOLTZMANN_STYLE["color"],
-                            alpha=0.2, linewidth=0, zorder=Z_BAND)
-        ax.plot(tau[keep], band.mean[keep], label=label if q == "T" else None,
-                zorder=Z_THEORY - 0.5, **BOLTZMANN_STYLE)
+        with np.errstate(invalid="ignore"):  # NaN: neither drawn nor shaded
+            mean = np.where(band.mean > 0, band.mean, np.nan)
+            lo = np.where(np.isfinite(band.se) & (lo > 0), lo, np.nan)
+        draw_band(ax, ref.tau, mean, lo, hi, BOLTZMANN_STYLE["color"],
+                  label=label if q == "T" else None, line=BOLTZMANN_STYLE, alpha=0.2)
 
 
 def draw_closure(ax: "Axes", ref: BoltzmannCurve, theory_of: dict[str, np.ndarray],
