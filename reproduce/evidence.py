@@ -276,6 +276,7 @@ def fig4(res: Results) -> Numbers:
     agree = {t: [0, 0] for t in THEORIES}
     wrong: dict[str, list[str]] = {t: [] for t in THEORIES}
     und = 0
+    phases = []  # (predictions, EDMD phase, DSMC phase) of the points with DSMC: closure.fig4
     for e in epss:
         cells = []
         for mu in mus:
@@ -287,9 +288,12 @@ def fig4(res: Results) -> Numbers:
             letters = "".join(PHASE_LETTER[r.summary.get("measured", "undetermined")]
                               for r in p.runs)
             pr = {t: predicted(p, t)["reached"] for t in THEORIES}
-            dsmc = PHASE_LETTER[p.dsmc.majority()] if p.dsmc is not None else "-"
+            dsmc = p.dsmc.majority() if p.dsmc is not None else None
+            if dsmc is not None:
+                phases.append((pr, maj, dsmc))
             cells.append(f"{letters} (p {PHASE_LETTER[pr['paper']]}, c "
-                         f"{PHASE_LETTER[pr['consistent']]}, DSMC {dsmc})")
+                         f"{PHASE_LETTER[pr['consistent']]}, DSMC "
+                         f"{PHASE_LETTER[dsmc] if dsmc is not None else '-'})")
             if maj == "undetermined":
                 und += 1
                 continue
@@ -307,7 +311,7 @@ def fig4(res: Results) -> Numbers:
         n_ok, n = agree[t]
         sm.add(t, n, n_ok, n_ok / n if n else "n/a (no determined point)")
     return Numbers(pts=pts, grid_tab=grid_tab, sm=sm, agree=agree, wrong=wrong, und=und,
-                   split=closure.fig4(pts, predicted))
+                   split=closure.fig4(phases))
 
 
 def fig5() -> Numbers:
@@ -343,9 +347,12 @@ def fig6(res: Results) -> Numbers:
                  "consistent asymptote": "{:.4g}"})
     close = {t: [0, 0] for t in THEORIES}
     late_close = {t: [0, 0] for t in THEORIES}
+    splits = []  # (point, consistent asymptote, its ratio_split): closure.fig6
     for p in sorted(pts, key=lambda p: (p.mu, p.eps)):
         r = p.late_ratio()
         pr = {t: predicted(p, t) for t in THEORIES}
+        asym = pr["consistent"]["ratio"]
+        splits.append((p, asym, closure.ratio_split(p, asym)))
         sim = ms(r)
         e_sim = ms(p.ratio_at(early))
         e_th = {t: p.theory_at(t, "R", early) / p.theory_at(t, "T", early) for t in THEORIES}
@@ -373,7 +380,7 @@ def fig6(res: Results) -> Numbers:
         summ.add(t, close[t][1], close[t][0], late_close[t][1], late_close[t][0])
     return Numbers(pts=pts, tab=tab, summ=summ, close=close, late_close=late_close,
                    inf_pts=inf_pts, inf_ok=inf_ok,
-                   split=closure.fig6(pts, lambda p: predicted(p, "consistent")["ratio"]))
+                   split=closure.fig6(splits))
 
 
 def fig7(res: Results) -> Numbers:
@@ -467,14 +474,18 @@ def fig9(res: Results) -> Numbers:
             mm = ms(vals)
             worst[name] = min(worst.get(name, math.inf), mm[0])
             ov.add(name, f"τ = {a:g} and {b:g}", mm, chance, mm[0] / chance)
-    same = res.store.sweep(label(m, figures.same_n_key(m)), method="dsmc")
-    dsmc = [d for d in ([p.dsmc] + (same.points if same else [])) if d is not None]
-    pts = [(f"EDMD (N = {n})", p)] + [(f"DSMC (N = {d.params['n_particles']})", d)
-                                      for d in dsmc]
+    # DSMC at its own N (the reference, p.dsmc) and at the event-driven N (the sweep of
+    # figures.same_n_key), both found as the reference is: one search of the collision rule
+    d = p.dsmc
+    same = (res.store.dsmc(p, n_particles=n) if d is not None
+            and int(d.params["n_particles"]) != n else None)
+    dsmc = [x for x in (d, same) if x is not None]
+    pts = [(f"EDMD (N = {n})", p)] + [(f"DSMC (N = {x.params['n_particles']})", x)
+                                      for x in dsmc]
     spin = closure.spinner_table(pts, m.spinner_taus, n)
     return Numbers(n=n, rows=rows, st=st, taus=taus, ov=ov, worst=worst, spin=spin,
                    methods=[t for t, _ in pts],
-                   spin_n=int(p.dsmc.params["n_particles"]) if p.dsmc is not None else 0)
+                   spin_n=int(d.params["n_particles"]) if d is not None else 0)
 
 
 def fig10(res: Results) -> Numbers:
