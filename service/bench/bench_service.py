@@ -1,6 +1,7 @@
 """Benchmarks of the service (issue 4); one JSON line per workload on stdout.
 
-    python service/bench/bench_service.py [--quick] [--only paper|scaling|theory] [--repeats R]
+    python service/bench/bench_service.py [--quick] [--only paper|scaling|theory|reference|curves]
+                                          [--repeats R]
 
 1. ``paper_end_to_end``: the paper's workload (N = 3250, phi = 0.101, soda-lime glass eps = 0.97,
    mu = 0.092, beta0 = 0.44, 100 samples to tau_max = 1e5 and 1e6, the paper's range) submitted
@@ -18,6 +19,9 @@
    ``boltzmann.reference_block``) in a store of --reference-jobs done jobs (default 20 000; a
    quarter as many collision rules, each with two EDMD and two DSMC replicas): p50/p90 over 50
    jobs drawn at random.  The cost must not grow with the store (the search is an index lookup).
+5. ``sweep_curves``: GET /sweeps/{id}/curves (JSON and Parquet) of one done sweep of --curves-jobs
+   small jobs (default 2000: 200 points of 10 replicas, 21 samples each, both theories stored
+   beside each curve as the worker stores them): p50/p90 over 9 requests after one to warm up.
 Each server is a subprocess on a free loopback port with a temporary database.
 """
 from __future__ import annotations
@@ -38,13 +42,17 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-from roughgas_service import boltzmann
-from roughgas_service.binding import Simulation
+from roughgas_service import analysis, boltzmann
+from roughgas_service.binding import Simulation, kernel_version
 from roughgas_service.jobs import JobSpec
+from roughgas_service.models import SweepRequest
 from roughgas_service.params import JOB_DEFAULTS
 from roughgas_service.runner import sample_times
+from roughgas_service.settings import Settings
 from roughgas_service.storage import JobResult, SQLiteStorage
 
+#: the workloads of --only (module docstring), in the order they run
+WORKLOADS = ("paper", "scaling", "theory", "reference", "curves")
 PAPER = {"n_particles": 3250, "volume_fraction": 0.101, "eps": [0.97], "mu": [0.092],
          "beta0": [0.44], "samples": 100, "tau_min": 0.01}
 
@@ -59,7 +67,8 @@ class Server:
     """A roughgas-server subprocess with ``workers`` workers (or the dispatcher, with
     ROUGHGAS_EXECUTOR=dask in ``env``), up when that many are alive."""
 
-    def __init__(self, workers: int, folder: str, env: dict[str, str] | None = None):
+    def __init__(self, workers: int, folder: str, env: dict[str, str] | None = None,
+                 db: Path | None = None):
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         env = {k: v for k, v in os.environ.items() if not k.startswith("ROUGHGAS_")} | (env or {})
@@ -67,7 +76,7 @@ class Server:
         self.log = open(Path(folder) / f"server-{self.port}.log", "wb")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "roughgas_service.server", "--db",
-             str(Path(folder) / f"bench-{self.port}.db"), "--port", str(self.port),
+             str(db or Path(folder) / f"bench-{self.port}.db"), "--port", str(self.port),
              "--workers", str(workers)], env=env, stdout=self.log, stderr=subprocess.STDOUT,
             start_new_session=True)
         end = time.monotonic() + 60
@@ -239,17 +248,67 @@ def reference_lookup(folder: str, n_jobs: int, lookups: int = 50) -> dict:
             "store_built_s": round(built, 1)}
 
 
+def curves_store(path: Path, n_jobs: int) -> int:
+    """A store of one done sweep of n_jobs jobs (n_jobs / 10 points, eps on a grid, 10
+    replicas of 21 samples), each curve with both theories beside it (analysis.theory_columns,
+    as the worker stores them) and the theory's T and R as its own; the sweep's id."""
+    req = SweepRequest(eps=[0.5 + 0.49 * k / (n_jobs // 10) for k in range(n_jobs // 10)],
+                       mu=[0.2], beta0=[0.5], n_particles=200, tau_max=100.0, samples=20,
+                       replicas=10, label="curves bench")
+    store = SQLiteStorage(path)
+    sweep_id = store.create_sweep(req.model_dump(mode="json"), req.seed, 0,
+                                  req.expand(Settings(), kernel_version())).sweep.id
+    tau = sample_times(req.tau_min, req.tau_max, req.samples)
+    while (job := store.claim("bench", 60.0)) is not None:
+        theory = analysis.cached_theory_curves(job.params, tau)
+        curve = {"tau": tau, "T": theory["consistent"]["T"], "R": theory["consistent"]["R"],
+                 "collisions_per_particle": tau / 2, **analysis.theory_columns(theory)}
+        store.complete(job.id, "bench", JobResult(curves=curve))
+    store.close()
+    return sweep_id
+
+
+def sweep_curves(folder: str, n_jobs: int, requests: int = 9) -> list[dict]:
+    path = Path(folder) / "curves.db"
+    t0 = time.perf_counter()
+    sweep_id = curves_store(path, n_jobs)
+    built = time.perf_counter() - t0
+    srv = Server(0, folder, db=path)
+    out = []
+    try:
+        with httpx.Client(base_url=srv.url, timeout=600) as c:
+            for fmt in ("json", "parquet"):
+                times = []
+                for k in range(requests + 1):  # the first warms up
+                    t0 = time.perf_counter()
+                    r = c.get(f"/sweeps/{sweep_id}/curves", params={"format": fmt})
+                    if k:
+                        times.append(time.perf_counter() - t0)
+                    assert r.status_code == 200 and r.headers["x-roughgas-jobs-left-out"] == "0"
+                ms = np.array(times) * 1e3
+                out.append({"workload": "sweep_curves", "jobs": n_jobs, "format": fmt,
+                            "requests": requests, "bytes": len(r.content),
+                            "p50_ms": round(float(np.median(ms)), 1),
+                            "p90_ms": round(float(np.percentile(ms, 90)), 1),
+                            "store_built_s": round(built, 1)})
+    finally:
+        srv.close()
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs (smoke test)")
-    ap.add_argument("--only", choices=("paper", "scaling", "theory", "reference"), action="append",
+    ap.add_argument("--only", choices=WORKLOADS, action="append",
                     help="run only these workloads (repeatable)")
     ap.add_argument("--repeats", type=int, default=5,
                     help="repeats of the paper workload (medians are reported; default 5)")
     ap.add_argument("--reference-jobs", type=int, default=20_000,
                     help="done jobs in the reference_lookup store (default 20 000)")
+    ap.add_argument("--curves-jobs", type=int, default=2000,
+                    help="jobs of the sweep_curves sweep (default 2000)")
     args = ap.parse_args()
-    only = set(args.only or ("paper", "scaling", "theory", "reference"))
+    only = set(args.only or WORKLOADS)
     with tempfile.TemporaryDirectory(prefix="roughgas-bench-") as folder:
         if "paper" in only:
             for tau_max in ((1e3,) if args.quick else (1e5, 1e6)):
@@ -261,6 +320,9 @@ def main() -> int:
                 emit(line)
         if "reference" in only:
             emit(reference_lookup(folder, 2000 if args.quick else args.reference_jobs))
+        if "curves" in only:
+            for line in sweep_curves(folder, 200 if args.quick else args.curves_jobs):
+                emit(line)
     return 0
 
 
