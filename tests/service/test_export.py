@@ -2,7 +2,9 @@
 job parameter a column, both theories, the deviation from the theory asked for) as Parquet,
 CSV and JSON, read back and compared value by value with each job's own curve; the provenance
 in the Parquet schema's metadata (versions, build, host, seeds, parameters, times); the jobs
-that are not done left out and listed."""
+that are not done left out and listed.  In process (TestClient), over a store whose SQLite
+takes fewer bound parameters than the sweep has jobs: the curves read in chunks give the same
+bytes as read one job at a time."""
 from __future__ import annotations
 
 import csv
@@ -15,8 +17,17 @@ import time
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from fastapi.testclient import TestClient
 
+from roughgas_service import analysis, export
+from roughgas_service.api import create_app
+from roughgas_service.binding import kernel_version
+from roughgas_service.models import SweepRequest
 from roughgas_service.params import JOB_PARAMS, TIME_SETS, SweepParameters, scalar_type
+from roughgas_service.routes.problems import SafeJSONResponse
+from roughgas_service.runner import sample_times
+from roughgas_service.settings import Settings
+from roughgas_service.storage import JobResult, SQLiteStorage
 
 from support.server import wait_for
 from support.sweeps import LONG, SMALL, post_sweep, wait_job, wait_sweep
@@ -214,3 +225,85 @@ def test_unknown_sweep_and_bad_format(client):
     assert r.status_code == 422 and r.json()["detail"][0]["field"] == "format"
     r = client.get("/sweeps/1/curves", params={"theory": "other"})
     assert r.status_code == 422 and r.json()["detail"][0]["field"] == "theory"
+
+
+# ------------------------------------------------------------------------- in chunks, in process
+#: bound parameters a statement may take in the store below: fewer than the sweep has jobs
+MAX_VARIABLES = 50
+
+
+def store_sweep(store: SQLiteStorage, body: dict) -> list[int]:
+    """Store the sweep of ``body`` as POST /sweeps would; its job ids in grid order."""
+    req = SweepRequest(**body)
+    return store.create_sweep(req.model_dump(mode="json"), req.seed, 0,
+                              req.expand(Settings(), kernel_version())).job_ids
+
+
+def complete_as_a_worker(store: SQLiteStorage, job, rng: np.random.Generator) -> None:
+    """Store a curve for the claimed ``job`` the way the worker stores one (both theories on its
+    grid beside it, analysis.theory_columns), T and R within a few per cent of the consistent
+    theory's."""
+    p = job.params
+    tau = sample_times(p["tau_min"], p["tau_max"], p["samples"])
+    theory = analysis.cached_theory_curves(p, tau)
+    noise = 1 + 0.02 * rng.standard_normal((2, tau.size))
+    curve = {"tau": tau, "T": theory["consistent"]["T"] * noise[0],
+             "R": theory["consistent"]["R"] * noise[1],
+             "collisions_per_particle": tau * 0.6, **analysis.theory_columns(theory)}
+    assert store.complete(job.id, "w", JobResult(curves=curve))
+
+
+def one_job_at_a_time(store: SQLiteStorage, sweep_id: int, fmt: str, theory: str,
+                      context: dict) -> bytes:
+    """The body GET /sweeps/{id}/curves answered when it read the curves with one get_curve per
+    job (before they were read in chunks)."""
+    sweep = store.get_sweep(sweep_id)
+    jobs, _ = store.list_sweep_jobs(sweep_id, limit=sweep.n_jobs)
+    curves = {j.id: c for j in jobs if j.state == "done"
+              and (c := store.get_curve(j.id)) is not None}
+    table = export.curves_table(sweep, jobs, curves, theory, context)
+    if fmt == "parquet":
+        return export.parquet_bytes(table)
+    if fmt == "csv":
+        return export.csv_text(table).encode()
+    return SafeJSONResponse({"sweep_id": sweep_id, "theory": theory,
+                             **export.json_columns(table)}).body
+
+
+def test_curves_read_in_chunks_are_the_bytes_read_one_job_at_a_time(tmp_path, monkeypatch):
+    """A sweep of 120 jobs (3 eps x 2 mu x 20 replicas) over a store that binds at most 50
+    values a statement, so its curves are read in three chunks: the three formats and both
+    theories give the same bytes as one get_curve per job, with the jobs of an earlier sweep
+    (smaller ids) at the end of the grid, and a failed and two queued jobs left out."""
+    store = SQLiteStorage(tmp_path / "rg.db", max_variables=MAX_VARIABLES)
+    common = dict(mu=[0.2, "inf"], beta0=[0.5], n_particles=200, tau_max=20.0, samples=8,
+                  replicas=20, seed=5)
+    earlier = store_sweep(store, dict(common, eps=[0.7]))
+    ids = store_sweep(store, dict(common, eps=[0.9, 0.8, 0.7], label="chunks"))
+    assert ids[80:] == earlier and min(ids) == earlier[0]  # job ids not in the grid's order
+    assert len(ids) > 2 * MAX_VARIABLES
+    rng = np.random.default_rng(11)
+    failed, queued = ids[3], {ids[50], ids[99]}
+    while (job := store.claim("w", 60.0)) is not None:
+        if job.id == failed:
+            store.fail(job.id, "w", "a failure of the test")
+        elif job.id not in queued:
+            complete_as_a_worker(store, job, rng)
+    for job_id in queued:  # handed back to the queue once every other job is claimed
+        assert store.release(job_id, "w") and store.get_job(job_id).state == "queued"
+    context = export.server_context()  # one export time for both
+    monkeypatch.setattr(export, "server_context", lambda: context)
+    sweep_id = store.get_job(ids[0]).sweep_ids[-1]
+    with TestClient(create_app(Settings(db=str(tmp_path / "rg.db")), store)) as c:
+        for fmt in ("json", "csv", "parquet"):
+            for theory in analysis.THEORIES:
+                r = c.get(f"/sweeps/{sweep_id}/curves", params={"format": fmt, "theory": theory})
+                assert r.status_code == 200, r.text
+                assert r.headers["x-roughgas-jobs-left-out"] == "3"
+                assert r.content == one_job_at_a_time(store, sweep_id, fmt, theory, context), \
+                    (fmt, theory)
+    table = pq.read_table(io.BytesIO(r.content))  # the last: parquet
+    assert table.num_rows == 117 * 9
+    assert list(dict.fromkeys(table.column("job_id").to_pylist())) == [
+        i for i in ids if i != failed and i not in queued]
+    store.close()

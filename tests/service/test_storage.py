@@ -227,6 +227,39 @@ def test_results_round_trip(db):
     assert job.state == "done" and job.summary["final"]["ratio"] == "inf"
 
 
+def test_lists_of_ids_are_bound_in_chunks_under_the_variable_limit(tmp_path):
+    """A store that binds at most 12 values a statement (max_variables): an IN list of 13 is
+    refused, yet each read of a list of ids answers for more (a sweep's 30 jobs with their
+    sweeps, a search, 15 sweeps with their progress, curves in the order asked for)."""
+    s = SQLiteStorage(tmp_path / "rg.db", max_variables=12)
+    with pytest.raises(sqlite3.OperationalError, match="too many SQL variables"):
+        s._conn().execute(f"SELECT id FROM jobs WHERE id IN ({','.join('?' * 13)})", [1] * 13)
+    ids = s.create_sweep({"label": "30"}, 1, 0, [spec(i) for i in range(30)]).job_ids
+    sweeps = [s.create_sweep({"label": f"#{k}"}, 1, 0, [spec(k)]).sweep.id for k in range(14)]
+    assert [j.id for j in s.list_sweep_jobs(1, limit=100)[0]] == ids
+    assert [j.sweep_ids for j in s.list_sweep_jobs(1, limit=100)[0]] == [
+        [1, sweeps[k]] for k in range(14)] + [[1]] * 16  # the first 14 reused by one each
+    assert [j.id for j in s.find_jobs(limit=100)[0]] == ids
+    for k in range(30):
+        job = s.claim("w", 30.0)
+        if k % 3:
+            s.renew(job.id, "w", 30.0, 1.0, 10)  # tau_max 10: ln 2 / ln 11 of the way
+        else:
+            assert s.complete(job.id, "w", JobResult(curves={
+                "tau": np.arange(3.0) + k, "T": np.full(3, k), "R": np.zeros(3)}))
+    listed, n = s.list_sweeps(limit=100)
+    assert n == 15 and [x.id for x in listed] == [1, *sweeps]
+    assert [x.progress for x in listed[1:]] == pytest.approx(
+        [1.0 if k % 3 == 0 else math.log(2) / math.log(11) for k in range(14)])
+    asked = ids[::-1] + [ids[0], 10**6]  # backwards, one id twice and one with no curve
+    curves = s.get_curves(asked, names=("T", "tau"))
+    done = [i for i in ids[::-1] if (i - ids[0]) % 3 == 0]
+    assert list(curves) == done and all(sorted(c) == ["T", "tau"] for c in curves.values())
+    assert all(np.array_equal(curves[i]["T"], s.get_curve(i)["T"]) for i in done)
+    assert list(s.get_curves(asked)) == done and s.get_curves([]) == {}
+    s.close()
+
+
 def _claimer(path: str, worker: str, ready, go, out) -> None:
     s = SQLiteStorage(path)
     got = []

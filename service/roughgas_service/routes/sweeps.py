@@ -75,11 +75,11 @@ def sweep_jobs(sweep_id: SweepId, q: Listing, store: StorageDep):
 def sweep_curves(sweep_id: SweepId, q: Annotated[SweepCurvesQuery, Query()], store: StorageDep):
     """The curves of the sweep's done jobs in long format, one row per (job, tau), with both
     theories and the deviation from ``theory`` (export.py says every column); the jobs not done
-    are left out and listed in the provenance (``left_out``).  409 while no job is done."""
+    are left out and listed in the provenance (``left_out``).  409 while no job is done.  The
+    curves come in one read (Catalog.get_curves, in the order of the grid)."""
     sweep = found(store.get_sweep(sweep_id), "sweep", sweep_id)
     jobs, _ = store.list_sweep_jobs(sweep_id, limit=sweep.n_jobs)
-    curves = {j.id: c for j in jobs if j.state == "done"
-              and (c := store.get_curve(j.id)) is not None}
+    curves = store.get_curves([j.id for j in jobs if j.state == "done"])
     if not curves:
         raise conflict(f"sweep {sweep_id} has no done job yet (jobs by state: "
                        + ", ".join(f"{k} {v}" for k, v in sweep.counts.items() if v) + ")")

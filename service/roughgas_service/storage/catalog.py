@@ -80,8 +80,9 @@ class Catalog(Protocol):
 
     def get_curves(self, job_ids: Sequence[int], names: Sequence[str] | None = None
                    ) -> dict[int, dict[str, np.ndarray]]:
-        """The curves of several jobs at once (one read), only the columns ``names`` when
-        given: job id -> its curves, for the jobs of ``job_ids`` that have any."""
+        """The curves of several jobs at once (one read, however many: a backend with a limit
+        on a query's size splits it), only the columns ``names`` when given: job id -> its
+        curves, for the jobs of ``job_ids`` that have any, in the order of ``job_ids``."""
 
     def get_histograms(self, job_id: int) -> list[Histogram]:
         """The job's histograms in the order they were recorded."""

@@ -4,7 +4,11 @@ Conventions: WAL journal (readers never block the writer), ``synchronous=NORMAL`
 timeout (default 10 s) on every connection, one connection per thread and process, every write in
 a short ``BEGIN IMMEDIATE`` transaction (the write lock is taken up front, so a transaction never
 has to upgrade a read lock, which is what produces "database is locked" under load), every value
-bound as a parameter.  Arrays are stored as little-endian float64 BLOBs.
+bound as a parameter.  Arrays are stored as little-endian float64 BLOBs.  A list of ids
+(``IN (?, ...)``) is bound in chunks that fit the connection's limit of bound parameters per
+statement (``SQLITE_LIMIT_VARIABLE_NUMBER``: 32766 in SQLite's own builds since 3.32, 999 before,
+250000 in Debian 12's; ``max_variables`` lowers it), each chunk one statement of the same read
+transaction, so a sweep of any size is read at once.
 
 Errors of the environment (disk full, read-only or unopenable database, I/O errors, a lock held
 beyond the busy timeout) leave every call as ``StorageUnavailable`` after its transaction was
@@ -24,7 +28,7 @@ import threading
 import time
 from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import Any, Iterator, NamedTuple, Sequence
+from typing import Any, Iterable, Iterator, NamedTuple, Sequence
 
 import numpy as np
 
@@ -81,6 +85,22 @@ def _array(b: bytes, shape: tuple[int, ...] | None = None) -> np.ndarray:
 _JOB_COLUMNS = ("id, identity, param_hash, params, seed, kernel_version, state, attempts, "
                 "priority, lease_owner, lease_expires, progress_tau, progress_collisions, error, "
                 "summary, created_at, started_at, finished_at, updated_at")
+
+
+def _marks(n: int) -> str:
+    """The placeholders of n bound values: "?,?,...,?"."""
+    return ",".join("?" * n)
+
+
+def _chunks(c: sqlite3.Connection, values: Iterable[Any], reserved: int = 0
+            ) -> Iterator[list[Any]]:
+    """``values`` in consecutive slices, in order, each small enough to be bound in one
+    statement beside ``reserved`` other parameters (the connection's
+    SQLITE_LIMIT_VARIABLE_NUMBER: the module docstring)."""
+    size = max(1, c.getlimit(sqlite3.SQLITE_LIMIT_VARIABLE_NUMBER) - reserved)
+    values = list(values)
+    for start in range(0, len(values), size):
+        yield values[start:start + size]
 
 
 def _with_later_defaults(params: dict[str, Any]) -> dict[str, Any]:
@@ -150,16 +170,19 @@ _ONE_SWEEP_SELECT = _SWEEP_SELECT_TEMPLATE.format(jobs_of="WHERE sj.sweep_id = :
 class SQLiteStorage:
     """The JobQueue and the Catalog over one SQLite file, created with its folder if missing
     and migrated to the current schema; ``read_only`` opens an existing file for reading alone
-    (no migration; every write raises StorageUnavailable)."""
+    (no migration; every write raises StorageUnavailable).  ``max_variables`` lowers the
+    bound parameters a statement may have below the SQLite build's limit (as a build with a
+    smaller limit would; the lists of ids are bound in chunks that fit it)."""
 
     def __init__(self, path: str | os.PathLike = "./data/roughgas.db", busy_timeout_s: float = 10.0,
                  max_attempts: int = MAX_ATTEMPTS, read_only: bool = False,
-                 worker_expiry_s: float = WORKER_EXPIRY_S):
+                 worker_expiry_s: float = WORKER_EXPIRY_S, max_variables: int | None = None):
         self.path = os.fspath(path)
         self.busy_timeout_s = float(busy_timeout_s)
         self.max_attempts = int(max_attempts)
         self.read_only = bool(read_only)
         self.worker_expiry_s = float(worker_expiry_s)
+        self.max_variables = max_variables
         self._local = threading.local()
         self._all: list[sqlite3.Connection] = []
         self._lock = threading.Lock()
@@ -191,6 +214,8 @@ class SQLiteStorage:
             conn.execute(f"PRAGMA busy_timeout = {int(self.busy_timeout_s * 1000)}")
             conn.execute("PRAGMA synchronous = NORMAL")
             conn.execute("PRAGMA foreign_keys = ON")
+            if self.max_variables is not None:
+                conn.setlimit(sqlite3.SQLITE_LIMIT_VARIABLE_NUMBER, int(self.max_variables))
         self._local.conn, self._local.pid = conn, os.getpid()
         self._local.data_version = None  # per connection (``changed``)
         with self._lock:
@@ -352,13 +377,13 @@ class SQLiteStorage:
             return []
         ids = [r["id"] for r in rows]
         running: dict[int, list[float]] = {i: [] for i in ids}
-        marks = ",".join("?" * len(ids))
-        for r in c.execute(
-                f"SELECT sj.sweep_id, j.progress_tau, json_extract(j.params, '$.tau_max') AS "
-                f"tau_max FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id WHERE j.state = "
-                f"'running' AND sj.sweep_id IN ({marks})", ids):
-            running[r["sweep_id"]].append(job_progress("running", r["progress_tau"],
-                                                       r["tau_max"]))
+        for chunk in _chunks(c, ids):
+            for r in c.execute(
+                    f"SELECT sj.sweep_id, j.progress_tau, json_extract(j.params, '$.tau_max') "
+                    f"AS tau_max FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id WHERE "
+                    f"j.state = 'running' AND sj.sweep_id IN ({_marks(len(chunk))})", chunk):
+                running[r["sweep_id"]].append(job_progress("running", r["progress_tau"],
+                                                           r["tau_max"]))
         out = []
         for r in rows:
             counts = {state: r[f"n_{state}"] for state in JOB_STATES}
@@ -426,12 +451,11 @@ class SQLiteStorage:
 
     @staticmethod
     def _with_sweep_ids(c: sqlite3.Connection, jobs: list[JobRecord]) -> list[JobRecord]:
-        """The jobs, each with the ids of the sweeps holding it."""
+        """The jobs, each with the ids of the sweeps holding it (in order)."""
         by_id = {j.id: j for j in jobs}
-        if by_id:
-            marks = ",".join("?" * len(by_id))
+        for chunk in _chunks(c, by_id):
             for r in c.execute(f"SELECT DISTINCT job_id, sweep_id FROM sweep_jobs WHERE "
-                               f"job_id IN ({marks}) ORDER BY sweep_id", list(by_id)):
+                               f"job_id IN ({_marks(len(chunk))}) ORDER BY sweep_id", chunk):
                 by_id[r[0]].sweep_ids.append(r[1])
         return jobs
 
@@ -449,8 +473,9 @@ class SQLiteStorage:
                 total = int(offset) + len(ids)
             else:
                 total = c.execute(f"SELECT COUNT(*) FROM jobs WHERE {where}", args).fetchone()[0]
-            by_id = {r["id"]: _job(r) for r in c.execute(
-                f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id IN ({','.join('?' * len(ids))})", ids)}
+            by_id = {r["id"]: _job(r) for chunk in _chunks(c, ids) for r in c.execute(
+                f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id IN ({_marks(len(chunk))})",
+                chunk)}
             jobs = self._with_sweep_ids(c, [by_id[i] for i in ids])
         return jobs, int(total)
 
@@ -631,19 +656,18 @@ class SQLiteStorage:
 
     def get_curves(self, job_ids: Sequence[int], names: Sequence[str] | None = None
                    ) -> dict[int, dict[str, np.ndarray]]:
-        ids = [int(i) for i in job_ids]
-        if not ids:
-            return {}
-        sql = f"SELECT job_id, name, data FROM curves WHERE job_id IN ({','.join('?' * len(ids))})"
-        args: list[Any] = list(ids)
-        if names is not None:
-            sql += f" AND name IN ({','.join('?' * len(names))})"
-            args += [str(n) for n in names]
-        out: dict[int, dict[str, np.ndarray]] = {}
+        """The curves of several jobs in one read transaction, the ids bound in chunks (module
+        docstring); in the order of ``job_ids`` (an id given twice once, at its first place)."""
+        ids = list(dict.fromkeys(int(i) for i in job_ids))
+        wanted = [] if names is None else [str(n) for n in names]
+        only = "" if names is None else f" AND name IN ({_marks(len(wanted))})"
+        found: dict[int, dict[str, np.ndarray]] = {}
         with self._read() as c:
-            for r in c.execute(sql, args):
-                out.setdefault(r["job_id"], {})[r["name"]] = _array(r["data"])
-        return out
+            for chunk in _chunks(c, ids, reserved=len(wanted)):
+                for r in c.execute(f"SELECT job_id, name, data FROM curves WHERE job_id IN "
+                                   f"({_marks(len(chunk))}){only}", chunk + wanted):
+                    found.setdefault(r["job_id"], {})[r["name"]] = _array(r["data"])
+        return {i: found[i] for i in ids if i in found}
 
     def get_histograms(self, job_id: int) -> list[Histogram]:
         with self._read() as c:
