@@ -43,6 +43,7 @@ class Run:
     started_at: float | None
     finished_at: float | None
     kernel_version: str = ""
+    reference_key: str = ""  # its collision rule as stored (JobRecord.reference_key)
     store: "Store" = field(repr=False, default=None)  # type: ignore[assignment]
     _shares: dict | None = field(repr=False, default=None)  # snapshot tau -> spin_shares
 
@@ -291,7 +292,7 @@ class Store:
     def __init__(self, catalog: Catalog):
         self.catalog = catalog
         self._sweeps = None
-        self._dsmc: dict[tuple, list[Run]] | None = None
+        self._dsmc: dict[str, list[Run]] | None = None
 
     @classmethod
     def open(cls, db: str) -> "Store":
@@ -318,7 +319,7 @@ class Store:
                                summary=j.summary or {}, curves=curves,
                                created_at=j.created_at, started_at=j.started_at,
                                finished_at=j.finished_at, kernel_version=j.kernel_version,
-                               store=self))
+                               reference_key=j.reference_key, store=self))
         return out
 
     def sweep(self, label: str, method: str | None = EDMD) -> SweepData | None:
@@ -338,8 +339,9 @@ class Store:
                          counts=dict(s.counts), points=points)
 
     def dsmc(self, point: Point) -> Point | None:
-        """The done DSMC jobs of every sweep that share ``point``'s collision rule
-        (``boltzmann.match_key``), as one Point: ``boltzmann.preferred`` of them (those that
+        """The done DSMC jobs of every sweep that share ``point``'s collision rule (the
+        reference key the store keeps with each job, ``boltzmann.reference_key``), as one
+        Point: ``boltzmann.preferred`` of them (those that
         reach the end of ``point``'s run if any do, and of these the ones with the largest N),
         the rule of the API's boltzmann block."""
         if self._dsmc is None:
@@ -349,8 +351,8 @@ class Store:
                     for r in self._runs(s.id):
                         if r.method == DSMC and r.job_id not in seen:  # a job of two sweeps
                             seen.add(r.job_id)
-                            self._dsmc.setdefault(boltzmann.match_key(r.params), []).append(r)
-        runs = self._dsmc.get(boltzmann.match_key(point.params), [])
+                            self._dsmc.setdefault(r.reference_key, []).append(r)
+        runs = self._dsmc.get(point.runs[0].reference_key, [])
         chosen = boltzmann.preferred([(r.params, r.curves) for r in runs], point.tau.max())
         if not chosen:
             return None

@@ -238,7 +238,7 @@ def reference_lookup(folder: str, n_jobs: int, lookups: int = 50) -> dict:
         job = store.get_job(job_id)
         curve = store.get_curve(job_id)
         t0 = time.perf_counter()
-        block = boltzmann.reference_block(store, job.params, curve, {})
+        block = boltzmann.reference_block(store, job, curve, {})
         times.append(time.perf_counter() - t0)
         assert block is not None and len(block["job_ids"]) == 2, block
     store.close()

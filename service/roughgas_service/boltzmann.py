@@ -23,7 +23,8 @@ linearly in log tau - log T where a DSMC grid differs, with the standard error o
 Of the matching runs, ``preferred`` keeps those that reach the EDMD run's end (if any do) and,
 of these, the ones of the largest N.  ``reference_filters`` is the search
 (``Catalog.find_jobs``) that finds those jobs in a store: done, method "dsmc", of the same
-``reference_key`` (the hash of match_key, an indexed column of the store); ``reference_block``
+``reference_key`` (the hash of match_key, computed when a job is stored and kept in an indexed
+column of the store: ``JobRecord.reference_key``); ``reference_block``
 reads them and makes the API's ``boltzmann`` block (the reproduction applies the same
 ``preferred`` rule to its own runs).
 """
@@ -36,7 +37,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .storage import Catalog
+    from .storage import Catalog, JobRecord
 
 from .analysis import LATE_TAU_MIN, last_finite, max_abs_finite, relative_deviation
 from .jobs import JobFilters, ParamFilter, canonical_json, canonical_param
@@ -68,18 +69,20 @@ def match_key(params: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
 
 
 def reference_key(params: Mapping[str, Any]) -> str:
-    """match_key as one string, the SHA-256 of its canonical JSON: storage keeps it with every
-    job in an indexed column (schema v4), so that the search for a reference is an index lookup
-    however many jobs the store holds.  Stored keys follow MATCHED: changing it needs a schema
-    step that computes them again."""
+    """match_key as one string, the SHA-256 of its canonical JSON: storage computes it once,
+    when it stores a job (or migrates a job stored before schema v4), keeps it in an indexed
+    column and reads it back as ``JobRecord.reference_key``, so that the search for a reference
+    is an index lookup however many jobs the store holds.  Stored keys follow MATCHED: changing
+    it needs a schema step that computes them again."""
     return hashlib.sha256(canonical_json(dict(match_key(params))).encode()).hexdigest()
 
 
-def reference_filters(params: Mapping[str, Any]) -> JobFilters:
-    """The search for the reference of a job with ``params``: done jobs of method "dsmc" with
-    the job's reference_key (a job stored before ``method`` existed has its default, "edmd")."""
+def reference_filters(key: str) -> JobFilters:
+    """The search for the reference of a job of reference key ``key`` (its stored
+    JobRecord.reference_key): done jobs of method "dsmc" with that key (a job stored before
+    ``method`` existed has its default, "edmd")."""
     method = ParamFilter("method", values=("dsmc",), default=JOB_DEFAULTS["method"])
-    return JobFilters(params=(method,), states=("done",), reference_key=reference_key(params))
+    return JobFilters(params=(method,), states=("done",), reference_key=key)
 
 
 def _on_grid(tau: np.ndarray, tau_ref: np.ndarray, y_ref: np.ndarray) -> np.ndarray:
@@ -174,18 +177,18 @@ def preferred(runs: Sequence[tuple[Mapping[str, Any], Mapping[str, Any]]],
     return [i for i in chosen if int(runs[i][0]["n_particles"]) == most]
 
 
-def reference_block(catalog: "Catalog", params: Mapping[str, Any],
-                    curve: Mapping[str, np.ndarray],
+def reference_block(catalog: "Catalog", job: "JobRecord", curve: Mapping[str, np.ndarray],
                     theory: Mapping[str, Mapping[str, Any]]) -> dict[str, Any] | None:
-    """The Boltzmann-level reference of an event-driven job (its ``params``, stored ``curve``
-    and ``theory`` columns) read from ``catalog``: the done DSMC jobs of its collision rule
-    (one search, reference_filters; at most MAX_RUNS, then one read of their T and R), the
-    ``preferred`` of them combined on the job's grid (``reference``), their ``job_ids``, and
-    the ``split`` from tau_from = max(tau_min, analysis.LATE_TAU_MIN) on.  None for a DSMC job
-    or without a reference.  The only function here that reads a store."""
+    """The Boltzmann-level reference of an event-driven ``job`` (its stored ``curve`` and
+    ``theory`` columns) read from ``catalog``: the done DSMC jobs of its collision rule (one
+    search by its stored reference key, reference_filters; at most MAX_RUNS, then one read of
+    their T and R), the ``preferred`` of them combined on the job's grid (``reference``), their
+    ``job_ids``, and the ``split`` from tau_from = max(tau_min, analysis.LATE_TAU_MIN) on.  None
+    for a DSMC job or without a reference.  The only function here that reads a store."""
+    params = job.params
     if is_dsmc(params):
         return None
-    found, _ = catalog.find_jobs(reference_filters(params), limit=MAX_RUNS)
+    found, _ = catalog.find_jobs(reference_filters(job.reference_key), limit=MAX_RUNS)
     curves = catalog.get_curves([j.id for j in found], CURVE_COLUMNS)
     candidates = [(j, curves[j.id]) for j in found if j.id in curves]
     chosen = [candidates[i] for i in preferred([(j.params, c) for j, c in candidates],

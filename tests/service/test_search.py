@@ -6,6 +6,7 @@ records filtered in Python."""
 from __future__ import annotations
 
 import math
+import sqlite3
 
 import numpy as np
 import pytest
@@ -241,7 +242,8 @@ def test_the_boltzmann_reference_search_finds_the_done_dsmc_jobs_of_the_same_rul
     """boltzmann.reference_filters through find_jobs: done DSMC jobs of the EDMD job's collision
     rule, whatever their N, phi and equilibration; not the EDMD jobs (one stored before
     ``method`` existed, so without it), not another eps, not one still queued.  get_curves reads
-    the columns asked for, of several jobs in one call."""
+    the columns asked for, of several jobs in one call.  reference_block looks the rule up by
+    the job's stored reference key (JobRecord.reference_key), not by its parameters."""
     from roughgas_service import boltzmann
     s = SQLiteStorage(tmp_path / "rg.db")
     dsmc = dict(P, method="dsmc")
@@ -258,7 +260,7 @@ def test_the_boltzmann_reference_search_finds_the_done_dsmc_jobs_of_the_same_rul
         assert s.complete(jid, "w", JobResult(curves={
             "tau": np.arange(3.0), "T": np.full(3, float(k)), "R": np.zeros(3),
             "collisions": np.ones(3)}))
-    found, total = s.find_jobs(boltzmann.reference_filters(s.get_job(ids_[0]).params))
+    found, total = s.find_jobs(boltzmann.reference_filters(s.get_job(ids_[0]).reference_key))
     assert [j.id for j in found] == [ids_[2], ids_[3]] and total == 2
     curves = s.get_curves([ids_[2], ids_[3], ids_[5]], boltzmann.CURVE_COLUMNS)
     assert sorted(curves) == [ids_[2], ids_[3]]  # the queued job has no curve
@@ -266,6 +268,17 @@ def test_the_boltzmann_reference_search_finds_the_done_dsmc_jobs_of_the_same_rul
     np.testing.assert_array_equal(curves[ids_[3]]["T"], [3.0, 3.0, 3.0])
     assert sorted(s.get_curves([ids_[0]])[ids_[0]]) == ["R", "T", "collisions", "tau"]
     assert s.get_curves([]) == {}
+    job, curve = s.get_job(ids_[0]), s.get_curve(ids_[0])
+    assert job.reference_key == boltzmann.reference_key(job.params)  # computed when stored
+    block = boltzmann.reference_block(s, job, curve, {})
+    assert block["job_ids"] == [ids_[2]]  # of the two found, the one of the largest N
+    conn = sqlite3.connect(tmp_path / "rg.db")  # the key moved behind the store's back
+    with conn:
+        conn.execute("UPDATE jobs SET reference_key = 'another rule' WHERE id = ?", (job.id,))
+    conn.close()
+    moved = s.get_job(ids_[0])
+    assert moved.reference_key == "another rule" and moved.params == job.params
+    assert boltzmann.reference_block(s, moved, curve, {}) is None  # read, not recomputed
     # the EDMD filter finds the job stored without a method too
     edmd, _ = s.find_jobs(JobFilters(params=(ParamFilter("method", ("edmd",), default="edmd"),)))
     assert [j.id for j in edmd] == ids_[:2]

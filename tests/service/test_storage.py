@@ -406,6 +406,9 @@ def test_a_database_before_schema_3_opened_read_only_is_read_as_it_is(tmp_path):
                                                              for x in sweeps]
     inf = s.find_jobs(JobFilters(params=(ParamFilter("mu", minimum="inf"),)))[0]
     assert [j.id for j in inf] == [2, 4, 5, 6, 7]  # A's jobs at mu = inf (2, 4) and B's (4-7)
+    # no reference_key column below schema 4: the records compute it as migration 4 would
+    jobs = s.list_sweep_jobs(1)[0] + inf
+    assert [j.reference_key for j in jobs] == [boltzmann.reference_key(j.params) for j in jobs]
     assert s.health(3600.0).jobs == s.queue_depth() and s.get_sweep(1).state == "failed"
     s.close()
     assert path.read_bytes() == before
@@ -788,7 +791,9 @@ def test_version_4_keeps_each_jobs_reference_key_in_an_index(tmp_path):
     assert keys[0] == keys[1] != keys[2]
     new = s.create_sweep({}, 1, 0, [JobSpec(dict(P, method="dsmc", n_particles=7), 1, "0.1.0")])
     assert raw_rows(path, f"SELECT reference_key FROM jobs WHERE id = {new.job_ids[0]}") == keys[:1]
-    found, _ = s.find_jobs(boltzmann.reference_filters(P))
+    # the records carry the keys the migration computed, and the search takes them from there
+    assert [s.get_job(i).reference_key for i in (1, 2, 3)] == [k for (k,) in keys]
+    found, _ = s.find_jobs(boltzmann.reference_filters(s.get_job(1).reference_key))
     assert [j.id for j in found] == [2]  # done, DSMC, the same rule; not the queued new one
     plan = " ".join(r[3] for r in raw_rows(path, "EXPLAIN QUERY PLAN SELECT id FROM jobs "
                                                  "WHERE reference_key = 'x' AND state = 'done'"))

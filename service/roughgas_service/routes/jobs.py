@@ -88,8 +88,7 @@ def job_curve(job_id: JobId, q: Annotated[JobCurveQuery, Query()], store: Storag
     return {"job_id": job.id, "tau": curve["tau"].tolist(),
             "simulation": {k: curve[k].tolist() for k in SIMULATION_FIELDS},
             "theory": {name: _listed(entry) for name, entry in theory.items()},
-            "boltzmann": _listed_or_none(boltzmann.reference_block(store, job.params, curve,
-                                                                    theory))}
+            "boltzmann": _listed_or_none(boltzmann.reference_block(store, job, curve, theory))}
 
 
 @router.post("/{job_id}/boltzmann", status_code=201, response_model=SweepCreatedOut,

@@ -47,6 +47,9 @@ class JobRecord:
     started_at: float | None
     finished_at: float | None
     updated_at: float
+    #: boltzmann.reference_key of params (its collision rule), computed once when the job was
+    #: stored and read back since: what the search for its Boltzmann reference looks up
+    reference_key: str
     sweep_ids: list[int] = field(default_factory=list)
 
 

@@ -82,9 +82,18 @@ def _array(b: bytes, shape: tuple[int, ...] | None = None) -> np.ndarray:
     return a.reshape(shape) if shape else a
 
 
-_JOB_COLUMNS = ("id, identity, param_hash, params, seed, kernel_version, state, attempts, "
-                "priority, lease_owner, lease_expires, progress_tau, progress_collisions, error, "
-                "summary, created_at, started_at, finished_at, updated_at")
+#: the columns of the jobs table that a JobRecord is made of (_job)
+_JOB_FIELDS = ("id", "identity", "param_hash", "params", "seed", "kernel_version", "state",
+               "attempts", "priority", "lease_owner", "lease_expires", "progress_tau",
+               "progress_collisions", "error", "summary", "created_at", "started_at",
+               "finished_at", "updated_at", "reference_key")
+
+
+def _job_columns(table: str, has_reference_key: bool) -> str:
+    """The select list of _JOB_FIELDS from ``table`` (a name or an alias); the reference key as
+    NULL in a database below schema 4 (opened read-only: not migrated), which has no column."""
+    return ", ".join("NULL AS reference_key" if f == "reference_key" and not has_reference_key
+                     else f"{table}.{f}" for f in _JOB_FIELDS)
 
 
 def _marks(n: int) -> str:
@@ -111,10 +120,15 @@ def _with_later_defaults(params: dict[str, Any]) -> dict[str, Any]:
 
 def _job(row: sqlite3.Row) -> JobRecord:
     """The record of a jobs row; its params with every parameter added later (LATER_DEFAULTS)
-    that the row leaves out at its default written in (method "edmd")."""
+    that the row leaves out at its default written in (method "edmd"); its reference key as
+    stored (computed here only for a database below schema 4 opened read-only)."""
+    stored = json.loads(row["params"])
+    key = row["reference_key"]
     return JobRecord(
         id=row["id"], identity=row["identity"], param_hash=row["param_hash"],
-        params=_with_later_defaults(json.loads(row["params"])), seed=row["seed"], kernel_version=row["kernel_version"],
+        reference_key=reference_key(stored) if key is None else key,
+        params=_with_later_defaults(stored), seed=row["seed"],
+        kernel_version=row["kernel_version"],
         state=row["state"], attempts=row["attempts"], priority=row["priority"],
         lease_owner=row["lease_owner"], lease_expires=row["lease_expires"],
         progress_tau=row["progress_tau"], progress_collisions=row["progress_collisions"],
@@ -194,10 +208,13 @@ class SQLiteStorage:
                 raise StorageUnavailable(self.path, "cannot-open",
                                          f"its folder cannot be created: {exc}") from exc
         conn = self._conn()  # fails here, not at the first call, if the file cannot be opened
-        if not self.read_only:
-            with _unavailable_as_such(self.path):
+        with _unavailable_as_such(self.path):
+            if not self.read_only:
                 conn.execute("PRAGMA journal_mode = WAL")
                 migrate(conn)
+            keyed = schema_version(conn) >= 4
+        self._job_columns = _job_columns("jobs", keyed)
+        self._sweep_job_columns = _job_columns("j", keyed)  # of list_sweep_jobs' join
 
     # -- connections and transactions ----------------------------------------------------
     def _conn(self) -> sqlite3.Connection:
@@ -439,12 +456,12 @@ class SQLiteStorage:
         if state:
             cond += " AND j.state = ?"
             args.append(state)
-        cols = ", ".join("j." + x.strip() for x in _JOB_COLUMNS.split(","))
         with self._read() as c:
             total = c.execute(f"SELECT COUNT(*) FROM sweep_jobs sj JOIN jobs j ON j.id = "
                               f"sj.job_id WHERE {cond}", args).fetchone()[0]
-            rows = c.execute(f"SELECT {cols} FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id "
-                             f"WHERE {cond} ORDER BY sj.position LIMIT ? OFFSET ?",
+            rows = c.execute(f"SELECT {self._sweep_job_columns} FROM sweep_jobs sj JOIN jobs j "
+                             f"ON j.id = sj.job_id WHERE {cond} ORDER BY sj.position LIMIT ? "
+                             f"OFFSET ?",
                              args + [int(limit), int(offset)]).fetchall()
             jobs = self._with_sweep_ids(c, [_job(r) for r in rows])
         return jobs, int(total)
@@ -474,7 +491,7 @@ class SQLiteStorage:
             else:
                 total = c.execute(f"SELECT COUNT(*) FROM jobs WHERE {where}", args).fetchone()[0]
             by_id = {r["id"]: _job(r) for chunk in _chunks(c, ids) for r in c.execute(
-                f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id IN ({_marks(len(chunk))})",
+                f"SELECT {self._job_columns} FROM jobs WHERE id IN ({_marks(len(chunk))})",
                 chunk)}
             jobs = self._with_sweep_ids(c, [by_id[i] for i in ids])
         return jobs, int(total)
@@ -485,7 +502,8 @@ class SQLiteStorage:
             return self._get_job(c, job_id)
 
     def _get_job(self, c: sqlite3.Connection, job_id: int) -> JobRecord | None:
-        row = c.execute(f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id = ?", (int(job_id),)).fetchone()
+        row = c.execute(f"SELECT {self._job_columns} FROM jobs WHERE id = ?",
+                        (int(job_id),)).fetchone()
         if row is None:
             return None
         job = _job(row)
