@@ -326,8 +326,9 @@ class CurveOut(BaseModel):
     theory: dict[str, TheoryPair]
     boltzmann: BoltzmannOut | None = Field(
         None, description="the Boltzmann-level (DSMC) reference and the split of the deviation "
-        "from theory; null for a DSMC job, and until a done DSMC job of the same collision "
-        "rule exists (POST /jobs/{id}/boltzmann queues one)")
+        "from theory; null for a DSMC job, until a done DSMC job of the same collision rule "
+        "exists (POST /jobs/{id}/boltzmann queues one), and when asked without it "
+        "(boltzmann=false)")
 
 
 class HistogramOut(BaseModel):
@@ -510,6 +511,11 @@ class ListQuery(PageQuery):
 
 class JobCurveQuery(QueryModel):
     format: Annotated[Literal["json", "csv"], Field(description="json or csv")] = "json"
+    boltzmann: Annotated[bool, Field(
+        description="with the Boltzmann-level (DSMC) reference (JSON only: one search and one "
+                    "read of the DSMC jobs of the job's collision rule); false leaves it out "
+                    "(null), as the dashboard does for every replica of a point but one: they "
+                    "share the collision rule and the tau grid, so the reference's T and R")] = True
 
 
 class SweepCurvesQuery(QueryModel):

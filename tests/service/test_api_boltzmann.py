@@ -1,8 +1,8 @@
 """The Boltzmann-level reference through a real server (routes/jobs.py, boltzmann.py): a sweep
 over method ["edmd", "dsmc"] runs both; the curve of the event-driven job carries the DSMC jobs'
 mean (``boltzmann``: T equal to the DSMC curves', with the standard error of the replicas) and
-the split of its deviation from theory, which equals boltzmann.split on the same arrays; no
-block while the DSMC job is not done; POST /jobs/{id}/boltzmann queues one (and a repost
+the split of its deviation from theory, which equals boltzmann.split on the same arrays, and
+none when asked without it (``boltzmann=false``); no block while the DSMC job is not done; POST /jobs/{id}/boltzmann queues one (and a repost
 returns it); GET /jobs filters on the method (edmd includes the jobs stored without it)."""
 from __future__ import annotations
 
@@ -73,6 +73,21 @@ def test_the_edmd_curve_carries_the_mean_of_the_dsmc_runs_and_the_split(client, 
         summary["theory"]["consistent"]["deviation"]["T_final"])
     # a DSMC job is a reference: its own curve has none
     assert all(d["boltzmann"] is None for d in dsmc)
+
+
+def test_a_curve_asked_without_the_reference_is_the_same_curve_without_it(client, both):
+    """boltzmann=false leaves the block out (null) and nothing else; the replicas of a point
+    carry the same reference T and R (one collision rule, one tau grid: what lets the
+    dashboard ask for it once a point); a value that is no boolean is a 422 naming it."""
+    first, second = (curve(client, j) for j in both["edmd"])
+    r = client.get(f"/jobs/{both['edmd'][1]}/curve", params={"boltzmann": "false"})
+    assert r.status_code == 200 and r.json()["boltzmann"] is None
+    assert dict(r.json(), boltzmann=second["boltzmann"]) == second
+    assert second["simulation"] != first["simulation"]  # two runs ...
+    for k in ("tau", "T", "R", "T_se", "R_se", "replicas", "job_ids"):
+        assert first["boltzmann"][k] == second["boltzmann"][k], k  # ... one reference
+    r = client.get(f"/jobs/{both['edmd'][0]}/curve", params={"boltzmann": "maybe"})
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "boltzmann"
 
 
 def test_the_jobs_search_filters_on_the_method(server, client, both):

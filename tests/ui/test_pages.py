@@ -211,28 +211,73 @@ def split_cells(browser) -> dict[tuple[str, str], list[float]]:
     return out
 
 
-def test_job_page_draws_the_boltzmann_reference(browser, api):
-    """An event-driven job with a done DSMC job of its collision rule: the job page's plots
-    have the "Boltzmann (DSMC)" series, the values of the curve's boltzmann block, and the
-    legend names it; its split table holds the block's split (for T and R against both
-    theories: total, closure and spatial at the end and at most, and the DSMC noise) and links
-    the DSMC job."""
+@pytest.fixture(scope="module")
+def both_methods(api) -> dict[str, Any]:
+    """A point run by both methods, two replicas each, done: POST /sweeps' answer (job_ids: the
+    two event-driven jobs, then the two DSMC jobs)."""
     created = post_sweep(api, {"label": "both methods", "eps": [0.8], "mu": [0.3],
                                "beta0": [0.5], "method": ["edmd", "dsmc"], "n_particles": 400,
                                "tau_max": 40.0, "samples": 20, "equilibration": 10.0,
-                               "seed": 17})
+                               "replicas": 2, "seed": 17})
     wait_for(lambda: api.get(f"/sweeps/{created['sweep']['id']}").json()["state"] == "done",
              120, what="the sweep done")
-    edmd = created["job_ids"][0]
+    return created
+
+
+def positive_at_log_samples(block: dict[str, Any], key: str) -> list[float | None]:
+    """A block's ``key`` as a log-log plot holds it: at tau > 0, null where it is not > 0."""
+    return [v if v and v > 0 else None for t, v in zip(block["tau"], block[key]) if t > 0]
+
+
+#: the URLs of the curves the page fetched (the Resource Timing entries of its fetches)
+CURVE_FETCHES = r"""return performance.getEntriesByType("resource").map((e) => e.name)
+  .filter((u) => /\/jobs\/\d+\/curve/.test(u));"""
+
+
+def test_sweep_page_draws_the_boltzmann_reference_asked_for_once_a_point(
+        browser, api, both_methods):
+    """The sweep of both methods: the event-driven point's T and R plots have the "Boltzmann
+    (DSMC)" series with the values of its curves' boltzmann block (the same for both replicas)
+    and the legend names it; the DSMC point's have none.  The page fetched the block with one
+    curve, the event-driven point's first; the other three curves came with boltzmann=false."""
+    edmd, dsmc = both_methods["job_ids"][:2], both_methods["job_ids"][2:]
+    path = f"/ui/sweeps/{both_methods['sweep']['id']}"
+    browser.open(path)
+    browser.assert_clean()
+    points = browser.js("return window.roughgas.points")
+    assert [p["jobs"] for p in points] == [edmd, dsmc]
+    block = api.get(f"/jobs/{edmd[0]}/curve").json()["boltzmann"]
+    assert block["job_ids"] == dsmc
+    assert block["T"] == api.get(f"/jobs/{edmd[1]}/curve").json()["boltzmann"]["T"]
+    for key in ("T", "R"):
+        p = plot(browser, f"point-0-{key}")
+        assert p["labels"][-2:] == ["consistent", "Boltzmann (DSMC)"]
+        assert close(p["data"][-1], positive_at_log_samples(block, key))
+        assert plot(browser, f"point-1-{key}")["labels"][-1] == "consistent"
+    legends = browser.driver.find_elements(By.CSS_SELECTOR, "article.point")
+    assert ["Boltzmann level (DSMC)" in a.text for a in legends] == [True, False]
+    fetched = browser.js(CURVE_FETCHES)
+    root = browser.base
+    assert sorted(fetched) == sorted([f"{root}/jobs/{edmd[0]}/curve"] + [
+        f"{root}/jobs/{j}/curve?boltzmann=false" for j in (edmd[1], *dsmc)])
+    shoot(browser, "sweep-boltzmann", path)
+
+
+def test_job_page_draws_the_boltzmann_reference(browser, api, both_methods):
+    """An event-driven job with done DSMC jobs of its collision rule: the job page's plots
+    have the "Boltzmann (DSMC)" series, the values of the curve's boltzmann block, and the
+    legend names it; its split table holds the block's split (for T and R against both
+    theories: total, closure and spatial at the end and at most, and the DSMC noise) and links
+    the DSMC jobs."""
+    edmd = both_methods["job_ids"][0]
     block = api.get(f"/jobs/{edmd}/curve").json()["boltzmann"]
-    assert block["job_ids"] == created["job_ids"][1:]
+    assert block["job_ids"] == both_methods["job_ids"][2:]
     path = f"/ui/jobs/{edmd}"
     browser.open(path)
     browser.assert_clean()
     one = plot(browser, "job-T")
     assert one["labels"][1:] == ["simulation", "paper", "consistent", "Boltzmann (DSMC)"]
-    assert close(one["data"][-1], [v if v and v > 0 else None for t, v in
-                                   zip(block["tau"], block["T"]) if t > 0])
+    assert close(one["data"][-1], positive_at_log_samples(block, "T"))
     assert "Boltzmann level (DSMC)" in browser.driver.find_element(By.ID, "figures").text
     split, table = block["split"], split_cells(browser)
     assert sorted(table) == [(n, q) for n in ("consistent", "paper") for q in ("R", "T")]

@@ -6,7 +6,8 @@ ones the worker stored with the curve (analysis.stored_theory), never recomputed
 The curve of an event-driven job carries its Boltzmann-level reference when done DSMC jobs of
 its collision rule exist (``boltzmann``: their mean on the job's grid and the split of the
 deviation from theory, boltzmann.py), computed when read, since a DSMC job may finish after
-the job; ``POST /jobs/{id}/boltzmann`` queues such a reference as a sweep of its own."""
+the job, unless asked without it (``boltzmann=false``); ``POST /jobs/{id}/boltzmann`` queues
+such a reference as a sweep of its own."""
 from __future__ import annotations
 
 import csv
@@ -88,7 +89,8 @@ def job_curve(job_id: JobId, q: Annotated[JobCurveQuery, Query()], store: Storag
     return {"job_id": job.id, "tau": curve["tau"].tolist(),
             "simulation": {k: curve[k].tolist() for k in SIMULATION_FIELDS},
             "theory": {name: _listed(entry) for name, entry in theory.items()},
-            "boltzmann": _listed_or_none(boltzmann.reference_block(store, job, curve, theory))}
+            "boltzmann": _listed_or_none(boltzmann.reference_block(store, job, curve, theory)
+                                         if q.boltzmann else None)}
 
 
 @router.post("/{job_id}/boltzmann", status_code=201, response_model=SweepCreatedOut,

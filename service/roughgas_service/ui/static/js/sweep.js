@@ -89,13 +89,29 @@ function renderFigures(sweep, points) {
   });
 }
 
+// The jobs whose curve is fetched with its Boltzmann-level reference (the ``boltzmann`` block,
+// a search of the store on the server): the replicas of a point share it (one collision rule,
+// one tau grid) and pointFigures draws the first it finds, so one new curve of an event-driven
+// point asks for it until a curve of that point has one; the others come without it
+// (boltzmann=false), and a DSMC job never has one.
+function askingForReference(points) {
+  return new Set(points.flatMap((p) => {
+    if (p.params.method === "dsmc" || p.jobs.some((j) => (curves.get(j.id) || {}).boltzmann)) {
+      return [];
+    }
+    const next = p.jobs.find((j) => j.state === "done" && !curves.has(j.id));
+    return next ? [next.id] : [];
+  }));
+}
+
 async function refresh() {
   const [sweep, jobs] = await Promise.all([api(`/sweeps/${sweepId}`),
                                            allPages(`/sweeps/${sweepId}/jobs`)]);
   const points = groupPoints(jobs);
   const done = jobs.filter((j) => j.state === "done");
-  await mapLimited(done.filter((j) => !curves.has(j.id)), 4,
-                   async (j) => curves.set(j.id, await api(`/jobs/${j.id}/curve`)));
+  const asking = askingForReference(points);
+  await mapLimited(done.filter((j) => !curves.has(j.id)), 4, async (j) => curves.set(
+    j.id, await api(`/jobs/${j.id}/curve${asking.has(j.id) ? "" : "?boltzmann=false"}`)));
   current = { sweep, points };
   renderHead(sweep);
   renderTable(sweep, points);
