@@ -44,6 +44,7 @@ class Run:
     started_at: float | None
     finished_at: float | None
     kernel_version: str = ""
+    reference_key: str = ""  # its collision rule as stored (JobRecord.reference_key)
     store: "Store" = field(repr=False, default=None)  # type: ignore[assignment]
     _shares: dict | None = field(repr=False, default=None)  # snapshot tau -> spin_shares
 
@@ -312,7 +313,8 @@ class Store:
         """The Run of a stored job record and its curves."""
         return Run(job_id=job.id, seed=job.seed, params=job.params, summary=job.summary or {},
                    curves=curves, created_at=job.created_at, started_at=job.started_at,
-                   finished_at=job.finished_at, kernel_version=job.kernel_version, store=self)
+                   finished_at=job.finished_at, kernel_version=job.kernel_version,
+                   reference_key=job.reference_key, store=self)
 
     def _runs(self, sweep_id: int) -> list[Run]:
         jobs, _ = self.catalog.list_sweep_jobs(sweep_id, state="done", limit=1_000_000)
@@ -341,10 +343,10 @@ class Store:
         ``boltzmann.preferred`` ones (those that reach the end of ``point``'s run if any do,
         and of these the ones with the largest N); with ``n_particles``, those of that N alone
         (figure 9: DSMC at the event-driven N).  None without such jobs."""
-        key = boltzmann.reference_key(point.params)
+        key = point.runs[0].reference_key  # as stored with the job
         if key not in self._dsmc:  # each collision rule searched and read once
             self._dsmc[key] = [self._run(j, c) for j, c in
-                               boltzmann.candidates(self.catalog, point.params, None)]
+                               boltzmann.candidates(self.catalog, key, None)]
         runs = [r for r in self._dsmc[key]
                 if n_particles is None or int(r.params["n_particles"]) == n_particles]
         chosen = boltzmann.preferred([(r.params, r.curves) for r in runs], point.tau.max())

@@ -87,7 +87,7 @@ def test_the_dsmc_reference_of_a_point_is_the_apis(tmp_path):
     (point,) = store.sweep("edmd").points
     assert [r.job_id for r in point.dsmc.runs] == ids["big"]
     assert point.dsmc.params["n_particles"] == 10**5
-    block = boltzmann.reference_block(s, point.params, point.runs[0].curves, {})
+    block = boltzmann.reference_block(s, s.get_job(point.runs[0].job_id), point.runs[0].curves, {})
     assert block["job_ids"] == ids["big"]
     np.testing.assert_allclose(point.boltzmann["T"], block["T"])
     same = store.dsmc(point, n_particles=300)

@@ -4,7 +4,11 @@ Conventions: WAL journal (readers never block the writer), ``synchronous=NORMAL`
 timeout (default 10 s) on every connection, one connection per thread and process, every write in
 a short ``BEGIN IMMEDIATE`` transaction (the write lock is taken up front, so a transaction never
 has to upgrade a read lock, which is what produces "database is locked" under load), every value
-bound as a parameter.  Arrays are stored as little-endian float64 BLOBs.
+bound as a parameter.  Arrays are stored as little-endian float64 BLOBs.  A list of ids
+(``IN (?, ...)``) is bound in chunks that fit the connection's limit of bound parameters per
+statement (``SQLITE_LIMIT_VARIABLE_NUMBER``: 32766 in SQLite's own builds since 3.32, 999 before,
+250000 in Debian 12's; ``max_variables`` lowers it), each chunk one statement of the same read
+transaction, so a sweep of any size is read at once.
 
 Errors of the environment (disk full, read-only or unopenable database, I/O errors, a lock held
 beyond the busy timeout) leave every call as ``StorageUnavailable`` after its transaction was
@@ -24,7 +28,7 @@ import threading
 import time
 from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import Any, Iterator, NamedTuple, Sequence
+from typing import Any, Iterable, Iterator, NamedTuple, Sequence
 
 import numpy as np
 
@@ -78,9 +82,34 @@ def _array(b: bytes, shape: tuple[int, ...] | None = None) -> np.ndarray:
     return a.reshape(shape) if shape else a
 
 
-_JOB_COLUMNS = ("id, identity, param_hash, params, seed, kernel_version, state, attempts, "
-                "priority, lease_owner, lease_expires, progress_tau, progress_collisions, error, "
-                "summary, created_at, started_at, finished_at, updated_at")
+#: the columns of the jobs table that a JobRecord is made of (_job)
+_JOB_FIELDS = ("id", "identity", "param_hash", "params", "seed", "kernel_version", "state",
+               "attempts", "priority", "lease_owner", "lease_expires", "progress_tau",
+               "progress_collisions", "error", "summary", "created_at", "started_at",
+               "finished_at", "updated_at", "reference_key")
+
+
+def _job_columns(table: str, has_reference_key: bool) -> str:
+    """The select list of _JOB_FIELDS from ``table`` (a name or an alias); the reference key as
+    NULL in a database below schema 4 (opened read-only: not migrated), which has no column."""
+    return ", ".join("NULL AS reference_key" if f == "reference_key" and not has_reference_key
+                     else f"{table}.{f}" for f in _JOB_FIELDS)
+
+
+def _marks(n: int) -> str:
+    """The placeholders of n bound values: "?,?,...,?"."""
+    return ",".join("?" * n)
+
+
+def _chunks(c: sqlite3.Connection, values: Iterable[Any], reserved: int = 0
+            ) -> Iterator[list[Any]]:
+    """``values`` in consecutive slices, in order, each small enough to be bound in one
+    statement beside ``reserved`` other parameters (the connection's
+    SQLITE_LIMIT_VARIABLE_NUMBER: the module docstring)."""
+    size = max(1, c.getlimit(sqlite3.SQLITE_LIMIT_VARIABLE_NUMBER) - reserved)
+    values = list(values)
+    for start in range(0, len(values), size):
+        yield values[start:start + size]
 
 
 def _with_later_defaults(params: dict[str, Any]) -> dict[str, Any]:
@@ -91,10 +120,15 @@ def _with_later_defaults(params: dict[str, Any]) -> dict[str, Any]:
 
 def _job(row: sqlite3.Row) -> JobRecord:
     """The record of a jobs row; its params with every parameter added later (LATER_DEFAULTS)
-    that the row leaves out at its default written in (method "edmd")."""
+    that the row leaves out at its default written in (method "edmd"); its reference key as
+    stored (computed here only for a database below schema 4 opened read-only)."""
+    stored = json.loads(row["params"])
+    key = row["reference_key"]
     return JobRecord(
         id=row["id"], identity=row["identity"], param_hash=row["param_hash"],
-        params=_with_later_defaults(json.loads(row["params"])), seed=row["seed"], kernel_version=row["kernel_version"],
+        reference_key=reference_key(stored) if key is None else key,
+        params=_with_later_defaults(stored), seed=row["seed"],
+        kernel_version=row["kernel_version"],
         state=row["state"], attempts=row["attempts"], priority=row["priority"],
         lease_owner=row["lease_owner"], lease_expires=row["lease_expires"],
         progress_tau=row["progress_tau"], progress_collisions=row["progress_collisions"],
@@ -150,16 +184,19 @@ _ONE_SWEEP_SELECT = _SWEEP_SELECT_TEMPLATE.format(jobs_of="WHERE sj.sweep_id = :
 class SQLiteStorage:
     """The JobQueue and the Catalog over one SQLite file, created with its folder if missing
     and migrated to the current schema; ``read_only`` opens an existing file for reading alone
-    (no migration; every write raises StorageUnavailable)."""
+    (no migration; every write raises StorageUnavailable).  ``max_variables`` lowers the
+    bound parameters a statement may have below the SQLite build's limit (as a build with a
+    smaller limit would; the lists of ids are bound in chunks that fit it)."""
 
     def __init__(self, path: str | os.PathLike = "./data/roughgas.db", busy_timeout_s: float = 10.0,
                  max_attempts: int = MAX_ATTEMPTS, read_only: bool = False,
-                 worker_expiry_s: float = WORKER_EXPIRY_S):
+                 worker_expiry_s: float = WORKER_EXPIRY_S, max_variables: int | None = None):
         self.path = os.fspath(path)
         self.busy_timeout_s = float(busy_timeout_s)
         self.max_attempts = int(max_attempts)
         self.read_only = bool(read_only)
         self.worker_expiry_s = float(worker_expiry_s)
+        self.max_variables = max_variables
         self._local = threading.local()
         self._all: list[sqlite3.Connection] = []
         self._lock = threading.Lock()
@@ -171,10 +208,13 @@ class SQLiteStorage:
                 raise StorageUnavailable(self.path, "cannot-open",
                                          f"its folder cannot be created: {exc}") from exc
         conn = self._conn()  # fails here, not at the first call, if the file cannot be opened
-        if not self.read_only:
-            with _unavailable_as_such(self.path):
+        with _unavailable_as_such(self.path):
+            if not self.read_only:
                 conn.execute("PRAGMA journal_mode = WAL")
                 migrate(conn)
+            keyed = schema_version(conn) >= 4
+        self._job_columns = _job_columns("jobs", keyed)
+        self._sweep_job_columns = _job_columns("j", keyed)  # of list_sweep_jobs' join
 
     # -- connections and transactions ----------------------------------------------------
     def _conn(self) -> sqlite3.Connection:
@@ -191,6 +231,8 @@ class SQLiteStorage:
             conn.execute(f"PRAGMA busy_timeout = {int(self.busy_timeout_s * 1000)}")
             conn.execute("PRAGMA synchronous = NORMAL")
             conn.execute("PRAGMA foreign_keys = ON")
+            if self.max_variables is not None:
+                conn.setlimit(sqlite3.SQLITE_LIMIT_VARIABLE_NUMBER, int(self.max_variables))
         self._local.conn, self._local.pid = conn, os.getpid()
         self._local.data_version = None  # per connection (``changed``)
         with self._lock:
@@ -352,13 +394,13 @@ class SQLiteStorage:
             return []
         ids = [r["id"] for r in rows]
         running: dict[int, list[float]] = {i: [] for i in ids}
-        marks = ",".join("?" * len(ids))
-        for r in c.execute(
-                f"SELECT sj.sweep_id, j.progress_tau, json_extract(j.params, '$.tau_max') AS "
-                f"tau_max FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id WHERE j.state = "
-                f"'running' AND sj.sweep_id IN ({marks})", ids):
-            running[r["sweep_id"]].append(job_progress("running", r["progress_tau"],
-                                                       r["tau_max"]))
+        for chunk in _chunks(c, ids):
+            for r in c.execute(
+                    f"SELECT sj.sweep_id, j.progress_tau, json_extract(j.params, '$.tau_max') "
+                    f"AS tau_max FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id WHERE "
+                    f"j.state = 'running' AND sj.sweep_id IN ({_marks(len(chunk))})", chunk):
+                running[r["sweep_id"]].append(job_progress("running", r["progress_tau"],
+                                                           r["tau_max"]))
         out = []
         for r in rows:
             counts = {state: r[f"n_{state}"] for state in JOB_STATES}
@@ -414,24 +456,23 @@ class SQLiteStorage:
         if state:
             cond += " AND j.state = ?"
             args.append(state)
-        cols = ", ".join("j." + x.strip() for x in _JOB_COLUMNS.split(","))
         with self._read() as c:
             total = c.execute(f"SELECT COUNT(*) FROM sweep_jobs sj JOIN jobs j ON j.id = "
                               f"sj.job_id WHERE {cond}", args).fetchone()[0]
-            rows = c.execute(f"SELECT {cols} FROM sweep_jobs sj JOIN jobs j ON j.id = sj.job_id "
-                             f"WHERE {cond} ORDER BY sj.position LIMIT ? OFFSET ?",
+            rows = c.execute(f"SELECT {self._sweep_job_columns} FROM sweep_jobs sj JOIN jobs j "
+                             f"ON j.id = sj.job_id WHERE {cond} ORDER BY sj.position LIMIT ? "
+                             f"OFFSET ?",
                              args + [int(limit), int(offset)]).fetchall()
             jobs = self._with_sweep_ids(c, [_job(r) for r in rows])
         return jobs, int(total)
 
     @staticmethod
     def _with_sweep_ids(c: sqlite3.Connection, jobs: list[JobRecord]) -> list[JobRecord]:
-        """The jobs, each with the ids of the sweeps holding it."""
+        """The jobs, each with the ids of the sweeps holding it (in order)."""
         by_id = {j.id: j for j in jobs}
-        if by_id:
-            marks = ",".join("?" * len(by_id))
+        for chunk in _chunks(c, by_id):
             for r in c.execute(f"SELECT DISTINCT job_id, sweep_id FROM sweep_jobs WHERE "
-                               f"job_id IN ({marks}) ORDER BY sweep_id", list(by_id)):
+                               f"job_id IN ({_marks(len(chunk))}) ORDER BY sweep_id", chunk):
                 by_id[r[0]].sweep_ids.append(r[1])
         return jobs
 
@@ -449,8 +490,9 @@ class SQLiteStorage:
                 total = int(offset) + len(ids)
             else:
                 total = c.execute(f"SELECT COUNT(*) FROM jobs WHERE {where}", args).fetchone()[0]
-            by_id = {r["id"]: _job(r) for r in c.execute(
-                f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id IN ({','.join('?' * len(ids))})", ids)}
+            by_id = {r["id"]: _job(r) for chunk in _chunks(c, ids) for r in c.execute(
+                f"SELECT {self._job_columns} FROM jobs WHERE id IN ({_marks(len(chunk))})",
+                chunk)}
             jobs = self._with_sweep_ids(c, [by_id[i] for i in ids])
         return jobs, int(total)
 
@@ -460,7 +502,8 @@ class SQLiteStorage:
             return self._get_job(c, job_id)
 
     def _get_job(self, c: sqlite3.Connection, job_id: int) -> JobRecord | None:
-        row = c.execute(f"SELECT {_JOB_COLUMNS} FROM jobs WHERE id = ?", (int(job_id),)).fetchone()
+        row = c.execute(f"SELECT {self._job_columns} FROM jobs WHERE id = ?",
+                        (int(job_id),)).fetchone()
         if row is None:
             return None
         job = _job(row)
@@ -631,19 +674,18 @@ class SQLiteStorage:
 
     def get_curves(self, job_ids: Sequence[int], names: Sequence[str] | None = None
                    ) -> dict[int, dict[str, np.ndarray]]:
-        ids = [int(i) for i in job_ids]
-        if not ids:
-            return {}
-        sql = f"SELECT job_id, name, data FROM curves WHERE job_id IN ({','.join('?' * len(ids))})"
-        args: list[Any] = list(ids)
-        if names is not None:
-            sql += f" AND name IN ({','.join('?' * len(names))})"
-            args += [str(n) for n in names]
-        out: dict[int, dict[str, np.ndarray]] = {}
+        """The curves of several jobs in one read transaction, the ids bound in chunks (module
+        docstring); in the order of ``job_ids`` (an id given twice once, at its first place)."""
+        ids = list(dict.fromkeys(int(i) for i in job_ids))
+        wanted = [] if names is None else [str(n) for n in names]
+        only = "" if names is None else f" AND name IN ({_marks(len(wanted))})"
+        found: dict[int, dict[str, np.ndarray]] = {}
         with self._read() as c:
-            for r in c.execute(sql, args):
-                out.setdefault(r["job_id"], {})[r["name"]] = _array(r["data"])
-        return out
+            for chunk in _chunks(c, ids, reserved=len(wanted)):
+                for r in c.execute(f"SELECT job_id, name, data FROM curves WHERE job_id IN "
+                                   f"({_marks(len(chunk))}){only}", chunk + wanted):
+                    found.setdefault(r["job_id"], {})[r["name"]] = _array(r["data"])
+        return {i: found[i] for i in ids if i in found}
 
     def get_histograms(self, job_id: int) -> list[Histogram]:
         with self._read() as c:
