@@ -205,7 +205,7 @@ def reference_block(catalog: "Catalog", job: "JobRecord", curve: Mapping[str, np
     ref = reference(curve["tau"], [c for _, c in chosen])
     if ref is None:
         return None
-    tau_from = max(float(params.get("tau_min", 0.0)), LATE_TAU_MIN)
+    tau_from = max(float(job.params.get("tau_min", 0.0)), LATE_TAU_MIN)
     return {**ref, "job_ids": [j.id for j, _ in chosen],
             "split": {"tau_from": tau_from, **split(curve, ref, theory, tau_from)}}
 
