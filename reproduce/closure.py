@@ -22,7 +22,7 @@ from roughgas_service import boltzmann
 
 from .data import Point, gauss_half, gauss_share, mean_std
 from .figures import EARLY_TAU, THEORIES, mu_text
-from .tables import Table, ms, pct
+from .tables import NO_SE, Table, ms, pct
 
 QUANTITIES = boltzmann.QUANTITIES
 PARTS = ("total", "closure", "spatial")
@@ -96,17 +96,19 @@ def split_table(name: str, rows: list[tuple[str, Point, float, dict[str, Any] | 
 def split_text(s: dict[str, Any] | None, quantities=QUANTITIES) -> str:
     """The split as a clause of a verdict: per quantity the spatial part and, per theory, the
     deviation and its closure part (mean ± SE, per cent; from ±100 % on as the factor 1 + x,
-    "×7.2e+03 ± 6.4e+02")."""
+    "×7.2e+03 ± 6.4e+02"; a missing SE, e.g. of one DSMC replica, "± n/a", never "± 0")."""
     if s is None:
         return "no DSMC reference stored"
 
     def f(v: tuple[float, float]) -> str:
-        se = v[1] if math.isfinite(v[1]) else 0.0
         if not math.isfinite(v[0]):
             return "n/a"
+        known = math.isfinite(v[1])
         if abs(v[0]) >= 1.0:  # a factor reads better than thousands of per cent
-            return f"×{1 + v[0]:.3g} ± {se:.2g}"
-        return f"{pct(v[0]):+.1f} ± {pct(se):.1f} %"
+            return f"×{1 + v[0]:.3g} ± {f'{v[1]:.2g}' if known else NO_SE}"
+        if not known:
+            return f"{pct(v[0]):+.1f} % ± {NO_SE}"
+        return f"{pct(v[0]):+.1f} ± {pct(v[1]):.1f} %"
 
     out = []
     for q in quantities:
@@ -122,15 +124,24 @@ def split_text(s: dict[str, Any] | None, quantities=QUANTITIES) -> str:
 
 
 def dominant(s: dict[str, Any] | None, q: str = "T", theory: str = "consistent") -> str:
-    """Which part is larger in magnitude, "closure" or "spatial" (or "neither" when both are
-    within two standard errors of zero)."""
+    """Which part is larger in magnitude, "closure" or "spatial", or "neither" when both are
+    within two standard errors of zero.  Where a part's standard error is missing (NaN: a side
+    with one replica) nothing is tested against the noise, neither significance nor "neither":
+    the larger part by magnitude, said to be untested ("spatial, by magnitude only: no standard
+    error of the closure part").  "n/a" without the split or with a part undefined."""
     if s is None or theory not in s["theory"]:
         return "n/a"
-    c, sp = s["theory"][theory][q]["closure"], s["theory"][theory][q]["spatial"]
-    sig = [abs(v) > 2 * (e if math.isfinite(e) else 0) for v, e in (c, sp)]
-    if not any(sig):
+    parts = {k: s["theory"][theory][q][k] for k in ("closure", "spatial")}
+    if not all(math.isfinite(v) for v, _ in parts.values()):
+        return "n/a"
+    larger = max(parts, key=lambda k: abs(parts[k][0]))  # closure on a tie
+    missing = [k for k, (_, e) in parts.items() if not math.isfinite(e)]
+    if missing:
+        return (f"{larger}, by magnitude only: no standard error of the "
+                f"{' and the '.join(missing)} part{'s' if len(missing) > 1 else ''}")
+    if not any(abs(v) > 2 * e for v, e in parts.values()):
         return "neither"
-    return "closure" if abs(c[0]) >= abs(sp[0]) else "spatial"
+    return larger
 
 
 # ============================================================================ figures 4 and 6

@@ -301,7 +301,8 @@ def _energy_figure(point: Point, path: str, title: str, n: int) -> None:
     theory_lines(ax, point, "T", "C0", "T: ")
     theory_lines(ax, point, "R", "C3", "R: ")
     ref = point.boltzmann
-    dsmc_n = f", N = {point.dsmc.params['n_particles']}, mean ± 2 SE" if ref else ""
+    spread = "mean ± 2 SE" if ref and ref["replicas"] > 1 else "one replica: no SE band"
+    dsmc_n = f", N = {point.dsmc.params['n_particles']}, {spread}" if ref else ""
     dsmc_line(ax, point, "T", "C0", f"T: {DSMC_LABEL}{dsmc_n}")
     dsmc_line(ax, point, "R", "C3", f"R: {DSMC_LABEL}")
     loglog_axes(ax, ylabel=ENERGY_LABEL)

@@ -29,7 +29,7 @@ from . import evidence, figures, verdicts
 from .data import Store
 from .evidence import EVIDENCE_TAU_MAX, predicted, window
 from .figures import FULL, QUICK, Mode, mu_text
-from .tables import Table, pct
+from .tables import NO_SE, Table, pct
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -37,7 +37,7 @@ SPLIT_NOTE = ("The deviation from each theory split (`roughgas_service.boltzmann
               "T_sim/T_th = (1 + closure)(1 + spatial), closure = DSMC/theory − 1 (the Gaussian "
               "closure's error), spatial = EDMD/DSMC − 1 (velocity correlations, clusters); mean "
               "± standard error of the replica means (the broad lines of the figure are the "
-              "DSMC mean):")
+              f"DSMC mean; ± {NO_SE} where a side has one replica and so no standard error):")
 
 
 # ============================================================================ the report
@@ -149,7 +149,8 @@ in the database (the service deduplicates identical jobs) and only redraws.
 * Spread: bands in the figures are the range over replicas, markers their geometric mean; the
   DSMC curve (broad translucent line, "Boltzmann (DSMC)") is the arithmetic mean over its
   replicas with a ±2 SE band; "a ± b" in the tables is the mean and standard deviation over
-  replicas, except in the split tables and clauses, where b is the standard error.
+  replicas, except in the split tables and clauses, where b is the standard error; "a ± {NO_SE}"
+  is a standard error that is missing (a mean over one replica has none), never a zero one.
 """)
 
     def fig1(self) -> str:

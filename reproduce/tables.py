@@ -1,5 +1,9 @@
 """Tables of the reproduction report: cells are numbers, (mean, std) pairs or strings, rendered
-as Markdown for docs/REPRODUCTION.md and as plain JSON (numbers stay numbers) for tables.json."""
+as Markdown for docs/REPRODUCTION.md and as plain JSON (numbers stay numbers) for tables.json.
+
+A missing spread (NaN: the standard error of a mean over one replica, which has none) stays
+missing: "± n/a" (``NO_SE``) in the Markdown, null in the JSON pair [mean, null]; it is never
+shown or stored as 0."""
 from __future__ import annotations
 
 import math
@@ -8,6 +12,9 @@ from typing import Any
 import numpy as np
 
 from .data import mean_std
+
+#: how a missing standard error (or spread) reads, in tables and verdict clauses alike
+NO_SE = "n/a"
 
 
 class Table:
@@ -36,7 +43,8 @@ class Table:
 
 
 def _clean(c: Any) -> Any:
-    """NaN/None become explicit strings; (mean, std) pairs with a NaN mean likewise."""
+    """NaN/None become explicit strings; (mean, std) pairs with a NaN mean likewise, and a
+    pair's NaN spread None (missing, not 0)."""
     if c is None:
         return "n/a"
     if isinstance(c, (float, np.floating)):
@@ -47,7 +55,7 @@ def _clean(c: Any) -> Any:
         m, s = float(c[0]), float(c[1])
         if not math.isfinite(m):
             return "n/a"
-        return [m, s if math.isfinite(s) else 0.0]
+        return [m, s if math.isfinite(s) else None]
     return str(c)
 
 
@@ -60,7 +68,7 @@ def _fmt(c: Any, f: str) -> str:
         fs = f.replace("+", "")
         if "g}" in fs:
             fs = "{:.2g}"
-        return f.format(c[0]) + " ± " + fs.format(c[1])
+        return f.format(c[0]) + " ± " + (NO_SE if c[1] is None else fs.format(c[1]))
     if isinstance(c, (int, float)):
         return f.format(c)
     return c

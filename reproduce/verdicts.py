@@ -11,7 +11,7 @@ from . import closure
 from .evidence import (GAUSS_STD_LNW, PAPER_NUMBERS, Numbers, gauss_share, measured_text,
                        predicted)
 from .figures import EARLY_TAU, THEORIES, Mode, mu_text
-from .tables import ms, pct
+from .tables import NO_SE, ms, pct
 
 FIG1 = "reproduced (a definition: theory only, no simulation to test)"
 
@@ -182,8 +182,11 @@ def _fig7_split(n: Numbers) -> str:
         if not v:
             return "n/a"
         lo, hi = min(v, key=lambda x: x[0]), max(v, key=lambda x: x[0])
-        se = max(np.nan_to_num(x[1]) for x in v)
-        return f"{pct(lo[0]):+.1f} to {pct(hi[0]):+.1f} % (SE ≤ {pct(se):.1f} %)"
+        known = [x[1] for x in v if math.isfinite(x[1])]  # a missing SE is not a zero one
+        se = f"SE ≤ {pct(max(known)):.1f} %" if known else f"SE {NO_SE}"
+        if known and len(known) < len(v):
+            se += f", {NO_SE} at {len(v) - len(known)} of {len(v)} μ"
+        return f"{pct(lo[0]):+.1f} to {pct(hi[0]):+.1f} % ({se})"
 
     s0 = next(s for s in n.splits.values() if s is not None)
     return (f". Split at τ = {n.tmax:g} over the {len(got)} μ (EDMD {s0['replicas']} replicas, "

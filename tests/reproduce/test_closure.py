@@ -142,3 +142,52 @@ def test_fig4_split_counts_the_side_dsmc_takes():
     p = out.counts["paper"]  # the paper theory predicts survival: only the third point differs
     assert (p["wrong"], p["closure"], p["spatial"]) == (1, 1, 0)
     assert len(out.tab.rows) == 2
+
+
+def test_a_missing_standard_error_reads_as_missing():
+    """One DSMC replica has no standard error: the closure and spatial parts' SEs are missing
+    (NaN), and every place that shows them says so: the split table's Markdown "± n/a" and
+    its JSON null (not 0.0), the verdict clause "± n/a" (not "± 0.0"); the total, from two
+    EDMD replicas, keeps its SE."""
+    import json
+    p = point(edmd_T=[[1, 1, 1, 1.5], [1, 1, 1, 1.52]], dsmc_T=[[1, 1, 1, 1.01]])
+    s = closure.split_at(p, 100.0)
+    parts = s["theory"]["consistent"]["T"]
+    assert math.isnan(parts["closure"][1]) and math.isnan(parts["spatial"][1])
+    assert parts["total"][1] == pytest.approx(0.01)  # SE of (1.5, 1.52) / theory 1
+    tab = closure.split_table("t", [("x", p, 100.0, s)])
+    cols = [tab.columns.index(closure.PART_TEXT[k]) for k in closure.PARTS]
+    rows = json.loads(json.dumps(tab.json()))["rows"]
+    for row in rows:
+        total, clo, spa = (row[c] for c in cols)
+        assert clo[1] is None and spa[1] is None, row
+        assert isinstance(total[1], float) and total[1] > 0, row
+    md = tab.markdown()
+    assert md.count("± n/a") == 2 * len(rows) and "± 0" not in md
+    text = closure.split_text(s)
+    assert "closure +1.0 % ± n/a" in text and "spatial +49.5 % ± n/a" in text
+    assert "± 0" not in text
+    assert "+51.0 ± 1.0 %" in text  # a known SE as before
+
+
+def test_dominant_claims_nothing_from_a_missing_standard_error():
+    """dominant tests a part against two standard errors; with one missing it tests nothing:
+    neither "neither" nor a bare part name (which the verdict reads as significant), but the
+    larger part by magnitude, said to be untested, naming the part without an SE."""
+    # spatial +49.5 %, closure +1 %: with two DSMC replicas both SEs exist and spatial wins
+    two = point(edmd_T=[[1, 1, 1, 1.5], [1, 1, 1, 1.52]], dsmc_T=[[1, 1, 1, 1.0], [1, 1, 1, 1.02]])
+    assert closure.dominant(closure.split_at(two, 100.0)) == "spatial"
+    one = point(edmd_T=[[1, 1, 1, 1.5], [1, 1, 1, 1.52]], dsmc_T=[[1, 1, 1, 1.01]])
+    assert closure.dominant(closure.split_at(one, 100.0)) == (
+        "spatial, by magnitude only: no standard error of the closure and the spatial parts")
+    # noise: EDMD 0.9 and 1.1 (1.0 +- 0.1) against one DSMC replica 0.95, closure -5 % and
+    # spatial +5.3 %; an SE taken as 0 made both look significant ("spatial"); untested now,
+    # and not "neither" either
+    noise = point(edmd_T=[[1, 1, 1, 0.9], [1, 1, 1, 1.1]], dsmc_T=[[1, 1, 1, 0.95]])
+    got = closure.dominant(closure.split_at(noise, 100.0))
+    assert got.startswith("spatial, by magnitude only") and "neither" not in got
+    # one part missing its SE: named alone
+    s = closure.split_at(two, 100.0)
+    s["theory"]["consistent"]["T"]["closure"] = (0.01, math.nan)
+    assert closure.dominant(s) == ("spatial, by magnitude only: no standard error of the "
+                                   "closure part")

@@ -124,6 +124,9 @@ def test_every_table_row_is_there_and_finite(quick):
             assert len(row) == len(t["columns"]), (name, row)
             for cell in row:
                 assert cell is not None, (name, row)
+                if isinstance(cell, list):  # [mean, spread]; a missing spread null, not 0
+                    assert len(cell) == 2 and isinstance(cell[0], (int, float)), (name, row)
+                    assert cell[1] is None or isinstance(cell[1], (int, float)), (name, row)
                 for x in numbers(cell):
                     assert math.isfinite(x), f"non-finite number in {name}: {row}"
     assert [v["figure"] for v in out["verdicts"]] == [str(i) for i in range(1, 11)]
@@ -212,7 +215,8 @@ def test_report_splits_every_deviation(quick):
     verdicts = {v["figure"]: v["verdict"] for v in out["verdicts"]}
     for fig in ("2", "3", "8"):
         assert "closure" in verdicts[fig] and "spatial" in verdicts[fig], verdicts[fig]
-        assert re.search(r"spatial ([+-]\d+\.\d ± \d+\.\d %|×\S+ ± \S+)", verdicts[fig]), verdicts[fig]
+        assert re.search(r"spatial ([+-]\d+\.\d ± \d+\.\d %|[+-]\d+\.\d % ± n/a|×\S+ ± \S+)",
+                         verdicts[fig]), verdicts[fig]
     assert "closure part" in verdicts["7"] and "spatial part" in verdicts["7"]
     assert "median |closure|" in verdicts["6"] and "DSMC" in verdicts["4"]
     assert "DSMC (N =" in verdicts["9"] and "half of R is held by" in verdicts["9"]
@@ -226,6 +230,11 @@ def test_report_splits_every_deviation(quick):
             assert row[3] in ("T", "R"), (name, row)
             if row[3] == "T":  # R may be n/a: at mu = 0 it stays zero
                 assert all(isinstance(row[c], list) for c in cols), (name, row)
+            # a standard error is missing (null) exactly where a side has one replica
+            n_edmd, n_dsmc = (int(x) for x in re.match(r"(\d+) / (\d+)", row[-1]).groups())
+            for c, one in zip(cols, (n_edmd == 1, n_dsmc == 1, n_edmd == 1 or n_dsmc == 1)):
+                if isinstance(row[c], list):
+                    assert (row[c][1] is None) == one, (name, row)
     spin = out["tables"]["fig9.spinners"]
     assert {r[0].split(" ")[0] for r in spin["rows"]} == {"EDMD", "DSMC"}
     md = (tmp / "out" / "REPRODUCTION.md").read_text()
