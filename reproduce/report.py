@@ -68,6 +68,12 @@ class Report:
         self.verdicts.append((fig, claim, verdict))
         return f"**Verdict: {verdict}**\n"
 
+    def split_and_verdict(self, sp: Table, fig: str, claim: str, verdict: str,
+                          details: str | None = None) -> str:
+        """The end of a figure's section with a closure/spatial split: SPLIT_NOTE, the split
+        table ``sp`` (folded under ``details`` if given) and the verdict."""
+        return f"{SPLIT_NOTE}\n\n{self.table(sp, details)}\n{self.verdict(fig, claim, verdict)}"
+
     # -------------------------------------------------------------- sections
     def header(self) -> None:
         m = self.mode
@@ -199,10 +205,7 @@ theory predicts the rough phase (one zero of f, R/T → {predicted(p, 'paper')['
 consistent one the intermediate phase with R(0) = 0 below its larger zero, hence the same
 constant-ratio asymptote (R/T → {predicted(p, 'consistent')['ratio']:.4f}).
 
-{SPLIT_NOTE}
-
-{self.table(n.sp)}
-{self.verdict('2', 'soda-lime glass: Haff decay, constant R/T, theory agrees', v)}"""
+{self.split_and_verdict(n.sp, '2', 'soda-lime glass: Haff decay, constant R/T, theory agrees', v)}"""
 
     def fig3(self) -> str:
         n = evidence.fig3(self.results)
@@ -226,10 +229,7 @@ Mean |deviation| over τ = 1, 10, 100, 1000: T {pct(devT['paper']):.1f} % (paper
 {pct(devT['consistent']):.1f} % (consistent); R {pct(devR['paper']):.1f} % (paper),
 {pct(devR['consistent']):.1f} % (consistent).
 
-{SPLIT_NOTE}
-
-{self.table(n.sp)}
-{self.verdict('3', 'rotation survives, T ~ τ⁻²', v)}"""
+{self.split_and_verdict(n.sp, '3', 'rotation survives, T ~ τ⁻²', v)}"""
 
     def fig4(self) -> str:
         m = self.mode
@@ -316,6 +316,8 @@ column is the spatial part of R/T at τ = {figures.EARLY_TAU:g}:
         n = evidence.fig7(self.results)
         pts, lt, dv, m1, ttab = n.pts, n.lt, n.dv, n.m1, n.ttab
         v = verdicts.fig7(n)
+        claim = "crossover in μ: R survives below μ₁, decays above; T slowest at μ₁⁺"
+        folded = f"the split at τ = {n.tmax:g} for every μ (click to open)"
         return f"""
 ## Figure 7: crossover in μ (ε = 0.97, β₀ = −0.99)
 
@@ -335,10 +337,7 @@ Energies at the end of the run (replica geometric means) against both theories:
 
 {self.table(ttab)}
 {self.table(dv, 'deviations from theory at τ = 1, 10, 100, 1000 (click to open)')}
-{SPLIT_NOTE}
-
-{self.table(n.sp, f'the split at τ = {n.tmax:g} for every μ (click to open)')}
-{self.verdict('7', 'crossover in μ: R survives below μ₁, decays above; T slowest at μ₁⁺', v)}"""
+{self.split_and_verdict(n.sp, '7', claim, v, folded)}"""
 
     def fig8(self) -> str:
         n = evidence.fig8(self.results)
@@ -365,10 +364,7 @@ R/T → {pr['paper']['ratio']:.4f} ({pr['paper']['phase']}), consistent R/T →
 The same parameters in smaller boxes (same φ, same settings):
 
 {self.table(st)}
-{SPLIT_NOTE}
-
-{self.table(n.sp)}
-{self.verdict('8', 'cellulose acetate: theory predicts constant ratio, simulation persistent rotation', v)}"""
+{self.split_and_verdict(n.sp, '8', 'cellulose acetate: theory predicts constant ratio, simulation persistent rotation', v)}"""
 
     def fig9(self) -> str:
         m = self.mode
