@@ -418,12 +418,31 @@ def _legend_of(axes: Sequence["Axes"]) -> tuple[list[Any], list[str]]:
     return handles, labels
 
 
+def _legend_below(fig: "Figure", handles: list[Any], labels: list[str], ncol: int = 3) -> None:
+    """The figure's legend under its panels (constrained layout makes room for it) in as many
+    columns, up to ``ncol``, as fit the figure's width: a one-point sweep's figure is too
+    narrow for three columns of these labels, which would run off both edges.  The figure
+    grows by the height the extra rows take, so the panels keep their size."""
+    planned: float | None = None  # the height of the ncol-column legend the size allows for
+    for n in range(min(ncol, len(labels)), 0, -1):
+        legend = fig.legend(handles, labels, loc="outside lower center", ncol=n,
+                            fontsize="small", frameon=False)
+        box = legend.get_window_extent()
+        planned = box.height if planned is None else planned
+        if n > 1 and box.width > fig.bbox.width:
+            legend.remove()
+            continue
+        width, height = fig.get_size_inches()
+        fig.set_size_inches(width, height + (box.height - planned) / fig.dpi)
+        return
+
+
 def plot_sweep(points: Sequence[Point], theory: str = DEFAULT_THEORY, band: str = "se",
                title: str | None = None, ncols: int | None = None,
                path: str | None = None, dpi: int = 120) -> "Figure":
     """Every point of a sweep in its own column: curves on top, residuals against ``theory``
-    below, one legend for the figure.  Returns the Figure (saved to ``path`` without pyplot
-    when given)."""
+    below, one legend for the figure under them (in as many columns as fit its width).
+    Returns the Figure (saved to ``path`` without pyplot when given)."""
     _need_matplotlib()
     _check_theory(theory)
     if band not in BAND_TEXT:
@@ -456,8 +475,7 @@ def plot_sweep(points: Sequence[Point], theory: str = DEFAULT_THEORY, band: str 
         rax.set_ylim(-top, top)
     handles, labels = _legend_of(curves)
     rh, rl = _legend_of(residuals)
-    fig.legend(handles + rh, labels + [f"residual: {x}" for x in rl],
-               loc="outside lower center", ncol=3, fontsize="small", frameon=False)
+    _legend_below(fig, handles + rh, labels + [f"residual: {x}" for x in rl])
     if title:
         fig.suptitle(title, fontsize="medium")
     if path is not None:

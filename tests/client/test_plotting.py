@@ -203,3 +203,45 @@ def test_result_plot_and_cli_plot_job_draw_the_dsmc_reference(both_methods, serv
     png = tmp_path / "job.png"
     assert main(["plot", "--job", str(r.id), "-o", str(png)]) == 0
     assert png.read_bytes()[:8] == PNG_MAGIC
+
+
+@pytest.fixture(scope="module")
+def one_point(server):
+    """A finished sweep of one point (eps 0.95, mu 0.25, beta0 0.5) by both methods, 2
+    replicas each: a single panel with the longest legend (DSMC and its closure entries)."""
+    with roughgas.Client(server.url, token=TOKEN) as c:
+        sweep = c.submit(eps=0.95, mu=0.25, beta0=0.5, method=["edmd", "dsmc"], replicas=2,
+                         seed=98, label="one point", **SMALL)
+        sweep.wait(progress=False, timeout=180)
+        assert sweep.status.counts.done == 4
+        yield sweep
+
+
+@pytest.mark.parametrize("which", ["one_point", "both_methods", "sweep34"])
+def test_the_sweep_legend_lies_inside_the_figure(which, request, tmp_path):
+    """For 1, 2 and 3 points the figure's legend, drawn, lies within the figure (a one-point
+    figure is too narrow for three columns of these labels: they ran off both edges), below
+    every panel and its labels; the panels of one point are as tall as those of three."""
+    sweep = request.getfixturevalue(which)
+    fig = sweep.plot(path=str(tmp_path / f"{which}.png"))
+    fig.canvas.draw()  # at the figure's own dpi: what savefig drew, in the figure's pixels
+    renderer = fig.canvas.get_renderer()
+    (legend,) = fig.legends
+    box, page = legend.get_window_extent(renderer), fig.bbox
+    assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1, (
+        which, box.bounds, page.bounds)
+    for text in legend.get_texts():  # each label whole, not only the legend's frame
+        t = text.get_window_extent(renderer)
+        assert page.x0 <= t.x0 and t.x1 <= page.x1, (which, text.get_text(), t.bounds)
+    # below the panels: the padded boxes may touch by a pixel or two, no more
+    assert all(box.y1 <= ax.get_tightbbox(renderer).y0 + 3.0 for ax in fig.axes), which
+    curves, _ = _curve_and_residual_axes(fig)
+    assert len(curves) == {"one_point": 1, "both_methods": 2, "sweep34": 3}[which]
+    if which == "one_point":
+        texts = [t.get_text() for t in legend.get_texts()]
+        assert BOLTZMANN_LABEL in texts and any("closure" in t for t in texts)
+        three = request.getfixturevalue("sweep34").plot(path=str(tmp_path / "three.png"))
+        three.canvas.draw()
+        tall = _curve_and_residual_axes(three)[0][0].get_window_extent(
+            three.canvas.get_renderer()).height
+        assert curves[0].get_window_extent(renderer).height == pytest.approx(tall, rel=0.05)
