@@ -217,6 +217,7 @@ bench: $(BUILD)/rg-bench venv
 	$(VPY) service/bench/bench_theory.py
 	$(VPY) service/bench/bench_service.py
 	$(VPY) service/bench/bench_dask.py
+	$(VPY) client/bench/bench_cli.py
 
 # N = 10^7 in at most 2 GB: minutes of setup and run, so only on demand (collision rate, peak RSS)
 bench-n1e7: $(BUILD)/rg-bench

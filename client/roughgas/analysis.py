@@ -31,14 +31,13 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from .defaults import DEFAULT_THEORY, THEORIES
+
 __all__ = ["Band", "Point", "BoltzmannCurve", "combine", "ratio", "relative_deviation", "QUANTITIES",
            "THEORIES", "DEFAULT_THEORY", "QUANTITY_LABELS", "column_name"]
 
 #: the combined quantities
 QUANTITIES = ("T", "R", "R/T")
-#: the theories the server computes beside every curve; the default first
-THEORIES = ("consistent", "paper")
-DEFAULT_THEORY = "consistent"
 #: what the quantities are (axis labels, data-set attributes)
 QUANTITY_LABELS = {
     "tau": "reduced time tau (collisions per particle scale: tau = 1 is about one collision "

@@ -20,35 +20,52 @@ The flags of ``submit`` are generated from the fields of ``models.SweepRequest``
 ``find`` from ``models.JobQuery`` (itself made from SweepRequest's job parameters) and those of
 each ``theory`` query from its query model (:mod:`roughgas.flags`): a parameter added to a
 model is a flag, with its description, range and default in ``--help``.
+
+A command imports only what it needs, when it runs: ``roughgas --help``, a command's own
+``--help`` and a usage error load neither httpx, nor numpy, nor (but for the commands whose
+flags come from them: submit, find, theory) the pydantic models, since the flags of
+a command are added only when it is the command given (:class:`Commands`); the commands that
+list, submit or cancel load httpx and the models but no numpy, which comes with the first array
+(plot, export, theory curve), matplotlib with plot.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
+import functools
 import json
 import os
 import sys
-from typing import Any, Callable, Iterable, Sequence, TextIO
-
-from pydantic import BaseModel
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator, Sequence, TextIO
 
 from . import __version__
-from .client import DEFAULT_URL, Client
+from .defaults import DEFAULT_THEORY, DEFAULT_URL, THEORIES
 from .encoding import encode
 from .errors import APIError, RoughgasError, ValidationError, describe_detail
-from .flags import add_flags, given
-from .models import (PAGE_FIELDS, PARAM_FILTERS, AsymptoteQuery, CriticalQuery, CurveQuery,
-                     JobQuery, PhaseDiagramQuery, SweepRequest, grid_axes, job_params)
-from .analysis import DEFAULT_THEORY, THEORIES
-from .sweep import Result, Sweep
+
+if TYPE_CHECKING:  # pragma: no cover
+    from pydantic import BaseModel
+
+    from .client import Client
+    from .sweep import Sweep
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
-GRID_AXES = grid_axes(SweepRequest)
 
-#: the summary table: the job, its parameters, final values, and one theory's verdict (the
-#: columns after "measured" come from summary.theory.<theory>, picked client-side)
-SUMMARY_COLUMNS = ["job_id", "state", *GRID_AXES, "n_particles", "seed", "final.T", "final.R",
-                   "final.R_over_T", "measured", "theory", "phase", "agrees", "dev.T", "dev.R"]
+
+def _grid_axes() -> list[str]:
+    """The grid axes of a sweep (models.SweepRequest's), in product order."""
+    from . import models
+    return models.grid_axes()
+
+
+def summary_columns() -> list[str]:
+    """The summary table: the job, its parameters, final values, and one theory's verdict (the
+    columns after "measured" come from summary.theory.<theory>, picked client-side)."""
+    return ["job_id", "state", *_grid_axes(), "n_particles", "seed", "final.T", "final.R",
+            "final.R_over_T", "measured", "theory", "phase", "agrees", "dev.T", "dev.R"]
+
+
 THEORY_COLUMNS = {"phase": "phase", "agrees": "agrees", "dev.T": "deviation.T_final",
                   "dev.R": "deviation.R_final"}
 
@@ -137,7 +154,7 @@ def print_json(obj: Any) -> None:
 
 
 def summary_rows(sweep: Sweep, theory: str = DEFAULT_THEORY) -> list[dict[str, Any]]:
-    """The sweep's table with the verdict of ``theory`` in the columns of SUMMARY_COLUMNS."""
+    """The sweep's table with the verdict of ``theory`` in the columns of summary_columns()."""
     rows = sweep.table()
     for row in rows:
         row["theory"] = theory
@@ -184,6 +201,8 @@ def _write_rows(rows: list[dict[str, Any]], path: str) -> None:
 
 
 def cmd_submit(client: Client, args: argparse.Namespace) -> int:
+    from .flags import given
+    from .models import SweepRequest
     sweep = client.submit(**given(args, SweepRequest))
     if not args.wait:
         if args.json:
@@ -200,7 +219,7 @@ def cmd_submit(client: Client, args: argparse.Namespace) -> int:
                     "jobs_reused": sweep.jobs_reused, "results": rows})
     else:
         print(_sweep_line(sweep))
-        print_table(rows, SUMMARY_COLUMNS)
+        print_table(rows, summary_columns())
     return _failed_exit(sweep)
 
 
@@ -214,6 +233,7 @@ def _failed_exit(sweep: Sweep) -> int:
 
 
 def cmd_status(client: Client, args: argparse.Namespace) -> int:
+    from .sweep import Result
     if args.sweep is None:
         return _status_of_all(client, args)
     sweep = client.sweep(args.sweep)
@@ -222,13 +242,14 @@ def cmd_status(client: Client, args: argparse.Namespace) -> int:
         print_json({"sweep": sweep.status.model_dump(), "jobs": [j.model_dump() for j in jobs]})
         return EXIT_OK
     print(_sweep_line(sweep))
+    axes = _grid_axes()
     rows: list[dict[str, Any]] = []
     for j in jobs:
         params = Result(client, j).params
-        rows.append({"job": j.id, "state": j.state, **{a: params.get(a) for a in GRID_AXES},
+        rows.append({"job": j.id, "state": j.state, **{a: params.get(a) for a in axes},
                      "seed": j.seed, "tau": float(j.progress.tau),
                      "progress": f"{100 * j.progress.fraction:.0f}%", "error": j.error})
-    print_table(rows, ["job", "state", *GRID_AXES, "seed", "tau", "progress", "error"])
+    print_table(rows, ["job", "state", *axes, "seed", "tau", "progress", "error"])
     return EXIT_OK
 
 
@@ -267,7 +288,7 @@ def cmd_results(client: Client, args: argparse.Namespace) -> int:
     elif args.json:
         print_json(rows)
     else:
-        print_table(rows, SUMMARY_COLUMNS)
+        print_table(rows, summary_columns())
     return EXIT_OK
 
 
@@ -290,13 +311,16 @@ FIND_TAIL = ["seed", "tau_reached", "tau_max"]
 
 def find_columns(rows: Sequence[dict[str, Any]]) -> list[str]:
     """The columns of the ``find`` table for ``rows`` (Result.row dicts)."""
-    shown = [*GRID_AXES, "n_particles"]
+    from .models import job_params
+    shown = [*_grid_axes(), "n_particles"]
     varying = [n for n in job_params() if n not in shown and n not in FIND_TAIL
                and len({_cell(r.get(n)) for r in rows}) > 1]
     return ["job_id", "sweep", "state", *shown, *varying, *FIND_TAIL]
 
 
 def cmd_find(client: Client, args: argparse.Namespace) -> int:
+    from .flags import given
+    from .models import PAGE_FIELDS, JobQuery
     filters = {k: v for k, v in given(args, JobQuery).items() if k not in PAGE_FIELDS}
     found = list(client.find_jobs(limit=args.limit, **filters))
     if args.json:
@@ -357,19 +381,28 @@ def cmd_cancel(client: Client, args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-#: roughgas theory QUERY: the query model, the help line, the flags that must be given
-THEORY_QUERIES: dict[str, tuple[type[BaseModel], str, tuple[str, ...]]] = {
-    "critical": (CriticalQuery, "critical friction coefficients mu1 <= mu2 at (eps, beta0)",
+#: roughgas theory QUERY: the name of its query model in roughgas.models, the help line, the
+#: flags that must be given
+THEORY_QUERIES: dict[str, tuple[str, str, tuple[str, ...]]] = {
+    "critical": ("CriticalQuery", "critical friction coefficients mu1 <= mu2 at (eps, beta0)",
                  ("eps", "beta0")),
-    "asymptote": (AsymptoteQuery, "phase and asymptotic R/T at (eps, mu, beta0)",
+    "asymptote": ("AsymptoteQuery", "phase and asymptotic R/T at (eps, mu, beta0)",
                   ("eps", "mu", "beta0")),
-    "curve": (CurveQuery, "T(tau) and R(tau) on a log grid", ("eps", "mu", "beta0")),
-    "phase-diagram": (PhaseDiagramQuery, "mu1(eps) and mu2(eps) at fixed beta0", ("beta0",)),
+    "curve": ("CurveQuery", "T(tau) and R(tau) on a log grid", ("eps", "mu", "beta0")),
+    "phase-diagram": ("PhaseDiagramQuery", "mu1(eps) and mu2(eps) at fixed beta0",
+                      ("beta0",)),
 }
 
 
+def query_model(what: str) -> type[BaseModel]:
+    """The query model of ``roughgas theory WHAT``."""
+    from . import models
+    return getattr(models, THEORY_QUERIES[what][0])
+
+
 def cmd_theory(client: Client, args: argparse.Namespace) -> int:
-    values = given(args, THEORY_QUERIES[args.what][0])
+    from .flags import given
+    values = given(args, query_model(args.what))
     if args.what == "critical":
         o = client.theory.critical(**values)
         return _emit_values(args, {"theory": o.theory, "eps": o.eps, "beta0": o.beta0,
@@ -430,15 +463,62 @@ def _wait_options(p: argparse.ArgumentParser) -> None:
                    help="give up waiting after S seconds (exit 1; the sweep goes on)")
 
 
+Fill = Callable[[argparse.ArgumentParser], None]
 AddCommand = Callable[..., argparse.ArgumentParser]
 
 
+class Commands(argparse._SubParsersAction):
+    """The subcommands of a parser.  A command added with a ``fill`` gets the arguments that
+    ``fill(parser)`` adds only when it is the command given (or when :func:`complete` fills
+    every command), so that ``roughgas --help`` and the other commands neither build its flags
+    nor import the models they are generated from."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.fills: dict[str, Fill] = {}
+
+    def command(self, name: str, help_: str, parents: list[argparse.ArgumentParser],
+                fill: Fill | None = None) -> argparse.ArgumentParser:
+        parser = self.add_parser(name, parents=parents, help=help_, description=help_)
+        if fill is not None:
+            self.fills[name] = fill
+        return parser
+
+    def filled(self, name: str) -> argparse.ArgumentParser:
+        """The parser of the command ``name`` with all its arguments."""
+        fill = self.fills.pop(name, None)
+        if fill is not None:
+            fill(self.choices[name])
+        return self.choices[name]
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        self.filled(values[0])  # the command given (argparse has checked that it is one)
+        super().__call__(parser, namespace, values, option_string)
+
+
+def complete(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``parser`` with every command (and subcommand) filled."""
+    for action in parser._actions:
+        if isinstance(action, Commands):
+            for name in list(action.choices):
+                complete(action.filled(name))
+    return parser
+
+
 def _add_submit(add: AddCommand) -> None:
-    p = add("submit", "submit a sweep: every combination of the grid values, REPLICAS times")
+    add("submit", "submit a sweep: every combination of the grid values, REPLICAS times",
+        fill=_fill_submit)
+
+
+def _fill_submit(p: argparse.ArgumentParser) -> None:
+    from .flags import add_flags
+    from .models import SweepRequest
+    axes = _grid_axes()
     add_flags(p.add_argument_group("grid (one value or several each)"), SweepRequest,
-              names=GRID_AXES)
+              names=axes)
     add_flags(p.add_argument_group("common to every job (server defaults when left out)"),
-              SweepRequest, names=[n for n in SweepRequest.model_fields if n not in GRID_AXES])
+              SweepRequest, names=[n for n in SweepRequest.model_fields if n not in axes])
     p.add_argument("--wait", action="store_true",
                    help="wait for the sweep (progress bar on stderr), then print its results")
     _theory_option(p, "whose verdict the results show")
@@ -505,8 +585,13 @@ def _add_lookups(add: AddCommand) -> None:
 
 
 def _add_find(add: AddCommand) -> None:
-    p = add("find", "search the jobs of every sweep by parameter, state, sweep or kernel "
-                    "version (a table, CSV or JSON)")
+    add("find", "search the jobs of every sweep by parameter, state, sweep or kernel version (a "
+                "table, CSV or JSON)", fill=_fill_find)
+
+
+def _fill_find(p: argparse.ArgumentParser) -> None:
+    from .flags import add_flags
+    from .models import PAGE_FIELDS, PARAM_FILTERS, JobQuery
     add_flags(p.add_argument_group(
         "parameters (a value or several: any of them; --NAME-min, --NAME-max: inclusive "
         "bounds of a number; all filters given must hold)"), JobQuery, names=PARAM_FILTERS)
@@ -520,16 +605,22 @@ def _add_find(add: AddCommand) -> None:
 
 def _add_theory(add: AddCommand, common: argparse.ArgumentParser) -> None:
     p = add("theory", "query the HCS theory (critical, asymptote, curve, phase-diagram)")
-    queries = p.add_subparsers(dest="what", metavar="QUERY", required=True)
-    for name, (model, help_, required) in THEORY_QUERIES.items():
-        q = queries.add_parser(name, parents=[common], help=help_, description=help_)
-        add_flags(q, model, required=required)
-        if name in ("curve", "phase-diagram"):
-            q.add_argument("--csv", metavar="PATH",
-                           help="write the columns as CSV to PATH (- stdout)")
+    queries = p.add_subparsers(dest="what", metavar="QUERY", required=True, action=Commands)
+    for name, (_, help_, _) in THEORY_QUERIES.items():
+        queries.command(name, help_, [common], fill=functools.partial(_fill_query, name))
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _fill_query(what: str, q: argparse.ArgumentParser) -> None:
+    from .flags import add_flags
+    add_flags(q, query_model(what), required=THEORY_QUERIES[what][2])
+    if what in ("curve", "phase-diagram"):
+        q.add_argument("--csv", metavar="PATH", help="write the columns as CSV to PATH (- stdout)")
+
+
+def build_parser(lazy: bool = False) -> argparse.ArgumentParser:
+    """The parser of the command line: every command with all its flags, or (``lazy``, as
+    :func:`main` runs it) with the flags of submit, find and the theory queries added only to
+    the command given (:class:`Commands`)."""
     common = _common_parser()
     parser = argparse.ArgumentParser(
         prog="roughgas", parents=[common], epilog=EPILOG,
@@ -538,17 +629,18 @@ def build_parser() -> argparse.ArgumentParser:
                     "server, follow them, fetch results, plot them against the HCS theory, "
                     "and query the theory.")
     parser.add_argument("--version", action="version", version=f"roughgas {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                action=Commands)
 
-    def add(name: str, help_: str, **kw: Any) -> argparse.ArgumentParser:
-        return sub.add_parser(name, parents=[common], help=help_, description=help_, **kw)
+    def add(name: str, help_: str, fill: Fill | None = None) -> argparse.ArgumentParser:
+        return sub.command(name, help_, [common], fill)
 
     add("health", "show the server's status (versions, workers, queue)")
     _add_submit(add)
     _add_lookups(add)
     _add_find(add)
     _add_theory(add, common)
-    return parser
+    return parser if lazy else complete(parser)
 
 
 COMMANDS = {"health": cmd_health, "submit": cmd_submit, "status": cmd_status,
@@ -574,10 +666,47 @@ def _report(exc: BaseException) -> None:
         print(f"roughgas: error: {exc}", file=sys.stderr)
 
 
+#: optional imports of httpx and httpcore that a synchronous command line never uses, each
+#: behind an ``except ImportError`` there: httpx's own command line (``httpx._main``: click,
+#: rich and pygments, whenever those are installed) and httpcore's trio backend for async code
+UNUSED_OPTIONAL = ("httpx._main", "trio")
+
+
+@contextlib.contextmanager
+def _skipping(names: Iterable[str]) -> Iterator[None]:
+    """Inside: importing any of ``names`` not yet imported raises ImportError; after: they are
+    importable again."""
+    skipped = [n for n in names if n not in sys.modules]
+    for name in skipped:
+        sys.modules[name] = None  # type: ignore[assignment]  # "import name" raises
+    try:
+        yield
+    finally:
+        for name in skipped:
+            if name in sys.modules and sys.modules[name] is None:
+                del sys.modules[name]
+
+
+def _client_class() -> type[Client]:
+    """roughgas.client.Client, imported once the command line is parsed.  httpx and httpcore
+    are imported first without UNUSED_OPTIONAL (unless they already are): this process is the
+    ``roughgas`` command, which runs neither ``httpx.main`` nor trio, and those two took more of
+    its start-up than httpx itself.  A version of httpx or httpcore that needs one of them after
+    all is imported as it is."""
+    with _skipping(UNUSED_OPTIONAL):
+        try:
+            import httpcore  # noqa: F401
+            import httpx  # noqa: F401
+        except ImportError:
+            pass
+    from .client import Client
+    return Client
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (the console script exits with it)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = build_parser(lazy=True).parse_args(argv)
+    client_class = _client_class()
     args.json = getattr(args, "json", False)
     url = getattr(args, "url", None) or os.environ.get("ROUGHGAS_URL") or DEFAULT_URL
     token = getattr(args, "token", None) or os.environ.get("ROUGHGAS_API_TOKEN") or None
@@ -587,7 +716,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if hasattr(args, "retries"):
         kw["max_retries"] = args.retries
     try:
-        with Client(url=url, token=token, **kw) as client:
+        with client_class(url=url, token=token, **kw) as client:
             return COMMANDS[args.command](client, args)
     except ValidationError as exc:
         _report(exc)

@@ -20,6 +20,7 @@ import httpx
 import pydantic
 
 from . import __version__
+from .defaults import DEFAULT_URL
 from .errors import ConnectionError, TimeoutError, ValidationError, error_from_response
 from .models import (AsymptoteOut, AsymptoteQuery, BoltzmannRequest, CriticalOut,
                      CriticalQuery, CurveOut, CurveQuery, HealthOut, HistogramsOut, JobOut,
@@ -35,7 +36,6 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["Client", "TheoryAPI", "DEFAULT_URL", "PAGE_SIZE"]
 
-DEFAULT_URL = "http://127.0.0.1:8000"
 PAGE_SIZE = 500  # the server's largest page
 M = TypeVar("M", bound=pydantic.BaseModel)
 P = TypeVar("P", bound=Page)

@@ -21,9 +21,10 @@ problems; other errors carry a string.  ``APIError.detail`` keeps it as sent.
 from __future__ import annotations
 
 import builtins
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import httpx
+if TYPE_CHECKING:  # pragma: no cover
+    import httpx
 
 __all__ = ["RoughgasError", "APIError", "ValidationError", "AuthenticationError",
            "NotFoundError", "ConflictError", "ConnectionError", "TimeoutError",

@@ -26,7 +26,8 @@ Three groups:
   ``"-inf"`` or ``null`` (NaN) are read back as float (``Float``).  Unknown extra fields are kept
   (``extra="allow"``), so a newer server does not break an older client.
 
-Infinity and NaN go through :mod:`roughgas.encoding` in both directions.
+Infinity and NaN go through :mod:`roughgas.encoding` in both directions.  Every model builds
+its validator at its first use (pydantic's ``defer_build``): a command uses a few of them.
 """
 from __future__ import annotations
 
@@ -190,11 +191,11 @@ TAU_MAX = 1e12
 
 
 class _Request(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", defer_build=True)
 
 
 class _Out(BaseModel):
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="allow", defer_build=True)
 
 
 # ------------------------------------------------------------------------- requests

@@ -14,20 +14,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Iterator
 
-import numpy as np
-
-from .analysis import DEFAULT_THEORY, THEORIES, BoltzmannCurve, Point
+from .defaults import DEFAULT_THEORY, THEORIES
 from .encoding import decode
 from .errors import TheoryUnavailableError
 from .models import CurveOut, JobOut, JobPage, SweepOut, grid_axes
 from .waiting import Poller, ProgressBar
 
 if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
     import pandas
     import xarray
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from .analysis import BoltzmannCurve, Point
     from .client import Client
 
 __all__ = ["Sweep", "Result", "ROW_COLUMNS", "rows_frame", "TheoryCurve", "Histogram", "Snapshot", "Critical", "Asymptote",
@@ -38,7 +38,10 @@ GRID_AXES = tuple(grid_axes())
 
 
 def _array(values: Any) -> np.ndarray:
-    """Floats of a response model (already decoded by ``models.Float``) as a float array."""
+    """Floats of a response model (already decoded by ``models.Float``) as a float array.
+    numpy is imported here, where the first array is made, not with the module: listings,
+    tables and submitting need none (nor does the ``roughgas`` command for them)."""
+    import numpy as np
     return np.asarray(values, dtype=float)
 
 
@@ -54,6 +57,7 @@ class TheoryCurve:
     @property
     def ratio(self) -> np.ndarray:
         """R/T (NaN where T is 0)."""
+        import numpy as np
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(self.T != 0, self.R / self.T, np.nan)
 
@@ -221,6 +225,7 @@ class Result:
         done DSMC job of its collision rule exists (:meth:`request_boltzmann` queues one).
         The server computes it when the curve is read: :meth:`refresh` and read again once
         a requested reference is done."""
+        from .analysis import BoltzmannCurve
         b = self.curve.boltzmann
         if b is not None and self._boltzmann is None:
             self._boltzmann = BoltzmannCurve(_array(b.tau), _array(b.T), _array(b.R),
@@ -256,8 +261,8 @@ class Result:
     def snapshots(self) -> list[Snapshot]:
         """The stored velocity snapshots (requested with ``snapshot_taus``)."""
         out = self._client.snapshots(self.id)
-        return [Snapshot(float(s.tau), np.asarray(s.v, dtype=float).reshape(-1, 3),
-                         np.asarray(s.w, dtype=float).reshape(-1, 3)) for s in out.snapshots]
+        return [Snapshot(float(s.tau), _array(s.v).reshape(-1, 3), _array(s.w).reshape(-1, 3))
+                for s in out.snapshots]
 
     def theory_summary(self, name: str = DEFAULT_THEORY) -> dict[str, Any]:
         """The server's summary of theory ``name`` ("consistent" by default, or "paper"):
@@ -570,6 +575,7 @@ def points_of(results: Iterable[Result]) -> list[Point]:
 
 
 def _point(replicas: list[Result]) -> Point:
+    from .analysis import Point
     first = replicas[0]
     theories: dict[str, dict[str, np.ndarray]] = {}
     errors: dict[str, str] = {}

@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 import subprocess
 import sys
 from pathlib import Path
+from typing import Sequence
 
 import pytest
 
 import roughgas
-from roughgas.cli import main
+from roughgas import cli
+from roughgas.cli import COMMANDS, build_parser, main
 
 from .conftest import BIN, SMALL, TOKEN
 
@@ -58,6 +61,80 @@ def test_help():
     submit = roughgas_cmd("submit", "--help")
     assert submit.returncode == 0 and "--wait" in submit.stdout and "--replicas" in submit.stdout
     assert roughgas_cmd("--version").stdout.strip() == f"roughgas {roughgas.__version__}"
+
+
+# ------------------------------------------------------------------------- what a command loads
+#: modules the help, a usage error and (but for the models) the help of any command need not load
+HEAVY = ("numpy", "httpx", "httpcore", "matplotlib", "pandas", "tqdm", "xarray", "pyarrow",
+         "pydantic", "roughgas.models", "roughgas.client", "roughgas.sweep")
+#: what no command but plot, export and the theory's curves needs: arrays, figures, frames;
+#: and the optional imports of httpx and httpcore the command line skips, httpx's own command
+#: line and httpcore's trio backend (both installed here: the UI tests' selenium brings trio)
+NOT_FOR_LISTINGS = ("numpy", "matplotlib", "pandas", "xarray", "pyarrow", "roughgas.analysis",
+                    "roughgas.plotting", "roughgas.export", "httpx._main", "trio")
+
+
+def loaded_by(*argv: str, env: dict[str, str] | None = None) -> set[str]:
+    """The modules (and their packages) a fresh interpreter holds after ``cli.main(argv)``."""
+    code = ("import json, sys\nfrom roughgas.cli import main\ntry:\n    main(sys.argv[1:])\n"
+            "except SystemExit:\n    pass\nprint(json.dumps(sorted(sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
+                         timeout=120, env=env)
+    return set(json.loads(out.stdout.splitlines()[-1]))
+
+
+def heavy(modules: set[str], names: Sequence[str]) -> list[str]:
+    return sorted(n for n in names if n in modules)
+
+
+@pytest.mark.parametrize("argv", [["--help"], [], ["bogus"], ["--version"], ["status", "x"],
+                                  ["status", "--help"], ["results", "--help"],
+                                  ["plot", "--help"], ["boltzmann", "--help"],
+                                  ["theory", "--help"], ["theory", "bogus"]])
+def test_help_and_usage_errors_load_nothing_heavy(argv):
+    """The help, a command's help and a usage error: no httpx, numpy, matplotlib, no pydantic
+    (the flags of submit, find and the theory queries are added only when given)."""
+    modules = loaded_by(*argv)
+    assert heavy(modules, HEAVY) == [] and "roughgas.cli" in modules
+
+
+@pytest.mark.parametrize("argv", [["submit", "--help"], ["find", "--help"],
+                                  ["theory", "critical", "--help"], ["submit", "--eps", "x"]])
+def test_the_help_of_generated_flags_loads_the_models_only(argv):
+    modules = loaded_by(*argv)
+    assert "roughgas.models" in modules
+    assert heavy(modules, [m for m in HEAVY if "pydantic" not in m and "models" not in m]) == []
+
+
+def test_listing_and_submitting_load_no_arrays_nor_httpx_extras(cli_sweep, server):
+    """status, find, results, health and submit need httpx and the models, never numpy,
+    matplotlib or pandas, nor httpx's command line or httpcore's trio backend."""
+    env = {**os.environ, "ROUGHGAS_URL": server.url, "ROUGHGAS_API_TOKEN": TOKEN}
+    sid = str(_sweep_id(cli_sweep))
+    for argv in (["status"], ["status", sid], ["find", "--limit", "2"], ["results", sid],
+                 ["health"], ["submit", "--eps", "0.97", "--mu", "0.092", "--beta0", "0.44",
+                              "--replicas", "4", "--seed", "51", *SMALL_ARGS]):
+        modules = loaded_by(*argv, env=env)
+        assert "httpx" in modules and "roughgas.sweep" in modules, argv
+        assert heavy(modules, NOT_FOR_LISTINGS) == [], argv
+    assert "numpy" in loaded_by("theory", "curve", "--eps", "0.9", "--mu", "0.2", "--beta0",
+                                "0.5", "--n", "3", env=env)
+
+
+def test_the_parser_filled_on_demand_is_the_whole_parser():
+    """main's parser (build_parser(lazy=True)) fills a command when it is given: its help, its
+    parse and the top-level help are those of the parser built whole."""
+    whole = build_parser()
+    assert build_parser(lazy=True).format_help() == whole.format_help()
+    commands = [[name] for name in COMMANDS] + [["theory", q] for q in cli.THEORY_QUERIES]
+    for argv in commands:
+        lazy, full = build_parser(lazy=True), build_parser()
+        for name in argv:
+            lazy, full = (next(a for a in p._actions if isinstance(a, cli.Commands)).filled(name)
+                          for p in (lazy, full))
+        assert lazy.format_help() == full.format_help(), argv
+    argv = ["submit", "--eps", "0.9", "0.8", "--mu", "inf", "--replicas", "3", "--wait"]
+    assert build_parser(lazy=True).parse_args(argv) == whole.parse_args(argv)
 
 
 @pytest.mark.parametrize("argv", [[], ["bogus"], ["submit", "--replicas", "x"],

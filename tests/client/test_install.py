@@ -22,9 +22,11 @@ DOCKERFILE = REPO / "docker" / "Dockerfile"
 COMPOSE = REPO / "docker" / "compose.yml"
 MAKEFILE = REPO / "Makefile"
 
-#: what the client package may import: the standard library, its dependencies, its extras
+#: what the client package may import: the standard library, its dependencies, its extras;
+#: and httpcore, httpx's transport, which the command line imports ahead of httpx (without
+#: its trio backend) where it can (cli.UNUSED_OPTIONAL)
 ALLOWED_IMPORTS = {"httpx", "pydantic", "numpy", "pandas", "matplotlib", "tqdm", "xarray",
-                   "pyarrow", "h5netcdf", "netCDF4", "roughgas"}
+                   "pyarrow", "h5netcdf", "netCDF4", "roughgas", "httpcore"}
 
 
 # ------------------------------------------------------------------------- the package
@@ -51,6 +53,32 @@ def test_importing_the_client_loads_no_service_module():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_import_roughgas_is_quick_and_every_public_name_is_there():
+    """``import roughgas`` loads none of its dependencies; each public name (and submodule) is
+    imported at its first use and is the object its module defines."""
+    code = """if True:
+        import json, sys, roughgas
+        before = sorted(sys.modules)
+        from roughgas import *  # every name of __all__
+        import roughgas.client
+        names = [n for n in roughgas.__all__ if n[0].isupper() and n != "DEFAULT_URL"]
+        same = {n: getattr(roughgas, n) is getattr(sys.modules[getattr(roughgas, n).__module__],
+                                                   n) for n in names}
+        print(json.dumps([before, same, roughgas.DEFAULT_URL == roughgas.client.DEFAULT_URL,
+                          roughgas.export.__name__,
+                          sorted(set(roughgas.__all__) - set(dir(roughgas)))]))"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    before, same, url, submodule, undir = json.loads(out.stdout)
+    assert [m for m in before if m.split(".")[0] in ("httpx", "pydantic", "numpy")] == []
+    assert [m for m in before if m.startswith("roughgas.")] == []
+    assert len(same) > 20 and all(same.values()) and url and undir == []
+    assert submodule == "roughgas.export"  # a submodule nothing imported: at its first use
+    import roughgas
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        roughgas.no_such_name  # noqa: B018
 
 
 def test_pyproject_declares_dependencies_extras_and_script():
