@@ -17,13 +17,14 @@ server or the connection (or a sweep with failed jobs), 2 bad usage (including i
 parameters, refused by the client or by the server).
 
 The flags of ``submit`` are generated from the fields of ``models.SweepRequest``, those of
-``find`` from ``models.JobQuery`` (itself made from SweepRequest's job parameters) and those of
-each ``theory`` query from its query model (:mod:`roughgas.flags`): a parameter added to a
-model is a flag, with its description, range and default in ``--help``.
+``find`` from ``models.JobQuery`` (itself made from SweepRequest's job parameters), those of
+``boltzmann`` from ``models.BoltzmannRequest`` and those of each ``theory`` query from its
+query model (:mod:`roughgas.flags`): a parameter added to a model is a flag, with its
+description, range and default in ``--help``.
 
 A command imports only what it needs, when it runs: ``roughgas --help``, a command's own
 ``--help`` and a usage error load neither httpx, nor numpy, nor (but for the commands whose
-flags come from them: submit, find, theory) the pydantic models, since the flags of
+flags come from them: submit, find, boltzmann, theory) the pydantic models, since the flags of
 a command are added only when it is the command given (:class:`Commands`); the commands that
 list, submit or cancel load httpx and the models but no numpy, which comes with the first array
 (plot, export, theory curve), matplotlib with plot.
@@ -337,8 +338,9 @@ def cmd_find(client: Client, args: argparse.Namespace) -> int:
 
 
 def cmd_boltzmann(client: Client, args: argparse.Namespace) -> int:
-    sweep = client.request_boltzmann(args.job, n_particles=args.n_particles,
-                                     replicas=args.replicas)
+    from .flags import given
+    from .models import BoltzmannRequest
+    sweep = client.request_boltzmann(args.job, **given(args, BoltzmannRequest))
     if args.wait:
         if not args.json:
             print(_sweep_line(sweep), flush=True)
@@ -562,16 +564,9 @@ def _add_lookups(add: AddCommand) -> None:
                         "min..max (default se)")
     p.add_argument("--dpi", type=int, default=120, help="resolution of raster images")
 
-    p = add("boltzmann", "queue the Boltzmann-level (DSMC) reference of an event-driven job: a "
-                         "sweep of DSMC jobs with its parameters; its curve and plot then carry "
-                         "it, with the split of its deviation from theory")
-    p.add_argument("job", type=int, metavar="JOB", help="job id (an event-driven job)")
-    p.add_argument("--n-particles", type=int, metavar="N",
-                   help="particles of each DSMC job (default: the job's own; up to the "
-                        "server's ROUGHGAS_MAX_N_PARTICLES_DSMC)")
-    p.add_argument("--replicas", type=int, metavar="R", help="DSMC runs (default 1)")
-    p.add_argument("--wait", action="store_true", help="wait for the DSMC jobs")
-    _wait_options(p)
+    add("boltzmann", "queue the Boltzmann-level (DSMC) reference of an event-driven job: a "
+                     "sweep of DSMC jobs with its parameters; its curve and plot then carry it, "
+                     "with the split of its deviation from theory", fill=_fill_boltzmann)
 
     p = add("export", "a sweep's curves with their provenance to Parquet (long format) or "
                       "NetCDF (point x replica x tau)")
@@ -582,6 +577,15 @@ def _add_lookups(add: AddCommand) -> None:
     p = add("cancel", "cancel a sweep (or, with --job, one job)")
     p.add_argument("sweep", type=int, metavar="ID", help="sweep id (job id with --job)")
     p.add_argument("--job", action="store_true", help="ID is a job id")
+
+
+def _fill_boltzmann(p: argparse.ArgumentParser) -> None:
+    from .flags import add_flags
+    from .models import BoltzmannRequest
+    p.add_argument("job", type=int, metavar="JOB", help="job id (an event-driven job)")
+    add_flags(p, BoltzmannRequest)
+    p.add_argument("--wait", action="store_true", help="wait for the DSMC jobs")
+    _wait_options(p)
 
 
 def _add_find(add: AddCommand) -> None:
@@ -619,8 +623,8 @@ def _fill_query(what: str, q: argparse.ArgumentParser) -> None:
 
 def build_parser(lazy: bool = False) -> argparse.ArgumentParser:
     """The parser of the command line: every command with all its flags, or (``lazy``, as
-    :func:`main` runs it) with the flags of submit, find and the theory queries added only to
-    the command given (:class:`Commands`)."""
+    :func:`main` runs it) with the flags of submit, find, boltzmann and the theory queries
+    added only to the command given (:class:`Commands`)."""
     common = _common_parser()
     parser = argparse.ArgumentParser(
         prog="roughgas", parents=[common], epilog=EPILOG,

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import json
 import math
+import types
 import typing
 from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar, Iterable, Literal
@@ -52,7 +53,8 @@ __all__ = ["Bounds", "GRID_AXIS", "Float", "State", "TheoryName", "SweepRequest"
            "TheoryCurveOut", "CriticalOut", "AsymptoteOut", "PhaseDiagramOut", "CriticalQuery",
            "AsymptoteQuery",
            "CurveQuery", "PhaseDiagramQuery", "Problem", "REQUEST_MODELS", "QUERY_MODELS",
-           "RESPONSE_MODELS", "allowed", "grid_axes", "job_params", "JobQuery", "SWEEP_ONLY",
+           "RESPONSE_MODELS", "allowed", "grid_axes", "job_params", "sweep_type", "JobQuery",
+           "SWEEP_ONLY",
            "PAGE_FIELDS", "PARAM_FILTERS"]
 
 
@@ -261,13 +263,27 @@ class SweepRequest(_Request):
         False, description="rerun jobs the server already has")
 
 
+def _declared(field: FieldInfo) -> Any:
+    """A field's type with its bounds, without its role (SWEEP_ONLY)."""
+    kept = [m for m in field.metadata if m is not SWEEP_ONLY]
+    return Annotated[(field.annotation, *kept)] if kept else field.annotation
+
+
+def sweep_type(name: str) -> Any:
+    """The type of SweepRequest's field ``name`` (not a grid axis) with its bounds: for a field
+    of another request that takes the same values."""
+    return _declared(SweepRequest.model_fields[name])
+
+
 class BoltzmannRequest(_Request):
     """POST /jobs/{id}/boltzmann (optional): the DSMC reference of an event-driven job, a sweep
-    of DSMC jobs with the job's parameters but method "dsmc"."""
-    n_particles: integer(ge=2, le=2**28) | None = Field(
+    of DSMC jobs with the job's parameters but method "dsmc".  ``n_particles`` and ``replicas``
+    take what SweepRequest's fields of those names take (:func:`sweep_type`), as on the
+    server."""
+    n_particles: sweep_type("n_particles") | None = Field(
         None, description="particles of each DSMC job (default: the job's own; the server "
         "caps it at ROUGHGAS_MAX_N_PARTICLES_DSMC, 10^7 by default)")
-    replicas: integer(ge=1, le=MAX_GRID) = Field(1, description="independent DSMC runs")
+    replicas: sweep_type("replicas") = Field(1, description="independent DSMC runs")
 
 
 # ------------------------------------------------------------------------- theory queries
@@ -632,9 +648,21 @@ def allowed(model: type[BaseModel], name: str) -> str | None:
         return " or ".join(f'"{c}"' for c in typing.get_args(field.annotation))
     if field.annotation is bool:
         return "true or false"
-    bounds = _bounds(field.metadata)
+    kind, metadata = _unwrapped(field.annotation, field.metadata)
+    bounds = _bounds(metadata)
     text = bounds.text() if bounds is not None else None
-    return f"integer in {text}" if text and field.annotation is int else text
+    return f"integer in {text}" if text and kind is int else text
+
+
+def _unwrapped(annotation: Any, metadata: Iterable[Any]) -> tuple[Any, list[Any]]:
+    """An optional type with its bounds inside, Annotated[X, ...] | None, as X and the
+    metadata inside (then ``metadata``); any other type as it is."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if (typing.get_origin(annotation) in (typing.Union, types.UnionType) and len(args) == 1
+            and typing.get_origin(args[0]) is Annotated):
+        kind, *inner = typing.get_args(args[0])
+        return kind, [*inner, *metadata]
+    return annotation, list(metadata)
 
 
 def grid_axes(model: type[BaseModel] = SweepRequest) -> list[str]:
@@ -654,7 +682,7 @@ def _value_type(field: FieldInfo) -> Any:
     axis, else the field's own type with its bounds (a set of times: a list)."""
     if GRID_AXIS in field.metadata:
         return list_item(field.annotation)
-    return Annotated[(field.annotation, *field.metadata)] if field.metadata else field.annotation
+    return _declared(field)
 
 
 def _is_number(kind: Any) -> bool:

@@ -36,10 +36,10 @@ from .boltzmann import MAX_RUNS as BOLTZMANN_MAX_RUNS
 from .errors import InputError, number_text
 from .jobs import (JOB_SORT_COLUMNS, JobFilters, JobSort, JobSpec, job_filters, job_sort,
                    replica_seed)
-from .params import (ALLOWED, GRID_AXES, INF_WORDS, JOB_DEFAULTS, JOB_PARAMS,
-                     KERNEL_MAX_PARTICLES, KERNEL_MAX_Q, KERNEL_MIN_Q, MAX_GRID, MU_SCHEMA,
-                     MU_TEXT, TIME_SETS, Allowed, Param, SweepParameters, allowed_table,
-                     allowed_text, integer, kernel_kwargs, mu_out, mu_value, real, scalar_type)
+from .params import (ALLOWED, GRID_AXES, INF_WORDS, JOB_DEFAULTS, JOB_PARAMS, KERNEL_MAX_Q,
+                     KERNEL_MIN_Q, MU_SCHEMA, MU_TEXT, TIME_SETS, Allowed, SweepParameters,
+                     allowed_table, allowed_text, integer, kernel_kwargs, mu_out, mu_value, real,
+                     scalar_type, sweep_type)
 from .settings import Settings
 
 
@@ -113,14 +113,16 @@ class SweepRequest(SweepParameters):
 
 class BoltzmannRequest(BaseModel):
     """POST /jobs/{id}/boltzmann (the body is optional): queue the Boltzmann-level reference of
-    an event-driven job, a sweep of DSMC jobs with the job's parameters but method "dsmc"."""
+    an event-driven job, a sweep of DSMC jobs with the job's parameters but method "dsmc".
+    ``n_particles`` and ``replicas`` take what the sweep's fields of those names take
+    (params.sweep_type: the same bounds, and so the same 422 ``allowed`` texts); the sweep's
+    caps then apply to its jobs (SweepRequest.check_caps: ROUGHGAS_MAX_N_PARTICLES_DSMC)."""
     model_config = ConfigDict(extra="forbid")
 
-    n_particles: Annotated[integer(2, KERNEL_MAX_PARTICLES) | None, Field(
+    n_particles: Annotated[sweep_type("n_particles") | None, Field(
         description="particles of each DSMC job (default: the job's own); DSMC takes many more "
-                    "than the event-driven method, up to ROUGHGAS_MAX_N_PARTICLES_DSMC"),
-        Allowed(note=" and <= ROUGHGAS_MAX_N_PARTICLES_DSMC")] = None
-    replicas: Annotated[integer(1, MAX_GRID), Field(
+                    "than the event-driven method, up to ROUGHGAS_MAX_N_PARTICLES_DSMC")] = None
+    replicas: Annotated[sweep_type("replicas"), Field(
         description="independent DSMC runs, with seeds derived from the sweep seed 1")] = 1
 
     def sweep(self, job_id: int, params: dict[str, Any], priority: int) -> SweepRequest:
@@ -562,11 +564,9 @@ def _query_field(kind: Any, field: str) -> Any:
 def _param_value(name: str) -> Any:
     """One value of job parameter ``name`` as its sweep field declares it: the item type of a
     grid axis, else the field's type, with its bounds (without the sweep's markers)."""
-    info = _SWEEP[name]
     if name in GRID_AXES:
-        return get_args(info.annotation)[0]
-    kept = [m for m in info.metadata if not isinstance(m, (Param, Allowed))]
-    kind = Annotated[(info.annotation, *kept)] if kept else info.annotation
+        return get_args(_SWEEP[name].annotation)[0]
+    kind = sweep_type(name, allowed=False)
     if name in TIME_SETS:  # a set of times: one value is a JSON list
         each = allowed_text(FieldInfo.from_annotation(kind))
         return Annotated[kind, Allowed(text=f"a JSON list, {each}")]

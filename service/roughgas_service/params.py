@@ -272,6 +272,16 @@ def scalar_type(info: FieldInfo) -> Any:
     return annotation
 
 
+def sweep_type(name: str, allowed: bool = True) -> Any:
+    """The type of the sweep field ``name`` with its bounds (and, if ``allowed``, its Allowed
+    marker), without its role: for a field elsewhere that takes the same values
+    (models.BoltzmannRequest; the filters of GET /jobs)."""
+    drop = (Param,) if allowed else (Param, Allowed)
+    kept = [m for m in SweepParameters.model_fields[name].metadata if not isinstance(m, drop)]
+    annotation = SweepParameters.model_fields[name].annotation
+    return Annotated[(annotation, *kept)] if kept else annotation
+
+
 def _names(keep) -> tuple[str, ...]:
     return tuple(n for n, f in SweepParameters.model_fields.items()
                  if _role(n) is not None and keep(_role(n), f))
@@ -337,11 +347,22 @@ def _type_text(annotation: Any, metadata: list[Any], each: bool) -> str:
     return kind + _interval(metadata)
 
 
+def _unwrapped(annotation: Any, metadata: list[Any]) -> tuple[Any, list[Any]]:
+    """An optional type with its bounds inside, Annotated[X, ...] | None, as X and the
+    metadata inside (then ``metadata``); any other type as it is."""
+    inner = _strip_optional(annotation)
+    if get_origin(inner) is not Annotated:
+        return annotation, metadata
+    info = FieldInfo.from_annotation(inner)
+    return info.annotation, [*info.metadata, *metadata]
+
+
 def allowed_text(info: FieldInfo) -> str:
     """What a field accepts, as text: "each value in [0, 1]", "integer in [2, 100000] and
     <= ROUGHGAS_MAX_SAMPLES", '"smooth" or "rough"'... from its type, bounds and Allowed."""
-    return (_type_text(info.annotation, info.metadata, each=False)
-            + _marker(info.metadata, Allowed, Allowed()).note)
+    annotation, metadata = _unwrapped(info.annotation, info.metadata)
+    return (_type_text(annotation, metadata, each=False)
+            + _marker(metadata, Allowed, Allowed()).note)
 
 
 def allowed_table(*models: type[BaseModel]) -> dict[str, str]:
@@ -359,6 +380,7 @@ ALLOWED = allowed_table(SweepParameters)
 
 __all__ = ["SweepParameters", "Param", "Allowed", "Mu", "MU_TEXT", "MU_SCHEMA", "INF_WORDS",
            "mu_value", "mu_out", "real",
-           "integer", "axis", "setting", "scalar_type", "kernel_kwargs", "allowed_text",
+           "integer", "axis", "setting", "scalar_type", "sweep_type", "kernel_kwargs",
+           "allowed_text",
            "allowed_table", "ALLOWED", "GRID_AXES", "JOB_PARAMS", "KERNEL_PARAMS", "JOB_DEFAULTS", "LATER_DEFAULTS",
            "FLOAT_PARAMS", "TIME_SETS", "KERNEL_MAX_PARTICLES", "KERNEL_MIN_Q", "KERNEL_MAX_Q", "MAX_GRID"]

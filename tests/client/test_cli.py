@@ -89,17 +89,18 @@ def heavy(modules: set[str], names: Sequence[str]) -> list[str]:
 
 @pytest.mark.parametrize("argv", [["--help"], [], ["bogus"], ["--version"], ["status", "x"],
                                   ["status", "--help"], ["results", "--help"],
-                                  ["plot", "--help"], ["boltzmann", "--help"],
-                                  ["theory", "--help"], ["theory", "bogus"]])
+                                  ["plot", "--help"], ["theory", "--help"],
+                                  ["theory", "bogus"]])
 def test_help_and_usage_errors_load_nothing_heavy(argv):
     """The help, a command's help and a usage error: no httpx, numpy, matplotlib, no pydantic
-    (the flags of submit, find and the theory queries are added only when given)."""
+    (the flags of submit, find, boltzmann and the theory queries are added only when given)."""
     modules = loaded_by(*argv)
     assert heavy(modules, HEAVY) == [] and "roughgas.cli" in modules
 
 
 @pytest.mark.parametrize("argv", [["submit", "--help"], ["find", "--help"],
-                                  ["theory", "critical", "--help"], ["submit", "--eps", "x"]])
+                                  ["boltzmann", "--help"], ["theory", "critical", "--help"],
+                                  ["submit", "--eps", "x"]])
 def test_the_help_of_generated_flags_loads_the_models_only(argv):
     modules = loaded_by(*argv)
     assert "roughgas.models" in modules
@@ -371,3 +372,14 @@ def test_boltzmann_requests_the_dsmc_reference_of_a_job(server, env, capsys):
         dsmc = again["job_ids"][0]
     assert main(["boltzmann", str(dsmc)]) == 1
     assert "itself a DSMC job" in capsys.readouterr().err
+    # out of the bounds of the sweep's fields of those names: the server's 422 names the
+    # field and its range (exit 2), as the flags' help does
+    help_ = " ".join(subprocess.run([str(BIN / "roughgas"), "boltzmann", "--help"],
+                                    capture_output=True, text=True).stdout.split())
+    for flag, value, field in (("--n-particles", "1", "n_particles"),
+                               ("--replicas", "0", "replicas")):
+        allowed = roughgas.models.allowed(roughgas.models.SweepRequest, field)
+        assert main(["boltzmann", str(job.id), flag, value]) == 2
+        err = capsys.readouterr().err
+        assert "invalid parameters (HTTP 422)" in err and f"{field}: " in err
+        assert f"(allowed: {allowed}" in err and f"; {allowed}" in help_

@@ -361,6 +361,22 @@ def test_every_request_field_is_described():
     assert cm.grid_axes() == ["eps", "mu", "beta0", "beta_min", "cohesion", "method"]
 
 
+def test_the_boltzmann_request_takes_what_the_sweep_fields_take():
+    """BoltzmannRequest's n_particles and replicas are SweepRequest's (models.sweep_type): the
+    same bounds in the schema (the drift checks compare them with the server's) and the same
+    allowed text (--help, the client's own errors)."""
+    sweep = cm.SweepRequest.model_json_schema()["properties"]
+    body = cm.BoltzmannRequest.model_json_schema()["properties"]
+    keys = ("type", "minimum", "maximum")
+    assert body["n_particles"]["anyOf"] == [{k: sweep["n_particles"][k] for k in keys},
+                                            {"type": "null"}]
+    assert {k: body["replicas"][k] for k in keys} == {k: sweep["replicas"][k] for k in keys}
+    for name in cm.BoltzmannRequest.model_fields:
+        assert cm.allowed(cm.BoltzmannRequest, name) == cm.allowed(cm.SweepRequest, name)
+    assert cm.allowed(cm.BoltzmannRequest, "n_particles") == "integer in [2, 268435456]"
+    assert cm.allowed(cm.BoltzmannRequest, "replicas") == f"integer in [1, {cm.MAX_GRID}]"
+
+
 def test_normalization():
     assert norm({"type": "array", "items": {}}) == ("list", ANY)
     assert norm({"anyOf": [{"type": "string", "maxLength": 3}, {"type": "null"}]}) == \

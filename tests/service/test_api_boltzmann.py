@@ -13,7 +13,7 @@ import sqlite3
 import numpy as np
 import pytest
 
-from roughgas_service import analysis, boltzmann
+from roughgas_service import analysis, boltzmann, params
 
 from support.server import wait_for
 from support.sweeps import LONG, SMALL, post_sweep, wait_job, wait_sweep
@@ -133,13 +133,25 @@ def test_what_cannot_have_a_reference_is_refused_clearly(server, client, both):
     r = client.post(f"/jobs/{both['dsmc'][0]}/boltzmann")
     assert r.status_code == 409 and "itself a DSMC job" in r.json()["detail"]
     edmd = both["edmd"][0]
-    for body, field in (({"n_particles": 2 * 10**7}, "n_particles"),
-                        ({"n_particles": 1}, "n_particles"), ({"replicas": 0}, "replicas"),
-                        ({"colour": "red"}, "colour")):
+    # out of the bounds the sweep's fields declare (params.py): their range; over the DSMC cap
+    # (ROUGHGAS_MAX_N_PARTICLES_DSMC, 10^7 here): the cap's number
+    n_range = f"integer in [2, {params.KERNEL_MAX_PARTICLES}] and <= "
+    for body, field, allowed in (
+            ({"n_particles": 2 * 10**7}, "n_particles", "integer in [2, 10000000] for method "
+             "dsmc"),
+            ({"n_particles": 1}, "n_particles", n_range),
+            ({"n_particles": params.KERNEL_MAX_PARTICLES + 1}, "n_particles", n_range),
+            ({"n_particles": 2.5}, "n_particles", n_range),
+            ({"replicas": 0}, "replicas", f"integer in [1, {params.MAX_GRID}]"),
+            ({"replicas": params.MAX_GRID + 1}, "replicas", f"integer in [1, {params.MAX_GRID}]"),
+            ({"colour": "red"}, "colour", "no such field")):
         r = client.post(f"/jobs/{edmd}/boltzmann", json=body)
         assert r.status_code == 422, (body, r.text)
         detail = r.json()["detail"]
-        assert [d["field"] for d in detail] == [field] and detail[0]["allowed"], detail
+        assert [d["field"] for d in detail] == [field], detail
+        assert detail[0]["allowed"].startswith(allowed) and field in detail[0]["msg"], detail
+        if field == "n_particles" and allowed == n_range:
+            assert "ROUGHGAS_MAX_N_PARTICLES_DSMC (dsmc)" in detail[0]["allowed"]
     assert "ROUGHGAS_MAX_N_PARTICLES_DSMC" in client.post(
         f"/jobs/{edmd}/boltzmann", json={"n_particles": 2 * 10**7}).json()["detail"][0]["msg"]
     with server.client(token=False) as anonymous:

@@ -9,7 +9,8 @@ from pydantic import ValidationError
 
 from roughgas_service import binding, params
 from roughgas_service.errors import InputError
-from roughgas_service.models import ALLOWED, QUERY_ALLOWED, CurveQuery, SweepRequest
+from roughgas_service.models import (ALLOWED, QUERY_ALLOWED, BoltzmannRequest, CurveQuery,
+                                     SweepRequest)
 from roughgas_service.settings import Settings
 from roughgas_service.jobs import canonical_json, canonical_params, replica_seed
 
@@ -119,6 +120,39 @@ def test_dsmc_has_its_own_particle_cap_and_volume_fractions():
     specs = SweepRequest(method=["edmd", "dsmc"], eps=[0.9, 0.8]).expand(Settings(), "k")
     assert [s.params["method"] for s in specs] == ["edmd", "dsmc", "edmd", "dsmc"]
     assert len({s.identity for s in specs}) == 4
+
+
+def test_the_boltzmann_body_takes_what_the_sweep_fields_take():
+    """BoltzmannRequest's n_particles and replicas are the sweep's fields of those names
+    (params.sweep_type): the same bounds in the schema and the same allowed text, so the table
+    of body fields (ALLOWED) names their range in a 422; the DSMC cap applies to the sweep it
+    makes (check_caps, with the configured number)."""
+    sweep = SweepRequest.model_json_schema()["properties"]
+    body = BoltzmannRequest.model_json_schema()["properties"]
+    bounds = ("minimum", "maximum", "type")
+    assert {k: body["replicas"][k] for k in bounds} == {k: sweep["replicas"][k] for k in bounds}
+    number, none = body["n_particles"]["anyOf"]
+    assert number == {k: sweep["n_particles"][k] for k in bounds} and none == {"type": "null"}
+    assert number["maximum"] == params.KERNEL_MAX_PARTICLES
+    for name, info in BoltzmannRequest.model_fields.items():
+        assert params.allowed_text(info) == ALLOWED[name], name
+    assert ALLOWED["replicas"] == f"integer in [1, {params.MAX_GRID}]"
+    for bad, field in (({"n_particles": 1}, "n_particles"), ({"n_particles": 300.5},
+                       "n_particles"), ({"n_particles": "300"}, "n_particles"),
+                       ({"n_particles": params.KERNEL_MAX_PARTICLES + 1}, "n_particles"),
+                       ({"replicas": 0}, "replicas"), ({"replicas": params.MAX_GRID + 1},
+                                                       "replicas")):
+        with pytest.raises(ValidationError) as info:
+            BoltzmannRequest(**bad)
+        assert fields_of(info.value) == {field}, bad
+    assert BoltzmannRequest(n_particles=3000.0, replicas=2).n_particles == 3000
+    job = SweepRequest().points()[0]
+    made = BoltzmannRequest(n_particles=20_000_000).sweep(7, job, 0)
+    assert made.method == ["dsmc"] and made.n_particles == 20_000_000
+    with pytest.raises(InputError, match=r"\(ROUGHGAS_MAX_N_PARTICLES_DSMC\)") as info:
+        made.check_caps(Settings(max_n_particles_dsmc=10_000_000))
+    assert info.value.field == "n_particles"
+    assert info.value.allowed == "integer in [2, 10000000] for method dsmc"
 
 
 def test_theory_curve_query():
