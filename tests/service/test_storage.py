@@ -521,6 +521,14 @@ def test_a_grid_that_repeats_a_job_holds_it_twice_and_is_found_again(db):
     assert (first.new, first.reused) == (2, 1) and first.job_ids[0] == first.job_ids[2]
     again = db.create_sweep({"label": "twice"}, 1, 0, [spec(0), spec(1), spec(0)])
     assert again.existing and again.job_ids == first.job_ids
+    # listed, each of the two records of the repeated job has its sweeps (another one too)
+    other = db.create_sweep({"label": "other"}, 1, 0, [spec(0)])
+    assert other.job_ids == first.job_ids[:1]
+    jobs, total = db.list_sweep_jobs(first.sweep.id)
+    assert total == 3 and [j.id for j in jobs] == first.job_ids
+    assert [j.sweep_ids for j in jobs] == [[first.sweep.id, other.sweep.id], [first.sweep.id],
+                                           [first.sweep.id, other.sweep.id]]
+    assert db.get_job(first.job_ids[0]).sweep_ids == jobs[0].sweep_ids
     forced = db.create_sweep({"label": "twice"}, 1, 0, [spec(0), spec(1), spec(0)], force=True)
     assert forced.new == 3 and len(set(forced.job_ids)) == 3
 

@@ -468,12 +468,16 @@ class SQLiteStorage:
 
     @staticmethod
     def _with_sweep_ids(c: sqlite3.Connection, jobs: list[JobRecord]) -> list[JobRecord]:
-        """The jobs, each with the ids of the sweeps holding it (in order)."""
-        by_id = {j.id: j for j in jobs}
+        """The jobs, each with the ids of the sweeps holding it (in order); a job listed twice
+        (a grid that repeats it) is two records, each given them."""
+        by_id: dict[int, list[JobRecord]] = {}
+        for job in jobs:
+            by_id.setdefault(job.id, []).append(job)
         for chunk in _chunks(c, by_id):
             for r in c.execute(f"SELECT DISTINCT job_id, sweep_id FROM sweep_jobs WHERE "
                                f"job_id IN ({_marks(len(chunk))}) ORDER BY sweep_id", chunk):
-                by_id[r[0]].sweep_ids.append(r[1])
+                for job in by_id[r[0]]:
+                    job.sweep_ids.append(r[1])
         return jobs
 
     def find_jobs(self, filters: JobFilters | None = None, sort: JobSort | None = None,
@@ -504,13 +508,7 @@ class SQLiteStorage:
     def _get_job(self, c: sqlite3.Connection, job_id: int) -> JobRecord | None:
         row = c.execute(f"SELECT {self._job_columns} FROM jobs WHERE id = ?",
                         (int(job_id),)).fetchone()
-        if row is None:
-            return None
-        job = _job(row)
-        job.sweep_ids = [r[0] for r in c.execute(
-            "SELECT DISTINCT sweep_id FROM sweep_jobs WHERE job_id = ? ORDER BY sweep_id",
-            (job.id,))]
-        return job
+        return None if row is None else self._with_sweep_ids(c, [_job(row)])[0]
 
     def cancel_job(self, job_id: int) -> JobRecord | None:
         """Cancel a queued or running job (a running one stops at its worker's next chunk);
