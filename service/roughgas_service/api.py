@@ -44,8 +44,7 @@ def create_app(settings: Settings | None = None, storage: Catalog | None = None)
                   default_response_class=SafeJSONResponse,
                   docs_url=None, redoc_url=None)  # served by routes/docs.py, without a CDN
     app.state.settings = settings
-    app.state.storage = storage or SQLiteStorage(settings.db,
-                                                 busy_timeout_s=settings.busy_timeout_s)
+    app.state.storage = storage or SQLiteStorage.from_settings(settings)
     app.state.expensive_slots = Slots(settings.max_expensive_requests, "MAX_EXPENSIVE_REQUESTS")
     app.add_middleware(RequestGate, limit=settings.max_request_bytes, routes=api_routes())
     for error, handler in HANDLERS.items():

@@ -193,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         if settings.executor == "dask":  # a clear error now, not a dispatcher restarting
             from .executors.cluster import ClusterSource
             ClusterSource(settings)
-        storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)  # migrates
+        storage = SQLiteStorage.from_settings(settings)  # migrates
     except (StorageUnavailable, ValidationError, InputError) as exc:
         print(f"roughgas-server: cannot start: {one_line(exc)}", file=sys.stderr)
         return 1

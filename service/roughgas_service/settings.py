@@ -60,6 +60,10 @@ class Settings(BaseSettings):
                           "(a read; the write lock is taken only when there is work)")
     heartbeat_s: float = Field(2.0, gt=0.0, le=600.0, description="worker heartbeat interval")
     busy_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="SQLite busy timeout")
+    migration_timeout_s: float = Field(
+        600.0, gt=0.0, le=86400.0, description="how long opening the database waits for "
+        "another process migrating its schema (the busy timeout applies again after; "
+        "migration 4 takes about 5-8 s per 100 000 jobs)")
     # the executor (executors/): local worker processes, or a Dask cluster fed by a dispatcher
     executor: Literal["local", "dask"] = Field(
         "local", description="where jobs run: local (worker processes) or dask (a "

@@ -236,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     overrides = {k: v for k, v in (("db", args.db), ("lease_s", args.lease_s)) if v is not None}
     if overrides:
         settings = settings.model_copy(update=overrides)
-    storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
+    storage = SQLiteStorage.from_settings(settings)
     worker = Worker(storage, settings, args.id)
     from .server import stop_on_signals  # the layer above: it starts this process
     stop_on_signals(worker)

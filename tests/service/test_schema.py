@@ -1,12 +1,14 @@
 """storage/schema.py: the migrations, from every earlier schema to the current one (a database
 written before the split into JobQueue and Catalog keeps its jobs and results, the legacy version
-table moves to PRAGMA user_version, version 3's sweep identities, version 4's reference keys) and
-a newer schema refused."""
+table moves to PRAGMA user_version, version 3's sweep identities, version 4's reference keys), a
+newer schema refused, and opening a store while another process migrates it: the write lock is
+waited for up to the migration timeout, then the busy timeout applies again."""
 from __future__ import annotations
 
 import json
 import shutil
 import sqlite3
+import threading
 import time
 from pathlib import Path
 
@@ -16,7 +18,7 @@ from roughgas_service import boltzmann
 from roughgas_service.jobs import JobFilters, JobSpec, ParamFilter, job_identity, sweep_identity
 from roughgas_service.models import SweepRequest
 from roughgas_service.settings import Settings
-from roughgas_service.storage import SQLiteStorage
+from roughgas_service.storage import SQLiteStorage, StorageUnavailable
 from roughgas_service.storage import schema
 
 from support.storage import BODY, P, raw_rows
@@ -217,3 +219,41 @@ def test_version_4_keeps_each_jobs_reference_key_in_an_index(tmp_path):
                                                  "WHERE reference_key = 'x' AND state = 'done'"))
     assert "INDEX jobs_reference" in plan
     s.close()
+
+
+# ------------------------------------------------------------------------- a migration elsewhere
+def test_opening_waits_for_another_process_migrating_up_to_the_migration_timeout(tmp_path):
+    """Another process migrating a version 3 store (a connection holding the write lock while it
+    runs step 4, as SQLiteStorage's opening does; with 150 000 jobs and more that step outlasts
+    the default busy timeout of 10 s).  A store opened meanwhile with a busy timeout of 50 ms
+    fails as "busy", naming the migration timeout, when that is 50 ms too; with a migration
+    timeout of 60 s it waits until the lock is released (after 0.5 s, ten busy timeouts), finds
+    version 4 and opens, with its busy timeout of 50 ms again.  A store whose schema is current
+    is opened without the write lock, while another process holds it."""
+    rows = [P, dict(P, eps=0.8, method="dsmc")]
+    path = version_3_store(tmp_path / "v3.db", rows)
+    migrating = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
+    migrating.execute("BEGIN IMMEDIATE")
+    schema.MIGRATIONS[3](migrating)
+    migrating.execute("PRAGMA user_version = 4")
+    with pytest.raises(StorageUnavailable, match=r"beyond the migration timeout \(0.05 s") as info:
+        SQLiteStorage(path, busy_timeout_s=0.05, migration_timeout_s=0.05)
+    assert info.value.kind == "busy" and raw_rows(path, "PRAGMA user_version") == [(3,)]
+    release = threading.Timer(0.5, migrating.execute, ("COMMIT",))
+    release.start()
+    try:
+        s = SQLiteStorage(path, busy_timeout_s=0.05, migration_timeout_s=60.0)
+    finally:
+        release.join()
+    assert s.schema_version == 4 and s._conn().execute("PRAGMA busy_timeout").fetchone()[0] == 50
+    assert [s.get_job(i).reference_key for i in (1, 2)] == [boltzmann.reference_key(p)
+                                                           for p in rows]
+    migrating.execute("BEGIN IMMEDIATE")  # a long write of another process
+    with pytest.raises(StorageUnavailable, match="beyond the busy timeout") as info:
+        s.heartbeat("w")
+    assert info.value.kind == "busy"
+    current = SQLiteStorage(path, busy_timeout_s=0.05, migration_timeout_s=0.05)
+    assert current.schema_version == 4 and current.get_job(2).state == "done"
+    migrating.execute("ROLLBACK")
+    for each in (s, current, migrating):
+        each.close()

@@ -48,6 +48,25 @@ def test_invalid_values_are_refused(monkeypatch):
         Settings()
 
 
+def test_the_store_is_opened_with_the_timeouts_of_the_settings(monkeypatch, tmp_path):
+    """SQLiteStorage.from_settings (how the server, its workers, the dispatcher and the app open
+    it): the database, the busy timeout and the migration timeout of ROUGHGAS_ variables; the
+    migration timeout is bounded (above 0, at most a day) and is 600 s by default."""
+    from roughgas_service.storage import SQLiteStorage
+    assert Settings().migration_timeout_s == 600.0
+    monkeypatch.setenv("ROUGHGAS_DB", str(tmp_path / "m.db"))
+    monkeypatch.setenv("ROUGHGAS_BUSY_TIMEOUT_S", "2.5")
+    monkeypatch.setenv("ROUGHGAS_MIGRATION_TIMEOUT_S", "900")
+    s = SQLiteStorage.from_settings(get_settings())
+    assert (s.path, s.migration_timeout_s) == (str(tmp_path / "m.db"), 900.0)
+    assert s._conn().execute("PRAGMA busy_timeout").fetchone()[0] == 2500
+    s.close()
+    for bad in ("0", "-1", "86401"):
+        monkeypatch.setenv("ROUGHGAS_MIGRATION_TIMEOUT_S", bad)
+        with pytest.raises(Exception, match="migration_timeout_s"):
+            Settings()
+
+
 def test_worker_flags_override(monkeypatch, tmp_path):
     from roughgas_service import worker
     monkeypatch.setenv("ROUGHGAS_DB", str(tmp_path / "a.db"))

@@ -439,7 +439,7 @@ def main(argv: list[str] | None = None) -> int:
         allowed = getattr(exc, "allowed", None)
         log.error("%s%s", exc, f" (allowed: {allowed})" if allowed else "")
         return 2
-    storage = SQLiteStorage(settings.db, busy_timeout_s=settings.busy_timeout_s)
+    storage = SQLiteStorage.from_settings(settings)
     dispatcher = Dispatcher(storage, settings, source)
     from ..server import stop_on_signals  # the layer above: it starts this process
     stop_on_signals(dispatcher)

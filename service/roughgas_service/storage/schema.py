@@ -159,37 +159,59 @@ def schema_version(conn: sqlite3.Connection) -> int:
     return legacy if legacy is not None else int(conn.execute("PRAGMA user_version").fetchone()[0])
 
 
-def migrate(conn: sqlite3.Connection, target: int = SCHEMA_VERSION) -> int:
+def _known_version(conn: sqlite3.Connection) -> int:
+    """schema_version; RuntimeError if the database is newer than this code."""
+    current = schema_version(conn)
+    if current > SCHEMA_VERSION:
+        raise RuntimeError(f"database schema version {current} is newer than this code "
+                           f"({SCHEMA_VERSION}); upgrade roughgas_service")
+    return current
+
+
+def migrate(conn: sqlite3.Connection, target: int = SCHEMA_VERSION,
+            lock_wait_s: float | None = None) -> int:
     """Bring the database to schema version ``target``, one step a transaction (``conn`` in
-    autocommit mode, isolation_level None).  Safe when several processes open a new database at
-    once: each step re-reads the version under the write lock.  Returns the version reached;
-    RuntimeError if the database is newer than this code."""
+    autocommit mode, isolation_level None).  Returns the version reached; RuntimeError if the
+    database is newer than this code.
+
+    Safe when several processes open a database at once: the version is read first without the
+    write lock (in WAL mode a read never waits for the writer), and when there is nothing to do
+    the lock is not taken at all; otherwise each step re-reads the version under the write lock,
+    and while it waits for that lock (held by another process running a step, which may take
+    minutes on a large database) the connection's busy timeout is ``lock_wait_s`` (default: left
+    as it is), set back to what it was when this returns."""
     if target > SCHEMA_VERSION:
         raise ValueError(f"schema version {target} is newer than this code ({SCHEMA_VERSION})")
-    while True:
-        conn.execute("BEGIN IMMEDIATE")
-        try:
-            current = schema_version(conn)
-            if current > SCHEMA_VERSION:
-                raise RuntimeError(f"database schema version {current} is newer than this "
-                                   f"code ({SCHEMA_VERSION}); upgrade roughgas_service")
-            if _legacy_version(conn) is not None:
-                conn.execute(f"DROP TABLE {LEGACY_VERSION_TABLE}")
-                conn.execute(f"PRAGMA user_version = {current:d}")
-            if current >= target:
+    current = _known_version(conn)
+    if current >= target and _legacy_version(conn) is None:
+        return current
+    busy_ms = int(conn.execute("PRAGMA busy_timeout").fetchone()[0])
+    if lock_wait_s is not None:
+        conn.execute(f"PRAGMA busy_timeout = {max(1, round(lock_wait_s * 1000)):d}")
+    try:
+        while True:
+            conn.execute("BEGIN IMMEDIATE")
+            try:
+                current = _known_version(conn)
+                if _legacy_version(conn) is not None:
+                    conn.execute(f"DROP TABLE {LEGACY_VERSION_TABLE}")
+                    conn.execute(f"PRAGMA user_version = {current:d}")
+                if current >= target:
+                    conn.execute("COMMIT")
+                    return current
+                step = MIGRATIONS[current]
+                if callable(step):
+                    step(conn)
+                else:
+                    for stmt in _statements(step):
+                        conn.execute(stmt)
+                conn.execute(f"PRAGMA user_version = {current + 1:d}")
                 conn.execute("COMMIT")
-                return current
-            step = MIGRATIONS[current]
-            if callable(step):
-                step(conn)
-            else:
-                for stmt in _statements(step):
-                    conn.execute(stmt)
-            conn.execute(f"PRAGMA user_version = {current + 1:d}")
-            conn.execute("COMMIT")
-        except BaseException:
-            conn.execute("ROLLBACK")
-            raise
+            except BaseException:
+                conn.execute("ROLLBACK")
+                raise
+    finally:
+        conn.execute(f"PRAGMA busy_timeout = {busy_ms:d}")
 
 
 __all__ = ["MIGRATIONS", "SCHEMA_VERSION", "migrate", "schema_version"]

@@ -11,8 +11,9 @@ statement (``SQLITE_LIMIT_VARIABLE_NUMBER``: 32766 in SQLite's own builds since 
 transaction, so a sweep of any size is read at once.
 
 Errors of the environment (disk full, read-only or unopenable database, I/O errors, a lock held
-beyond the busy timeout) leave every call as ``StorageUnavailable`` after its transaction was
-rolled back; any other sqlite3 error is a bug and stays as it is.
+beyond the busy timeout, or beyond the migration timeout when opening a store whose schema needs a
+migration) leave every call as ``StorageUnavailable`` after its transaction was rolled back; any
+other sqlite3 error is a bug and stays as it is.
 
 Workers unseen for ``worker_expiry_s`` (default WORKER_EXPIRY_S) are deleted by every heartbeat,
 so the rows of dead workers do not pile up (a live worker deleted by mistake comes back at its
@@ -37,6 +38,7 @@ from ..jobs import (FINISHED, JOB_STATES, JobFilters, JobSort, JobSpec, canonica
                     canonical_value, job_progress, service_status, sweep_identity,
                     sweep_progress, sweep_state)
 from ..params import LATER_DEFAULTS
+from ..settings import Settings
 from .job_queue import MAX_ATTEMPTS
 from .records import (Histogram, JobRecord, JobResult, LeaseStatus, ServiceHealth, Snapshot,
                       StorageUnavailable, SweepCancelled, SweepCreated, SweepRecord, WorkerRecord)
@@ -45,6 +47,12 @@ from .search import order_clause, where_clause
 
 #: rows of workers unseen this long are deleted (about 20 leases and 300 heartbeats by default)
 WORKER_EXPIRY_S = 600.0
+
+
+def _default(setting: str) -> Any:
+    """The default of a setting a store is opened with (SQLiteStorage.from_settings)."""
+    return Settings.model_fields[setting].default
+
 
 #: sqlite3 primary error codes that mean the store cannot be used now: kind, words
 _UNAVAILABLE = {
@@ -60,8 +68,9 @@ _UNAVAILABLE = {
 
 
 @contextmanager
-def _unavailable_as_such(path: str) -> Iterator[None]:
-    """Turn the sqlite3 errors of _UNAVAILABLE into StorageUnavailable."""
+def _unavailable_as_such(path: str, busy: str | None = None) -> Iterator[None]:
+    """Turn the sqlite3 errors of _UNAVAILABLE into StorageUnavailable (``busy``: other words
+    for a lock held too long)."""
     try:
         yield
     except sqlite3.Error as exc:
@@ -69,7 +78,8 @@ def _unavailable_as_such(path: str) -> Iterator[None]:
         if code is None or (code & 0xFF) not in _UNAVAILABLE:
             raise
         kind, words = _UNAVAILABLE[code & 0xFF]
-        raise StorageUnavailable(path, kind, f"{words}: {exc}") from exc
+        raise StorageUnavailable(path, kind, f"{busy if busy and kind == 'busy' else words}: "
+                                 f"{exc}") from exc
 
 
 # ------------------------------------------------------------------------- helpers
@@ -184,15 +194,21 @@ _ONE_SWEEP_SELECT = _SWEEP_SELECT_TEMPLATE.format(jobs_of="WHERE sj.sweep_id = :
 class SQLiteStorage:
     """The JobQueue and the Catalog over one SQLite file, created with its folder if missing
     and migrated to the current schema; ``read_only`` opens an existing file for reading alone
-    (no migration; every write raises StorageUnavailable).  ``max_variables`` lowers the
-    bound parameters a statement may have below the SQLite build's limit (as a build with a
-    smaller limit would; the lists of ids are bound in chunks that fit it)."""
+    (no migration; every write raises StorageUnavailable).  While the schema needs a migration,
+    opening waits for the write lock up to ``migration_timeout_s`` instead of the busy timeout
+    (another process opening the file at the same time may be running a long step), then the
+    busy timeout applies again.  ``max_variables`` lowers the bound parameters a statement may
+    have below the SQLite build's limit (as a build with a smaller limit would; the lists of ids
+    are bound in chunks that fit it)."""
 
-    def __init__(self, path: str | os.PathLike = "./data/roughgas.db", busy_timeout_s: float = 10.0,
+    def __init__(self, path: str | os.PathLike = _default("db"),
+                 busy_timeout_s: float = _default("busy_timeout_s"),
                  max_attempts: int = MAX_ATTEMPTS, read_only: bool = False,
-                 worker_expiry_s: float = WORKER_EXPIRY_S, max_variables: int | None = None):
+                 worker_expiry_s: float = WORKER_EXPIRY_S, max_variables: int | None = None,
+                 migration_timeout_s: float = _default("migration_timeout_s")):
         self.path = os.fspath(path)
         self.busy_timeout_s = float(busy_timeout_s)
+        self.migration_timeout_s = float(migration_timeout_s)
         self.max_attempts = int(max_attempts)
         self.read_only = bool(read_only)
         self.worker_expiry_s = float(worker_expiry_s)
@@ -208,13 +224,33 @@ class SQLiteStorage:
                 raise StorageUnavailable(self.path, "cannot-open",
                                          f"its folder cannot be created: {exc}") from exc
         conn = self._conn()  # fails here, not at the first call, if the file cannot be opened
-        with _unavailable_as_such(self.path):
-            if not self.read_only:
-                conn.execute("PRAGMA journal_mode = WAL")
-                migrate(conn)
-            keyed = schema_version(conn) >= 4
+        try:
+            keyed = self._migrated(conn) >= 4
+        except BaseException:
+            self.close()
+            raise
         self._job_columns = _job_columns("jobs", keyed)
         self._sweep_job_columns = _job_columns("j", keyed)  # of list_sweep_jobs' join
+
+    def _migrated(self, conn: sqlite3.Connection) -> int:
+        """The schema version after bringing the database to the current one (unless read-only);
+        while a migration is needed the write lock is waited for up to migration_timeout_s."""
+        with _unavailable_as_such(self.path):
+            if self.read_only:
+                return schema_version(conn)
+            conn.execute("PRAGMA journal_mode = WAL")
+        with _unavailable_as_such(self.path, busy=(
+                "another process held the database lock beyond the migration timeout "
+                f"({self.migration_timeout_s:g} s, ROUGHGAS_MIGRATION_TIMEOUT_S) while the "
+                "schema needed a migration")):
+            return migrate(conn, lock_wait_s=self.migration_timeout_s)
+
+    @classmethod
+    def from_settings(cls, settings: Settings) -> "SQLiteStorage":
+        """The store at ``settings.db`` with its busy and migration timeouts, as the server,
+        its workers, the dispatcher and the app open it."""
+        return cls(settings.db, busy_timeout_s=settings.busy_timeout_s,
+                   migration_timeout_s=settings.migration_timeout_s)
 
     # -- connections and transactions ----------------------------------------------------
     def _conn(self) -> sqlite3.Connection:
