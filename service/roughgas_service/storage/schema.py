@@ -124,8 +124,15 @@ def schema_v4(conn: sqlite3.Connection) -> None:
     state) that makes the search for the Boltzmann reference of a curve an index lookup (with
     100k jobs, an exact match on the parameters read every DSMC job)."""
     conn.execute("ALTER TABLE jobs ADD COLUMN reference_key TEXT NOT NULL DEFAULT ''")
+    keys: dict[str, str] = {}  # the stored parameters' text -> its key: replicas share it
+
+    def key_of(params: str) -> str:
+        if params not in keys:
+            keys[params] = reference_key(json.loads(params))
+        return keys[params]
+
     conn.executemany("UPDATE jobs SET reference_key = ? WHERE id = ?",
-                     [(reference_key(json.loads(params)), job_id)
+                     [(key_of(params), job_id)
                       for job_id, params in conn.execute("SELECT id, params FROM jobs")])
     conn.execute("CREATE INDEX jobs_reference ON jobs (reference_key, state)")
 
