@@ -72,9 +72,4 @@ if TYPE_CHECKING:  # pragma: no cover  (what the names are, for type checkers an
                         TheoryCurve)
     from .transport import RetryTransport
 
-__all__ = ["Client", "TheoryAPI", "DEFAULT_URL", "Sweep", "Result", "Point", "Band",
-           "TheoryCurve", "Critical",
-           "Asymptote", "PhaseDiagram", "Histogram", "Snapshot", "RoughgasError", "APIError",
-           "ValidationError", "AuthenticationError", "NotFoundError", "ConflictError",
-           "ConnectionError", "TimeoutError", "TheoryUnavailableError", "RetryTransport",
-           "__version__"]
+__all__ = [*_MODULE_OF, "__version__"]
