@@ -352,6 +352,7 @@ static void collide(rg_sim *s, uint32_t i, uint32_t j, double t)
 void rg_engine_start(rg_sim *s)
 {
     s->prefetch = s->n >= RG_PREFETCH_N;
+    s->ahead.window = UINT64_MAX; /* no window yet: the cursor starts afresh */
     for (uint32_t i = 0; i < s->n; i++) {
         s->pred[i].last_partner = RG_NONE;
         predict_crossing(s, i);
@@ -375,54 +376,216 @@ void rg_engine_file(rg_sim *s, uint32_t i)
 }
 
 /*
- * At large N every event's particles, partners and cells are cache misses, and the event loop is
- * one chain of dependent steps.  The queue knows which particles are due soon, so their data are
- * fetched a few events ahead, in three stages, each using what the one before has brought in:
- * three buckets ahead, the particle's two records; two buckets ahead, its neighbourhood's cell
- * heads, its partner's records and its queue node; one bucket ahead, the first particle of each
- * neighbour cell (its record holds its cell link).  Visiting every entry of those buckets, and
- * fetching exactly the cells that each kind of event scans, measured no better
- * (docs/KERNEL_PERFORMANCE.md).
+ * At large N every event's particles, partners, cells and queue nodes are cache misses, and the
+ * event loop is one chain of dependent steps: each miss costs the full memory latency (190 ns on
+ * the benchmark host), while the memory system serves a dozen misses at once.  So the data of the
+ * events due soon are fetched ahead, in stages, each stage using what the one before brought in.
+ * A cursor walks the calendar's buckets a few buckets ahead of the current one, one entry per
+ * event processed (an entry's queue node is fetched one step before the cursor reads its link),
+ * and keeps the entries it visited in a ring.  As an entry ages in the ring it gets, by the kind
+ * of event its prediction says is next:
+ *   age 0: its two records;
+ *   age 1: crossing: the cell heads of the cell it leaves, of the cell it enters and of the cells
+ *          its scan will read there (the layer beyond, or all 27 when it has no partner), and its
+ *          partner's record (the validity check); collision: the partner's records and queue
+ *          node, and the 27 cell heads around it;
+ *   age 2: crossing: the first particle of each of those cells (the 27 around the cell entered
+ *          when the partner turned out stale: their heads); collision: the first particle of
+ *          each of its 27 cells, and the partner's 27 cell heads;
+ *   age 3: crossing with a stale partner: the first particles of its 27 cells; collision: the
+ *          first particle of each of the partner's cells, and the queue nodes the partner's
+ *          unlink writes.
+ * Measured: events are processed 5 to 12 steps after the cursor's visit (3 to 6 buckets ahead).
+ * Prefetches are hints: a stale or already processed entry only wastes them.
  */
-/* The neighbour coordinates and rows of particle i's cell. */
-static inline void neighbourhood(const rg_sim *s, uint32_t i, uint32_t nc[3][3], uint32_t row[3][3])
-{
-    uint32_t c[3];
-    rg_unpack_cell(rg_cell_of(&s->pred[i]), c);
-    neighbour_coords(s->cells.m, c, nc);
-    neighbour_rows(s->cells.m, nc, row);
-}
 
-static inline void prefetch_soon(const rg_sim *s)
+/*
+ * Prefetch the cell heads of the cells at offsets lo[d] - 1 .. hi[d] - 1 from the cell whose
+ * neighbour coordinates are nc (a layer or a block of 27), one or two per row of consecutive
+ * cells (a row of 3 heads spans at most two lines); or, with records set, the records of those
+ * cells' first particles (the sentinel p[N] of an empty cell is a valid address too).
+ */
+static inline void fetch_cells(const rg_sim *s, const uint32_t nc[3][3], const int lo[3],
+                               const int hi[3], int records)
 {
     const rg_cells *cl = &s->cells;
-    uint32_t nc[3][3], row[3][3];
-    uint32_t a = rg_queue_soon(&s->queue, 3);
-    if (a != RG_QUEUE_NIL) {
-        RG_PREFETCH(&s->p[a]);
-        RG_PREFETCH(&s->pred[a]);
-    }
-    uint32_t b = rg_queue_soon(&s->queue, 2);
-    if (b != RG_QUEUE_NIL) {
-        neighbourhood(s, b, nc, row);
-        for (int z = 0; z < 3; z++)
-            for (int y = 0; y < 3; y++)
-                RG_PREFETCH(&cl->head[row[z][y] + nc[0][0]]);
-        uint32_t partner = s->pred[b].partner;
-        if (partner != RG_NONE) {
-            RG_PREFETCH(&s->p[partner]);
-            RG_PREFETCH(&s->pred[partner]);
+    const uint32_t m = cl->m;
+    for (int z = lo[2]; z <= hi[2]; z++)
+        for (int y = lo[1]; y <= hi[1]; y++) {
+            const uint32_t *row = &cl->head[(nc[2][z] * m + nc[1][y]) * m];
+            if (records) {
+                for (int x = lo[0]; x <= hi[0]; x++)
+                    RG_PREFETCH(&s->p[row[nc[0][x]]]);
+            } else {
+                RG_PREFETCH(&row[nc[0][lo[0]]]);
+                if (hi[0] != lo[0])
+                    RG_PREFETCH(&row[nc[0][hi[0]]]);
+            }
         }
-        RG_PREFETCH(&s->queue.node[b]);
+}
+
+/* The 27 cells around cell c: their heads, or with records set their first particles. */
+static inline void fetch_block(const rg_sim *s, const uint32_t c[3], int records)
+{
+    uint32_t nc[3][3];
+    neighbour_coords(s->cells.m, c, nc);
+    const int lo[3] = {0, 0, 0}, hi[3] = {2, 2, 2};
+    fetch_cells(s, nc, lo, hi, records);
+}
+
+/* The layer of 9 cells at offset o (-1 or 1) from cell c in dimension d, likewise. */
+static inline void fetch_layer(const rg_sim *s, const uint32_t c[3], int d, int o, int records)
+{
+    uint32_t nc[3][3];
+    neighbour_coords(s->cells.m, c, nc);
+    int lo[3] = {0, 0, 0}, hi[3] = {2, 2, 2};
+    lo[d] = hi[d] = o + 1;
+    fetch_cells(s, nc, lo, hi, records);
+}
+
+/* The cell that the crossing predicted in pr enters, and the crossed dimension and direction. */
+static inline void entered_cell(const rg_sim *s, const rg_prediction *pr, uint32_t c[3], int *d,
+                                int *o)
+{
+    const uint32_t m = s->cells.m;
+    int face = rg_face_of(pr);
+    rg_unpack_cell(rg_cell_of(pr), c);
+    *d = face >> 1;
+    *o = face & 1 ? 1 : -1;
+    uint32_t x = c[*d];
+    c[*d] = *o > 0 ? (x + 1 == m ? 0 : x + 1) : (x == 0 ? m - 1 : x - 1);
+}
+
+/* The prefetches of the entry k (RG_NONE: none) at its age 1, 2 or 3 in the ring. */
+static void ahead_stage(const rg_sim *s, uint32_t k, int age)
+{
+    if (k == RG_NONE)
+        return;
+    const rg_prediction *pr = &s->pred[k];
+    uint32_t c[3];
+    if (pr->t_cross <= pr->t_coll) {
+        /* a crossing scans the layer beyond the cell it enters while its collision prediction
+           is valid, else the 27 cells around that cell (cross_cell) */
+        int d, o;
+        entered_cell(s, pr, c, &d, &o);
+        uint32_t partner = pr->partner;
+        int fresh = partner == RG_NONE;
+        if (age == 1) {
+            uint32_t old[3];
+            rg_unpack_cell(rg_cell_of(pr), old);
+            RG_PREFETCH(&s->cells.head[rg_cell_index(s->cells.m, old)]);
+            RG_PREFETCH(&s->cells.head[rg_cell_index(s->cells.m, c)]);
+            if (fresh)
+                fetch_block(s, c, 0);
+            else {
+                RG_PREFETCH(&s->p[partner]);
+                fetch_layer(s, c, d, o, 0);
+            }
+            return;
+        }
+        int valid = !fresh && s->p[partner].ncoll == pr->partner_ncoll;
+        if (age == 2) {
+            uint32_t old[3];
+            rg_unpack_cell(rg_cell_of(pr), old);
+            RG_PREFETCH(&s->p[s->cells.head[rg_cell_index(s->cells.m, old)]]);
+            if (fresh)
+                fetch_block(s, c, 1);
+            else if (valid)
+                fetch_layer(s, c, d, o, 1);
+            else
+                fetch_block(s, c, 0);
+        } else if (!fresh && !valid) {
+            fetch_block(s, c, 1);
+        }
+        return;
     }
-    uint32_t d = rg_queue_soon(&s->queue, 1);
-    if (d != RG_QUEUE_NIL) {
-        neighbourhood(s, d, nc, row);
-        for (int z = 0; z < 3; z++)
-            for (int y = 0; y < 3; y++)
-                for (int x = 0; x < 3; x++) /* j = n, the sentinel, is a valid address too */
-                    RG_PREFETCH(&s->p[cl->head[row[z][y] + nc[0][x]]]);
+    uint32_t j = pr->partner;
+    if (j == RG_NONE)
+        return;
+    if (age == 1) {
+        RG_PREFETCH(&s->p[j]);
+        RG_PREFETCH(&s->pred[j]);
+        RG_PREFETCH(&s->queue.node[j]);
+        rg_unpack_cell(rg_cell_of(pr), c);
+        fetch_block(s, c, 0);
+    } else if (age == 2) {
+        rg_unpack_cell(rg_cell_of(pr), c);
+        fetch_block(s, c, 1);
+        rg_unpack_cell(rg_cell_of(&s->pred[j]), c);
+        fetch_block(s, c, 0);
+    } else {
+        rg_unpack_cell(rg_cell_of(&s->pred[j]), c);
+        fetch_block(s, c, 1);
+        const rg_queue_node *nd = &s->queue.node[j];
+        if (!(nd->prev & RG_QUEUE_HEAD))
+            RG_PREFETCH(&s->queue.node[nd->prev]);
+        if (nd->next != RG_QUEUE_NIL)
+            RG_PREFETCH(&s->queue.node[nd->next]);
     }
+}
+
+/* Move the cursor to the first entry of the next non-empty bucket (a few at most), fetching
+   its node for the next step. */
+static inline void ahead_next_bucket(const rg_queue *q, rg_ahead *a)
+{
+    a->next = RG_QUEUE_NIL;
+    for (int k = 0; k < 8 && a->bucket + 1 < q->nbucket; k++) {
+        uint32_t h = q->head[++a->bucket];
+        if (h != RG_QUEUE_NIL) {
+            a->next = h;
+            RG_PREFETCH(&q->node[h]);
+            return;
+        }
+    }
+}
+
+/* One step of the cursor: visit the entry whose node was fetched last step, file it in the
+   ring, and advance the entries in the ring by one stage. */
+static void ahead_step(rg_sim *s)
+{
+    rg_ahead *a = &s->ahead;
+    const rg_queue *q = &s->queue;
+    uint32_t k = a->next;
+    if (k == RG_QUEUE_NIL) {
+        ahead_next_bucket(q, a);
+        k = RG_NONE;
+    } else {
+        RG_PREFETCH(&s->p[k]);
+        RG_PREFETCH(&s->pred[k]);
+        uint32_t nx = q->node[k].next;
+        if (nx != RG_QUEUE_NIL) {
+            a->next = nx;
+            RG_PREFETCH(&q->node[nx]);
+        } else {
+            ahead_next_bucket(q, a);
+        }
+    }
+    a->pos = (a->pos + 1) & (RG_AHEAD - 1);
+    a->ring[a->pos] = k;
+    ahead_stage(s, a->ring[(a->pos - 1) & (RG_AHEAD - 1)], 1);
+    ahead_stage(s, a->ring[(a->pos - 2) & (RG_AHEAD - 1)], 2);
+    ahead_stage(s, a->ring[(a->pos - 3) & (RG_AHEAD - 1)], 3);
+}
+
+/* Buckets the cursor keeps ahead of the current one (about 2 events each) */
+#define RG_AHEAD_MIN 3u
+#define RG_AHEAD_MAX 6u
+
+static void ahead_advance(rg_sim *s)
+{
+    rg_ahead *a = &s->ahead;
+    const rg_queue *q = &s->queue;
+    if (a->window != q->windows || a->bucket < q->cur) {
+        a->window = q->windows;
+        a->bucket = q->cur;
+        a->next = RG_QUEUE_NIL;
+        for (uint32_t k = 0; k < RG_AHEAD; k++)
+            a->ring[k] = RG_NONE;
+    }
+    uint32_t lead = a->bucket - q->cur;
+    int steps = lead < RG_AHEAD_MIN ? 2 : lead > RG_AHEAD_MAX ? 0 : 1;
+    for (int k = 0; k < steps; k++)
+        ahead_step(s);
 }
 
 /*
@@ -437,7 +600,9 @@ int rg_engine_run(rg_sim *s, double t_stop, uint64_t max_events, uint64_t max_co
     const uint64_t collision_target = rg_budget_target(s->collisions, max_collisions);
     const uint64_t event_target = rg_budget_target(s->events, max_events);
     *stop = RG_STOP_TARGET;
+    s->queue.defer = s->prefetch; /* pushes wait one event for their list head, prefetched */
     for (;;) {
+        rg_queue_flush(&s->queue);
         double te = rg_queue_top_key(&s->queue);
         if (!(te <= t_stop) || te == INFINITY)
             break;
@@ -452,7 +617,7 @@ int rg_engine_run(rg_sim *s, double t_stop, uint64_t max_events, uint64_t max_co
         uint32_t i = rg_queue_top(&s->queue);
         rg_prediction *pr = &s->pred[i];
         if (s->prefetch)
-            prefetch_soon(s);
+            ahead_advance(s);
         s->now = te;
         s->events++;
         if (pr->t_cross <= pr->t_coll) {
@@ -467,6 +632,7 @@ int rg_engine_run(rg_sim *s, double t_stop, uint64_t max_events, uint64_t max_co
             }
         }
     }
+    rg_queue_flush(&s->queue);
     if (*stop == RG_STOP_TARGET && isfinite(t_stop))
         s->now = t_stop;
     if (s->max_overlap > 1e-9)

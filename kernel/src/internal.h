@@ -96,6 +96,21 @@ static inline uint32_t rg_cell_index(uint32_t m, const uint32_t c[3])
     return (c[2] * m + c[1]) * m + c[0];
 }
 
+/*
+ * A cursor that walks the calendar a few buckets ahead of the current one, entry by entry, and
+ * the ring of the entries it visited last: the engine fetches each entry's data in stages as the
+ * entry ages in the ring (engine.c).  Prefetching only: nothing here affects a result.
+ */
+#define RG_AHEAD 8u /* ring length, a power of 2 */
+
+typedef struct rg_ahead {
+    uint64_t window;           /* the calendar window the cursor walks                     */
+    uint32_t bucket;           /* the cursor's bucket                                      */
+    uint32_t next;             /* the entry it visits next (its node fetched), or none      */
+    uint32_t pos;              /* ring position of the entry visited last                  */
+    uint32_t ring[RG_AHEAD];   /* entries visited, RG_NONE for a step that found none      */
+} rg_ahead;
+
 struct rg_sim {
     int status;                 /* RG_OK, or the error of a failed creation              */
     int equilibrating;          /* 1 from rg_create until rg_equilibrate has finished    */
@@ -124,6 +139,7 @@ struct rg_sim {
     double contact_g;
     double max_overlap;
     int prefetch;               /* fetch the data of events due soon (large N)           */
+    rg_ahead ahead;             /* the calendar entries due soon, for prefetching        */
     rg_dsmc *dsmc;              /* RG_METHOD_DSMC: its state (p, pred, cells, queue unused);
                                    NULL for RG_METHOD_EDMD                                 */
 
@@ -165,13 +181,6 @@ static inline void rg_sim_collide(rg_sim *s, const double n[3], double t, double
     *t_last_i = t;
     *t_last_j = t;
 }
-
-/* Fetch the cache line at addr ahead of its use (a hint: no effect on results). */
-#if defined(__GNUC__)
-#define RG_PREFETCH(addr) __builtin_prefetch(addr)
-#else
-#define RG_PREFETCH(addr) ((void)(addr))
-#endif
 
 /* count + budget, saturated; a budget of 0 is no limit */
 static inline uint64_t rg_budget_target(uint64_t count, uint64_t budget)

@@ -32,6 +32,9 @@ int rg_queue_init(rg_queue *q, uint32_t n)
     q->width = q->inv_width = 1.0;
     q->cur = q->nbucket;
     q->pops = 0;
+    q->windows = 0;
+    q->defer = 0;
+    q->npend = 0;
     q->top_valid = 0;
     for (uint32_t i = n; i-- > 0;) {
         q->node[i].key = INFINITY;
@@ -99,6 +102,7 @@ static void new_window(rg_queue *q, double width)
     q->inv_width = 1.0 / width;
     q->cur = 0;
     q->pops = 0;
+    q->windows++;
     spread(q, far);
 }
 

@@ -6,6 +6,8 @@
  *   rg_queue_push(q, id, key)       (re)schedule particle id at key; its previous entry is
  *                                   invalidated (replaced), so no stale entry is ever popped
  *   rg_queue_top(q) / top_key(q)    the particle with the earliest key, and that key
+ *   rg_queue_flush(q)               link the pushes deferred while q->defer is set; due before
+ *                                   the next top (the engine flushes once per event)
  *
  * Popping is pushing the top particle's next event.  Stale *predictions* (a partner that has
  * collided since) are detected by the engine with collision counters, not here.
@@ -26,11 +28,16 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "prefetch.h"
+
 typedef struct rg_queue_node {
     double key;
     uint32_t next; /* next node of the list, RG_QUEUE_NIL at its end                  */
     uint32_t prev; /* previous node, or RG_QUEUE_HEAD | list for the first node       */
 } rg_queue_node;
+
+/* Deferred pushes at most (an event pushes one or two entries) */
+#define RG_QUEUE_PENDING_MAX 4u
 
 typedef struct rg_queue {
     rg_queue_node *node;  /* n nodes, one per particle                                    */
@@ -43,10 +50,16 @@ typedef struct rg_queue {
     double t0;            /* start of the window                                           */
     double width, inv_width;
     uint64_t pops;        /* entries popped (the top rescheduled) in the current window    */
+    uint64_t windows;     /* windows laid out so far (a window's bucket indices are its own) */
+    int defer;            /* pushes beyond the next bucket wait for rg_queue_flush, their
+                             list head prefetched meanwhile (a cache miss at large N)       */
+    uint32_t npend;       /* pushes waiting: their nodes and lists                          */
+    uint32_t pend_id[RG_QUEUE_PENDING_MAX], pend_list[RG_QUEUE_PENDING_MAX];
 } rg_queue;
 
 #define RG_QUEUE_NIL UINT32_MAX
 #define RG_QUEUE_HEAD 0x80000000u /* prev of a list's first node: this bit | the list */
+#define RG_QUEUE_WAITING (RG_QUEUE_NIL - 1u) /* prev of a node whose push is deferred */
 #define RG_QUEUE_PER_BUCKET 2.0   /* the mean number of events per bucket aimed at      */
 
 int rg_queue_init(rg_queue *q, uint32_t n);
@@ -70,18 +83,27 @@ static inline double rg_queue_top_key(rg_queue *q)
     return q->top_key;
 }
 
-/* An entry due soon after the top (the first of the bucket `ahead` buckets after the current
-   one), or RG_QUEUE_NIL: for prefetching only, it says nothing about the order. */
-static inline uint32_t rg_queue_soon(const rg_queue *q, uint32_t ahead)
+/* Drop the deferred push of id, keeping the others in the order they were made. */
+static inline void rg_queue_unwait(rg_queue *q, uint32_t id)
 {
-    uint32_t b = q->cur + ahead;
-    return b < q->nbucket ? q->head[b] : RG_QUEUE_NIL;
+    uint32_t k = 0;
+    while (q->pend_id[k] != id)
+        k++;
+    q->npend--;
+    for (; k < q->npend; k++) {
+        q->pend_id[k] = q->pend_id[k + 1];
+        q->pend_list[k] = q->pend_list[k + 1];
+    }
 }
 
 static inline void rg_queue_unlink(rg_queue *q, uint32_t id)
 {
     rg_queue_node *nd = q->node;
     uint32_t nx = nd[id].next, pv = nd[id].prev;
+    if (pv == RG_QUEUE_WAITING) {
+        rg_queue_unwait(q, id);
+        return;
+    }
     if (pv & RG_QUEUE_HEAD)
         q->head[pv & ~RG_QUEUE_HEAD] = nx;
     else
@@ -114,12 +136,37 @@ static inline uint32_t rg_queue_list(const rg_queue *q, double key)
     return b + (uint32_t)(key == (double)INFINITY); /* never = nbucket + 1 */
 }
 
+/*
+ * Link the deferred pushes into their lists, in the order they were made.  A push may be
+ * deferred when its list lies beyond the next bucket (rg_queue_push with defer set): its list
+ * head, a cache miss at large N, is fetched at the push and written at the flush, which must
+ * come before the next rg_queue_top, so that no deferred entry is ever due.  The order of the
+ * entries within every list is the order without deferring, because all pushes to a list beyond
+ * the next bucket are deferred alike until the flush.
+ */
+static inline void rg_queue_flush(rg_queue *q)
+{
+    for (uint32_t k = 0; k < q->npend; k++)
+        rg_queue_link(q, q->pend_id[k], q->pend_list[k]);
+    q->npend = 0;
+}
+
 static inline void rg_queue_push(rg_queue *q, uint32_t id, double key)
 {
     rg_queue_unlink(q, id);
     q->node[id].key = key;
     uint32_t list = rg_queue_list(q, key);
-    rg_queue_link(q, id, list);
+    if (q->defer && list > q->cur + 1 && list < q->nbucket) {
+        if (q->npend == RG_QUEUE_PENDING_MAX)
+            rg_queue_flush(q);
+        RG_PREFETCH(&q->head[list]);
+        q->node[id].prev = RG_QUEUE_WAITING;
+        q->pend_id[q->npend] = id;
+        q->pend_list[q->npend] = list;
+        q->npend++;
+    } else {
+        rg_queue_link(q, id, list);
+    }
     if (q->top_valid) {
         if (id == q->top_id) {
             q->pops++;

@@ -218,9 +218,10 @@ static void test_deep_cooling(void)
 }
 
 /*
- * At N >= 20000 the engine prefetches the data of the events due next.  Prefetching must change
- * nothing: the same run with it switched off ends in the bit-identical state.  (Under make check
- * this also runs the prefetching code under ASan and UBSan.)
+ * At N >= 20000 the engine prefetches the data of the events due next (the calendar cursor and
+ * its staged prefetches) and defers each calendar push by one event.  Neither may change
+ * anything: the same run with both switched off ends in the bit-identical state, through several
+ * calendar windows.  (Under make check this also runs that code under ASan and UBSan.)
  */
 static void test_prefetch_changes_nothing(void)
 {

@@ -1,7 +1,8 @@
 /*
  * test_queue.c -- the calendar event queue (kernel/src/queue.h) against a brute-force minimum:
  * an event-loop-like sequence of pops and reschedules whose time scale falls and rises by orders
- * of magnitude (the cooling gas), +inf keys, equal keys, and a sudden crowding of one bucket.
+ * of magnitude (the cooling gas), +inf keys, equal keys, a sudden crowding of one bucket, and
+ * deferred pushes.
  */
 #include <stdint.h>
 
@@ -26,6 +27,12 @@ static double brute_min(const double *keys, uint32_t n)
     return m;
 }
 
+/* key rounded up to a multiple of grain (grain > 0: many equal keys), never below itself */
+static double tick(double key, double grain)
+{
+    return grain > 0.0 ? ceil(key / grain) * grain : key;
+}
+
 /*
  * Pop and reschedule `steps` times; the popped particle's next key is now + an exponential
  * variate of mean `scale(step)`, plus a random other particle rescheduled (a collision partner).
@@ -33,11 +40,12 @@ static double brute_min(const double *keys, uint32_t n)
  * width_ratio is given, it receives the final bucket width over the one aimed at (about
  * RG_QUEUE_PER_BUCKET pops per bucket, at n / scale pops per unit time).
  */
-static int drive_width(uint32_t n, uint32_t steps, double (*scale)(uint32_t), double inf_fraction,
-                       double *width_ratio)
+static int drive_queue(uint32_t n, uint32_t steps, double (*scale)(uint32_t), double inf_fraction,
+                       double grain, int defer, double *width_ratio, uint64_t *trace)
 {
     rg_queue q;
     CHECK(rg_queue_init(&q, n) == RG_OK);
+    uint64_t order = 1469598103934665603ull; /* FNV-1a of the popped ids, in order */
     double *keys = malloc(n * sizeof *keys);
     uint64_t rng = 0x9e3779b97f4a7c15ull;
     int mismatches = 0;
@@ -46,24 +54,36 @@ static int drive_width(uint32_t n, uint32_t steps, double (*scale)(uint32_t), do
         keys[i] = uniform(&rng) < inf_fraction ? INFINITY : -scale(0) * log(uniform(&rng));
         rg_queue_push(&q, i, keys[i]);
     }
+    q.defer = defer;
     for (uint32_t s = 0; s < steps; s++) {
+        rg_queue_flush(&q);
         double now = rg_queue_top_key(&q);
         uint32_t top = rg_queue_top(&q);
+        order = (order ^ top) * 1099511628211ull;
         if (now != brute_min(keys, n) || keys[top] != now)
             mismatches++;
         if (now == INFINITY)
             break;
-        keys[top] = now - scale(s) * log(uniform(&rng));
+        keys[top] = tick(now - scale(s) * log(uniform(&rng)), grain);
         rg_queue_push(&q, top, keys[top]);
         uint32_t other = (uint32_t)(uniform(&rng) * n);
-        keys[other] = uniform(&rng) < inf_fraction ? INFINITY : now - scale(s) * log(uniform(&rng));
+        keys[other] = uniform(&rng) < inf_fraction ? INFINITY
+                                                   : tick(now - scale(s) * log(uniform(&rng)), grain);
         rg_queue_push(&q, other, keys[other]);
     }
     if (width_ratio != NULL)
         *width_ratio = q.width / (RG_QUEUE_PER_BUCKET * scale(steps) / (double)n);
+    if (trace != NULL)
+        *trace = order;
     free(keys);
     rg_queue_free(&q);
     return mismatches;
+}
+
+static int drive_width(uint32_t n, uint32_t steps, double (*scale)(uint32_t), double inf_fraction,
+                       double *width_ratio)
+{
+    return drive_queue(n, steps, scale, inf_fraction, 0.0, 0, width_ratio, NULL);
 }
 
 static int drive(uint32_t n, uint32_t steps, double (*scale)(uint32_t), double inf_fraction)
@@ -114,6 +134,26 @@ static void test_infinite_keys(void)
     rg_queue_free(&q);
 }
 
+/*
+ * Deferred pushes (q.defer, the engine's mode at large N: a push beyond the next bucket is linked
+ * at the next rg_queue_flush) keep the order exact and pop the very same sequence of entries as
+ * immediate pushes, ties among equal keys included (the order within a bucket decides them),
+ * through cooling, heating and +inf keys.
+ */
+static void test_deferred_pushes_change_nothing(void)
+{
+    double (*scales[])(uint32_t) = {steady, cooling, heating, jump};
+    for (int k = 0; k < 4; k++)
+        for (int tied = 0; tied < 2; tied++) {
+            /* tied: keys on a grid of 1/3000 of the mean interval, so that many are equal */
+            double grain = tied ? 1.0 / 3000.0 : 0.0;
+            uint64_t now_order = 0, deferred_order = 1;
+            CHECK(drive_queue(3000, 100000, scales[k], 0.1, grain, 0, NULL, &now_order) == 0);
+            CHECK(drive_queue(3000, 100000, scales[k], 0.1, grain, 1, NULL, &deferred_order) == 0);
+            CHECK(now_order == deferred_order);
+        }
+}
+
 /* many entries at one key, and one bucket crowded far beyond its share */
 static void test_equal_and_crowded_keys(void)
 {
@@ -150,5 +190,6 @@ int main(void)
     RUN(test_order_cooling_and_heating);
     RUN(test_infinite_keys);
     RUN(test_equal_and_crowded_keys);
+    RUN(test_deferred_pushes_change_nothing);
     DONE();
 }
