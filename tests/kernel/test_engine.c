@@ -252,6 +252,38 @@ static void test_prefetch_changes_nothing(void)
 }
 
 /*
+ * The same with the prefetching forced on in a small box cooling by 4 to 8 decades (eps 0.5,
+ * mu 0.3): 24 calendar windows (50 without RG_TEST_QUICK), so the cursor restarts often
+ * and deferred pushes meet every window change.  Bit-identical to the run without.
+ */
+static void test_prefetch_changes_nothing_deep_cooling(void)
+{
+    rg_params p = base(500, 0.101, 5);
+    p.eps = 0.5;
+    p.mu = 0.3;
+    p.equilibration = 10.0;
+    rg_sim *on = make(&p), *off = make(&p);
+    CHECK(on != NULL && off != NULL);
+    if (on == NULL || off == NULL) {
+        rg_free(on);
+        rg_free(off);
+        return;
+    }
+    CHECK(!on->prefetch && !off->prefetch);
+    on->prefetch = 1;
+    double tau = harness_quick() ? 1e3 : 1e5;
+    CHECK(rg_run_until(on, tau, NULL) == RG_OK);
+    CHECK(rg_run_until(off, tau, NULL) == RG_OK);
+    printf("  prefetching forced on: %llu calendar windows, T %.3g\n",
+           (unsigned long long)on->queue.windows, observed(on).T);
+    CHECK(on->queue.windows > 20);
+    CHECK(on->events == off->events && on->collisions == off->collisions);
+    CHECK(same_state(on, off, 1));
+    rg_free(on);
+    rg_free(off);
+}
+
+/*
  * Constant tangential restitution (mu = inf, eps = 0.9, beta0 = 0.5) settles at the ratio
  * R/T = X + sqrt(X^2 + 1) of eq. (asymratioMARTINx),
  *   X = q/(2 eta^2) ((1 - eps^2)/4 + eta^2 (1 - q^2)/q^2 - eta (1 - q)/q),  eta = q(1+beta0)/(2(1+q)),
@@ -452,6 +484,7 @@ int main(void)
     RUN(test_haff);
     RUN(test_deep_cooling);
     RUN(test_prefetch_changes_nothing);
+    RUN(test_prefetch_changes_nothing_deep_cooling);
     RUN(test_constant_beta_ratio);
     RUN(test_determinism_and_chunking);
     RUN(test_threads);
