@@ -234,7 +234,11 @@ static void predict_crossing(rg_sim *s, uint32_t i)
 static inline void schedule(rg_sim *s, uint32_t i)
 {
     const rg_prediction *pr = &s->pred[i];
-    rg_queue_push(&s->queue, i, pr->t_coll < pr->t_cross ? pr->t_coll : pr->t_cross);
+    double key = pr->t_coll < pr->t_cross ? pr->t_coll : pr->t_cross;
+    if (s->prefetch) /* large N: the push waits one event for its list head (rg_engine_run) */
+        rg_queue_push_later(&s->queue, i, key);
+    else
+        rg_queue_push(&s->queue, i, key);
 }
 
 /* A fresh collision prediction for particle i over all 27 cells around it. */
@@ -600,7 +604,6 @@ int rg_engine_run(rg_sim *s, double t_stop, uint64_t max_events, uint64_t max_co
     const uint64_t collision_target = rg_budget_target(s->collisions, max_collisions);
     const uint64_t event_target = rg_budget_target(s->events, max_events);
     *stop = RG_STOP_TARGET;
-    s->queue.defer = s->prefetch; /* pushes wait one event for their list head, prefetched */
     for (;;) {
         rg_queue_flush(&s->queue);
         double te = rg_queue_top_key(&s->queue);

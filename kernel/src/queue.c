@@ -33,7 +33,6 @@ int rg_queue_init(rg_queue *q, uint32_t n)
     q->cur = q->nbucket;
     q->pops = 0;
     q->windows = 0;
-    q->defer = 0;
     q->npend = 0;
     q->top_valid = 0;
     for (uint32_t i = n; i-- > 0;) {

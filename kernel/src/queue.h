@@ -6,8 +6,9 @@
  *   rg_queue_push(q, id, key)       (re)schedule particle id at key; its previous entry is
  *                                   invalidated (replaced), so no stale entry is ever popped
  *   rg_queue_top(q) / top_key(q)    the particle with the earliest key, and that key
- *   rg_queue_flush(q)               link the pushes deferred while q->defer is set; due before
- *                                   the next top (the engine flushes once per event)
+ *   rg_queue_push_later(q, id, key) the same, but a key beyond the next bucket is linked only at
+ *                                   the next rg_queue_flush, due before the next top (the
+ *                                   engine's mode at large N: it flushes once per event)
  *
  * Popping is pushing the top particle's next event.  Stale *predictions* (a partner that has
  * collided since) are detected by the engine with collision counters, not here.
@@ -51,9 +52,8 @@ typedef struct rg_queue {
     double width, inv_width;
     uint64_t pops;        /* entries popped (the top rescheduled) in the current window    */
     uint64_t windows;     /* windows laid out so far (a window's bucket indices are its own) */
-    int defer;            /* pushes beyond the next bucket wait for rg_queue_flush, their
-                             list head prefetched meanwhile (a cache miss at large N)       */
-    uint32_t npend;       /* pushes waiting: their nodes and lists                          */
+    uint32_t npend;       /* pushes waiting for rg_queue_flush (rg_queue_push_later): their
+                             nodes and lists                                                */
     uint32_t pend_id[RG_QUEUE_PENDING_MAX], pend_list[RG_QUEUE_PENDING_MAX];
 } rg_queue;
 
@@ -96,14 +96,11 @@ static inline void rg_queue_unwait(rg_queue *q, uint32_t id)
     }
 }
 
+/* Take id out of its list (never a node whose push waits: see rg_queue_push_later). */
 static inline void rg_queue_unlink(rg_queue *q, uint32_t id)
 {
     rg_queue_node *nd = q->node;
     uint32_t nx = nd[id].next, pv = nd[id].prev;
-    if (pv == RG_QUEUE_WAITING) {
-        rg_queue_unwait(q, id);
-        return;
-    }
     if (pv & RG_QUEUE_HEAD)
         q->head[pv & ~RG_QUEUE_HEAD] = nx;
     else
@@ -136,37 +133,9 @@ static inline uint32_t rg_queue_list(const rg_queue *q, double key)
     return b + (uint32_t)(key == (double)INFINITY); /* never = nbucket + 1 */
 }
 
-/*
- * Link the deferred pushes into their lists, in the order they were made.  A push may be
- * deferred when its list lies beyond the next bucket (rg_queue_push with defer set): its list
- * head, a cache miss at large N, is fetched at the push and written at the flush, which must
- * come before the next rg_queue_top, so that no deferred entry is ever due.  The order of the
- * entries within every list is the order without deferring, because all pushes to a list beyond
- * the next bucket are deferred alike until the flush.
- */
-static inline void rg_queue_flush(rg_queue *q)
+/* The cached top after id was (re)linked into list at key. */
+static inline void rg_queue_retop(rg_queue *q, uint32_t id, double key, uint32_t list)
 {
-    for (uint32_t k = 0; k < q->npend; k++)
-        rg_queue_link(q, q->pend_id[k], q->pend_list[k]);
-    q->npend = 0;
-}
-
-static inline void rg_queue_push(rg_queue *q, uint32_t id, double key)
-{
-    rg_queue_unlink(q, id);
-    q->node[id].key = key;
-    uint32_t list = rg_queue_list(q, key);
-    if (q->defer && list > q->cur + 1 && list < q->nbucket) {
-        if (q->npend == RG_QUEUE_PENDING_MAX)
-            rg_queue_flush(q);
-        RG_PREFETCH(&q->head[list]);
-        q->node[id].prev = RG_QUEUE_WAITING;
-        q->pend_id[q->npend] = id;
-        q->pend_list[q->npend] = list;
-        q->npend++;
-    } else {
-        rg_queue_link(q, id, list);
-    }
     if (q->top_valid) {
         if (id == q->top_id) {
             q->pops++;
@@ -179,6 +148,52 @@ static inline void rg_queue_push(rg_queue *q, uint32_t id, double key)
             q->top_key = key;
         }
     }
+}
+
+/* Link the pushes that wait (rg_queue_push_later) into their lists, in the order they were made. */
+static inline void rg_queue_flush(rg_queue *q)
+{
+    for (uint32_t k = 0; k < q->npend; k++)
+        rg_queue_link(q, q->pend_id[k], q->pend_list[k]);
+    q->npend = 0;
+}
+
+static inline void rg_queue_push(rg_queue *q, uint32_t id, double key)
+{
+    rg_queue_unlink(q, id);
+    q->node[id].key = key;
+    uint32_t list = rg_queue_list(q, key);
+    rg_queue_link(q, id, list);
+    rg_queue_retop(q, id, key, list);
+}
+
+/*
+ * rg_queue_push, except that a key whose list lies beyond the next bucket waits: its list head,
+ * a cache miss at large N, is prefetched now and written at the next rg_queue_flush, which must
+ * come before the next rg_queue_top or rg_queue_push (so no waiting entry is ever due, and no
+ * other push meets one).  The order of the entries within every list is the order without
+ * waiting, because all pushes to a list beyond the next bucket wait alike until the flush.
+ */
+static inline void rg_queue_push_later(rg_queue *q, uint32_t id, double key)
+{
+    if (q->node[id].prev == RG_QUEUE_WAITING)
+        rg_queue_unwait(q, id);
+    else
+        rg_queue_unlink(q, id);
+    q->node[id].key = key;
+    uint32_t list = rg_queue_list(q, key);
+    if (list > q->cur + 1 && list < q->nbucket) {
+        if (q->npend == RG_QUEUE_PENDING_MAX)
+            rg_queue_flush(q);
+        RG_PREFETCH(&q->head[list]);
+        q->node[id].prev = RG_QUEUE_WAITING;
+        q->pend_id[q->npend] = id;
+        q->pend_list[q->npend] = list;
+        q->npend++;
+    } else {
+        rg_queue_link(q, id, list);
+    }
+    rg_queue_retop(q, id, key, list);
 }
 
 #endif /* RG_QUEUE_H */

@@ -54,7 +54,7 @@ static int drive_queue(uint32_t n, uint32_t steps, double (*scale)(uint32_t), do
         keys[i] = uniform(&rng) < inf_fraction ? INFINITY : -scale(0) * log(uniform(&rng));
         rg_queue_push(&q, i, keys[i]);
     }
-    q.defer = defer;
+    void (*push)(rg_queue *, uint32_t, double) = defer ? rg_queue_push_later : rg_queue_push;
     for (uint32_t s = 0; s < steps; s++) {
         rg_queue_flush(&q);
         double now = rg_queue_top_key(&q);
@@ -65,11 +65,11 @@ static int drive_queue(uint32_t n, uint32_t steps, double (*scale)(uint32_t), do
         if (now == INFINITY)
             break;
         keys[top] = tick(now - scale(s) * log(uniform(&rng)), grain);
-        rg_queue_push(&q, top, keys[top]);
+        push(&q, top, keys[top]);
         uint32_t other = (uint32_t)(uniform(&rng) * n);
         keys[other] = uniform(&rng) < inf_fraction ? INFINITY
                                                    : tick(now - scale(s) * log(uniform(&rng)), grain);
-        rg_queue_push(&q, other, keys[other]);
+        push(&q, other, keys[other]);
     }
     if (width_ratio != NULL)
         *width_ratio = q.width / (RG_QUEUE_PER_BUCKET * scale(steps) / (double)n);
@@ -135,8 +135,8 @@ static void test_infinite_keys(void)
 }
 
 /*
- * Deferred pushes (q.defer, the engine's mode at large N: a push beyond the next bucket is linked
- * at the next rg_queue_flush) keep the order exact and pop the very same sequence of entries as
+ * Deferred pushes (rg_queue_push_later, the engine's mode at large N: a push beyond the next
+ * bucket is linked at the next rg_queue_flush) keep the order exact and pop the very same sequence of entries as
  * immediate pushes, ties among equal keys included (the order within a bucket decides them),
  * through cooling, heating and +inf keys.
  */
