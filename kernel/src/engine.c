@@ -231,14 +231,24 @@ static void predict_crossing(rg_sim *s, uint32_t i)
     pr->place = rg_cell_of(pr) | (uint32_t)face << RG_CELL_BITS;
 }
 
+/* The key of particle i's earliest event. */
+static inline double event_key(const rg_prediction *pr)
+{
+    return pr->t_coll < pr->t_cross ? pr->t_coll : pr->t_cross;
+}
+
+/* schedule() at large N: the push waits one event for its list head (rg_engine_run). */
+static RG_NOINLINE void schedule_later(rg_sim *s, uint32_t i)
+{
+    rg_queue_push_later(&s->queue, i, event_key(&s->pred[i]));
+}
+
 static inline void schedule(rg_sim *s, uint32_t i)
 {
-    const rg_prediction *pr = &s->pred[i];
-    double key = pr->t_coll < pr->t_cross ? pr->t_coll : pr->t_cross;
-    if (s->prefetch) /* large N: the push waits one event for its list head (rg_engine_run) */
-        rg_queue_push_later(&s->queue, i, key);
+    if (s->prefetch)
+        schedule_later(s, i);
     else
-        rg_queue_push(&s->queue, i, key);
+        rg_queue_push(&s->queue, i, event_key(&s->pred[i]));
 }
 
 /* A fresh collision prediction for particle i over all 27 cells around it. */

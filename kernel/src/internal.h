@@ -182,6 +182,13 @@ static inline void rg_sim_collide(rg_sim *s, const double n[3], double t, double
     *t_last_j = t;
 }
 
+/* Keep a function out of line (a rare or large-N-only path that would bloat its callers). */
+#if defined(__GNUC__)
+#define RG_NOINLINE __attribute__((noinline))
+#else
+#define RG_NOINLINE
+#endif
+
 /* count + budget, saturated; a budget of 0 is no limit */
 static inline uint64_t rg_budget_target(uint64_t count, uint64_t budget)
 {
