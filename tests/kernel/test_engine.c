@@ -218,37 +218,49 @@ static void test_deep_cooling(void)
 }
 
 /*
- * At N >= 20000 the engine prefetches the data of the events due next (the calendar cursor and
- * its staged prefetches) and defers each calendar push by one event.  Neither may change
- * anything: the same run with both switched off ends in the bit-identical state, through several
- * calendar windows.  (Under make check this also runs that code under ASan and UBSan.)
+ * Run the parameters p twice from one start, with the prefetching (and the deferred pushes) on
+ * and off, to tau under budget (expecting the return code rc): the same events and the
+ * bit-identical state, after at least min_windows calendar windows.  automatic: whether the
+ * engine switches the prefetching on by itself at this N.
  */
-static void test_prefetch_changes_nothing(void)
+static void check_prefetch_changes_nothing(const rg_params *p, int automatic, double tau,
+                                           const rg_budget *budget, int rc, uint64_t min_windows)
 {
-    rg_params p = base(20000, 0.101, 3);
-    p.equilibration = 2.0;
-    rg_sim *on = make(&p), *off = make(&p);
+    rg_sim *on = make(p), *off = make(p);
     CHECK(on != NULL && off != NULL);
     if (on == NULL || off == NULL) {
         rg_free(on);
         rg_free(off);
         return;
     }
-    CHECK(on->prefetch && off->prefetch);
+    CHECK(on->prefetch == automatic && off->prefetch == automatic);
+    on->prefetch = 1;
     off->prefetch = 0;
-    uint64_t budget = harness_quick() ? 20000 : 100000;
-    rg_budget chunk = {.max_collisions = budget};
-    CHECK(rg_run_until(on, 1e300, &chunk) == RG_PARTIAL);
-    CHECK(rg_run_until(off, 1e300, &chunk) == RG_PARTIAL);
-    state a = grab(on, 1), b = grab(off, 1);
-    CHECK(a.len > 0 && a.len == b.len);
-    CHECK(memcmp(a.x, b.x, a.len * sizeof(double)) == 0);
-    CHECK(memcmp(a.v, b.v, a.len * sizeof(double)) == 0);
-    CHECK(memcmp(a.w, b.w, a.len * sizeof(double)) == 0);
-    drop(&a);
-    drop(&b);
+    rg_budget b_on = budget != NULL ? *budget : (rg_budget){0}, b_off = b_on;
+    CHECK(rg_run_until(on, tau, budget != NULL ? &b_on : NULL) == rc);
+    CHECK(rg_run_until(off, tau, budget != NULL ? &b_off : NULL) == rc);
+    printf("  prefetching on and off, N = %u: %llu calendar windows, T %.3g\n", p->n_particles,
+           (unsigned long long)on->queue.windows, observed(on).T);
+    CHECK(on->queue.windows >= min_windows);
+    CHECK(on->events == off->events && on->collisions == off->collisions);
+    CHECK(same_state(on, off, 1));
     rg_free(on);
     rg_free(off);
+}
+
+/*
+ * At N >= 20000 the engine prefetches the data of the events due next (the calendar cursor and
+ * its staged prefetches) and defers each calendar push by one event.  Neither may change
+ * anything: the same run with both switched off ends in the bit-identical state, through 2 (7
+ * without RG_TEST_QUICK) calendar windows.  (Under make check this also runs that code under
+ * ASan and UBSan.)
+ */
+static void test_prefetch_changes_nothing(void)
+{
+    rg_params p = base(20000, 0.101, 3);
+    p.equilibration = 2.0;
+    rg_budget chunk = {.max_collisions = harness_quick() ? 20000 : 100000};
+    check_prefetch_changes_nothing(&p, 1, 1e300, &chunk, RG_PARTIAL, 2);
 }
 
 /*
@@ -262,25 +274,7 @@ static void test_prefetch_changes_nothing_deep_cooling(void)
     p.eps = 0.5;
     p.mu = 0.3;
     p.equilibration = 10.0;
-    rg_sim *on = make(&p), *off = make(&p);
-    CHECK(on != NULL && off != NULL);
-    if (on == NULL || off == NULL) {
-        rg_free(on);
-        rg_free(off);
-        return;
-    }
-    CHECK(!on->prefetch && !off->prefetch);
-    on->prefetch = 1;
-    double tau = harness_quick() ? 1e3 : 1e5;
-    CHECK(rg_run_until(on, tau, NULL) == RG_OK);
-    CHECK(rg_run_until(off, tau, NULL) == RG_OK);
-    printf("  prefetching forced on: %llu calendar windows, T %.3g\n",
-           (unsigned long long)on->queue.windows, observed(on).T);
-    CHECK(on->queue.windows > 20);
-    CHECK(on->events == off->events && on->collisions == off->collisions);
-    CHECK(same_state(on, off, 1));
-    rg_free(on);
-    rg_free(off);
+    check_prefetch_changes_nothing(&p, 0, harness_quick() ? 1e3 : 1e5, NULL, RG_OK, 20);
 }
 
 /*
