@@ -272,6 +272,19 @@ static inline void advance(rg_particle *p, double t)
     p->t = t;
 }
 
+/* The cell that the crossing predicted in pr enters, and the crossed dimension and direction. */
+static inline void entered_cell(const rg_sim *s, const rg_prediction *pr, uint32_t c[3], int *d,
+                                int *o)
+{
+    const uint32_t m = s->cells.m;
+    int face = rg_face_of(pr);
+    rg_unpack_cell(rg_cell_of(pr), c);
+    *d = face >> 1;
+    *o = face & 1 ? 1 : -1;
+    uint32_t x = c[*d];
+    c[*d] = *o > 0 ? (x + 1 == m ? 0 : x + 1) : (x == 0 ? m - 1 : x - 1);
+}
+
 /*
  * Move particle i across the face of its cell predicted by predict_crossing, at time t.  The
  * crossed coordinate is set exactly onto the face (wrapped through the periodic boundary), so
@@ -284,24 +297,15 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
     rg_cells *cl = &s->cells;
     const uint32_t m = cl->m;
     advance(pi, t);
-    const int face = rg_face_of(pr);
-    int d = face >> 1;
-    int up = face & 1;
-    uint32_t c[3];
-    rg_unpack_cell(rg_cell_of(pr), c);
-    rg_cells_remove(cl, s->p, i, rg_cell_index(m, c));
-    if (up) {
-        c[d] = c[d] + 1 == m ? 0 : c[d] + 1;
-        pi->x[d] = (double)c[d] * cl->width;
-    } else {
-        pi->x[d] = (double)c[d] * cl->width;
-        if (c[d] == 0) {
-            c[d] = m - 1;
-            pi->x[d] = cl->box;
-        } else {
-            c[d] -= 1;
-        }
-    }
+    uint32_t old[3], c[3];
+    int d, o;
+    rg_unpack_cell(rg_cell_of(pr), old);
+    entered_cell(s, pr, c, &d, &o);
+    rg_cells_remove(cl, s->p, i, rg_cell_index(m, old));
+    /* the face crossed: the lower face of the cell entered upwards, or of the cell left
+       downwards (the box's far edge when that wraps) */
+    pi->x[d] = o > 0 ? (double)c[d] * cl->width
+                     : old[d] == 0 ? cl->box : (double)old[d] * cl->width;
     pr->place = rg_pack_cell(c);
     rg_cells_insert(cl, s->p, i, rg_cell_index(m, c));
     predict_crossing(s, i);
@@ -313,7 +317,7 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
         /* only the layer of cells that has just become adjacent */
         rg_scan sc;
         scan_begin(&sc, s, i, t, pr->t_coll, pr->partner);
-        scan_layer(&sc, d, up ? 1 : -1);
+        scan_layer(&sc, d, o);
         if (sc.partner != pr->partner) {
             pr->t_coll = sc.best;
             pr->partner = sc.partner;
@@ -457,19 +461,6 @@ static inline void fetch_layer(const rg_sim *s, const uint32_t c[3], int d, int 
     fetch_cells(s, nc, lo, hi, records);
 }
 
-/* The cell that the crossing predicted in pr enters, and the crossed dimension and direction. */
-static inline void entered_cell(const rg_sim *s, const rg_prediction *pr, uint32_t c[3], int *d,
-                                int *o)
-{
-    const uint32_t m = s->cells.m;
-    int face = rg_face_of(pr);
-    rg_unpack_cell(rg_cell_of(pr), c);
-    *d = face >> 1;
-    *o = face & 1 ? 1 : -1;
-    uint32_t x = c[*d];
-    c[*d] = *o > 0 ? (x + 1 == m ? 0 : x + 1) : (x == 0 ? m - 1 : x - 1);
-}
-
 /* The prefetches of the entry k (RG_NONE: none) at its age 1, 2 or 3 in the ring. */
 static void ahead_stage(const rg_sim *s, uint32_t k, int age)
 {
@@ -481,12 +472,12 @@ static void ahead_stage(const rg_sim *s, uint32_t k, int age)
         /* a crossing scans the layer beyond the cell it enters while its collision prediction
            is valid, else the 27 cells around that cell (cross_cell) */
         int d, o;
+        uint32_t old[3];
+        rg_unpack_cell(rg_cell_of(pr), old);
         entered_cell(s, pr, c, &d, &o);
         uint32_t partner = pr->partner;
         int fresh = partner == RG_NONE;
         if (age == 1) {
-            uint32_t old[3];
-            rg_unpack_cell(rg_cell_of(pr), old);
             RG_PREFETCH(&s->cells.head[rg_cell_index(s->cells.m, old)]);
             RG_PREFETCH(&s->cells.head[rg_cell_index(s->cells.m, c)]);
             if (fresh)
@@ -499,8 +490,6 @@ static void ahead_stage(const rg_sim *s, uint32_t k, int age)
         }
         int valid = !fresh && s->p[partner].ncoll == pr->partner_ncoll;
         if (age == 2) {
-            uint32_t old[3];
-            rg_unpack_cell(rg_cell_of(pr), old);
             RG_PREFETCH(&s->p[s->cells.head[rg_cell_index(s->cells.m, old)]]);
             if (fresh)
                 fetch_block(s, c, 1);
