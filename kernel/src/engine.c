@@ -471,12 +471,14 @@ static void ahead_stage(const rg_sim *s, uint32_t k, int age)
     if (pr->t_cross <= pr->t_coll) {
         /* a crossing scans the layer beyond the cell it enters while its collision prediction
            is valid, else the 27 cells around that cell (cross_cell) */
+        uint32_t partner = pr->partner;
+        int fresh = partner == RG_NONE;
+        if (age == 3 && fresh)
+            return; /* its 27 cells were fetched at age 2 */
         int d, o;
         uint32_t old[3];
         rg_unpack_cell(rg_cell_of(pr), old);
         entered_cell(s, pr, c, &d, &o);
-        uint32_t partner = pr->partner;
-        int fresh = partner == RG_NONE;
         if (age == 1) {
             RG_PREFETCH(&s->cells.head[rg_cell_index(s->cells.m, old)]);
             RG_PREFETCH(&s->cells.head[rg_cell_index(s->cells.m, c)]);
