@@ -10,7 +10,9 @@ BUILD   := build
 VENV    := .venv
 VPY     := $(VENV)/bin/python
 
-WARN    := -std=c11 -Wall -Wextra -Wshadow -Wconversion -Werror
+# -ffp-contract=off: no fused multiply-adds behind the source's back, so every build (scalar or
+# vector scan, any -march) computes the same trajectory bit for bit (kernel/src/scan.h)
+WARN    := -std=c11 -ffp-contract=off -Wall -Wextra -Wshadow -Wconversion -Werror
 # -O2 measured ~10 % faster than -O3 on the event loop (smooth2916: 0.92 vs 0.83 M collisions/s)
 OPT     ?= -O2 -march=native -fno-math-errno
 CFLAGS_KERNEL := $(WARN) $(OPT) -fPIC -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src
@@ -27,7 +29,7 @@ SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 CTEST_HDR  := $(wildcard tests/kernel/*.h)
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-python check bench bench-n1e7 validate clean fuzz fuzz-kernel fuzz-quick \
+.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-scalar test-python check bench bench-n1e7 validate clean fuzz fuzz-kernel fuzz-quick \
         fuzz-api soak
 .DELETE_ON_ERROR:
 
@@ -145,10 +147,15 @@ run: venv
 run-kernel: $(BUILD)/rg-run
 	$(BUILD)/rg-run
 
-test: test-kernel fuzz-quick test-python
+test: test-kernel test-scalar fuzz-quick test-python
 
 test-kernel: $(CTESTS)
 	@bash tests/kernel/run-all.sh $(CTESTS)
+
+# the scan's scalar path (the sanitizer build has no AVX2) against the same trajectory fixture
+# as the vector path of test-kernel: the two agree bit for bit (kernel/src/scan.h)
+test-scalar: $(BUILD)/san-tests/test_trajectory
+	@$(SAN_ENV) $<
 
 test-python: venv browser
 	$(VPY) -m pytest tests -q -m "not slow"

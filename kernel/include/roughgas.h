@@ -35,9 +35,9 @@ extern "C" {
 #endif
 
 #define RG_VERSION_MAJOR 0
-#define RG_VERSION_MINOR 2
+#define RG_VERSION_MINOR 3
 #define RG_VERSION_PATCH 0
-#define RG_VERSION_STRING "0.2.0"
+#define RG_VERSION_STRING "0.3.0"
 
 /* RG_NODISCARD: the compiler warns when the result of a call that can fail is ignored. */
 #if defined(__cplusplus) && __cplusplus >= 201703L

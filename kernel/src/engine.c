@@ -14,193 +14,9 @@
  * rule but not for cohesion and t_c).
  */
 #include <math.h>
-#include <string.h>
 
 #include "internal.h"
-
-/* cond ? a : b on the bits, so that the compiler cannot turn it into a branch */
-static inline double select_double(int cond, double a, double b)
-{
-    uint64_t ia, ib, mask = (uint64_t)0 - (uint64_t)(cond != 0);
-    memcpy(&ia, &a, sizeof ia);
-    memcpy(&ib, &b, sizeof ib);
-    uint64_t r = (ia & mask) | (ib & ~mask);
-    double out;
-    memcpy(&out, &r, sizeof out);
-    return out;
-}
-
-/* Candidates are gathered from the cells first and tested afterwards, in batches of this size. */
-#define RG_BATCH 128
-
-/*
- * A neighbourhood scan of particle i at time now, in two phases so that the hot loops carry few
- * unpredictable branches: gather the ids in the neighbour cells (cells mostly hold 0 or 1
- * particles, so walking the lists branch by branch would mispredict at every cell), then test each
- * candidate with straight-line arithmetic and a conditional select of the earliest.
- */
-typedef struct rg_scan {
-    const rg_sim *s;
-    uint32_t i;
-    uint32_t last;        /* partner of i's previous collision */
-    double now;
-    double xi[3], vi[3];  /* i at time now */
-    uint32_t c[3];        /* i's cell */
-    double base[3][3];    /* base[d][o + 1] = periodic shift of offset o in dimension d - xi[d] */
-    uint32_t nc[3][3];    /* nc[d][o + 1] = cell coordinate at offset o */
-    uint32_t row[3][3];   /* row[oz + 1][oy + 1] = index of the cell (0, y, z) */
-    double best;
-    uint32_t partner;
-    uint32_t k;
-    uint32_t cand[RG_BATCH];
-    uint8_t code[RG_BATCH]; /* (ox + 1) | (oy + 1) << 2 | (oz + 1) << 4 */
-} rg_scan;
-
-/* nc[d][o + 1] = the cell coordinate at offset o (-1, 0, 1) from c[d], periodic in m cells */
-static inline void neighbour_coords(uint32_t m, const uint32_t c[3], uint32_t nc[3][3])
-{
-    for (int d = 0; d < 3; d++) {
-        nc[d][0] = c[d] == 0 ? m - 1 : c[d] - 1;
-        nc[d][1] = c[d];
-        nc[d][2] = c[d] + 1 == m ? 0 : c[d] + 1;
-    }
-}
-
-/* row[z][y] = the index of cell (0, nc[1][y], nc[2][z]) on the m^3 grid */
-static inline void neighbour_rows(uint32_t m, const uint32_t nc[3][3], uint32_t row[3][3])
-{
-    for (int z = 0; z < 3; z++)
-        for (int y = 0; y < 3; y++)
-            row[z][y] = (nc[2][z] * m + nc[1][y]) * m;
-}
-
-static inline void scan_begin(rg_scan *sc, const rg_sim *s, uint32_t i, double now, double best,
-                              uint32_t partner)
-{
-    const rg_particle *pi = &s->p[i];
-    const uint32_t m = s->cells.m;
-    const double box = s->cells.box;
-    sc->s = s;
-    sc->i = i;
-    sc->last = s->pred[i].last_partner;
-    sc->now = now;
-    sc->best = best;
-    sc->partner = partner;
-    sc->k = 0;
-    double dt = now - pi->t;
-    rg_unpack_cell(rg_cell_of(&s->pred[i]), sc->c);
-    neighbour_coords(m, sc->c, sc->nc);
-    for (int d = 0; d < 3; d++) {
-        sc->vi[d] = pi->v[d];
-        sc->xi[d] = pi->x[d] + pi->v[d] * dt;
-        uint32_t c = sc->c[d];
-        sc->base[d][0] = (c == 0 ? -box : 0.0) - sc->xi[d];
-        sc->base[d][1] = -sc->xi[d];
-        sc->base[d][2] = (c + 1 == m ? box : 0.0) - sc->xi[d];
-    }
-    neighbour_rows(m, sc->nc, sc->row);
-}
-
-/*
- * Test the gathered candidates.  For r = x_j - x_i and u = v_j - v_i at time now, contact
- * |r + u t| = a is reached at
- *     t = (r^2 - a^2) / (-b + sqrt(b^2 - u^2 (r^2 - a^2))),   b = r.u < 0,
- * the root of the quadratic written so that no cancellation occurs.  A pair already in contact or
- * overlapping by round-off (r^2 <= a^2) and approaching collides at once (t = 0), except the pair
- * that has just collided with each other, whose normal speed is zero to round-off when eps = 0:
- * taking that for a new contact would repeat the collision forever.
- */
-static inline void scan_test(rg_scan *sc)
-{
-    const rg_sim *s = sc->s;
-    const rg_particle *P = s->p;
-    const double now = sc->now;
-    double tbest = sc->best;
-    uint32_t jbest = sc->partner;
-    for (uint32_t q = 0; q < sc->k; q++) {
-        uint32_t j = sc->cand[q];
-        unsigned o = sc->code[q];
-        const rg_particle *pj = &P[j];
-        double dtj = now - pj->t;
-        double ux = pj->v[0] - sc->vi[0], uy = pj->v[1] - sc->vi[1], uz = pj->v[2] - sc->vi[2];
-        double rx = pj->x[0] + pj->v[0] * dtj + sc->base[0][o & 3u];
-        double ry = pj->x[1] + pj->v[1] * dtj + sc->base[1][(o >> 2) & 3u];
-        double rz = pj->x[2] + pj->v[2] * dtj + sc->base[2][o >> 4];
-        double b = rx * ux + ry * uy + rz * uz;
-        double u2 = ux * ux + uy * uy + uz * uz;
-        double c2 = rx * rx + ry * ry + rz * rz - 1.0;
-        double disc = b * b - u2 * c2;
-        double root = sqrt(select_double(disc > 0.0, disc, 0.0));
-        double dt = c2 / (root - b);
-        dt = dt > 0.0 ? dt : 0.0;
-        int hit = (b < 0.0) & (disc > 0.0);
-        if (j == sc->last && c2 <= 0.0 && s->pred[j].last_partner == sc->i)
-            hit = 0;
-        double t = now + select_double(hit, dt, INFINITY);
-        jbest = t < tbest ? j : jbest;
-        tbest = t < tbest ? t : tbest;
-    }
-    sc->best = tbest;
-    sc->partner = jbest;
-    sc->k = 0;
-}
-
-/*
- * Append the particles of the cell at offsets (ox, oy, oz) to the candidates, i excluded.  A scan
- * visits at most 27 cells, so keeping 27 free slots whenever a list walk appends lets the first
- * particle of each cell be appended without a check.
- */
-static inline void scan_cell(rg_scan *sc, int ox, int oy, int oz)
-{
-    const rg_cells *cl = &sc->s->cells;
-    const uint32_t none = cl->none, i = sc->i;
-    uint32_t idx = sc->row[oz + 1][oy + 1] + sc->nc[0][ox + 1];
-    uint8_t code = (uint8_t)((unsigned)(ox + 1) | (unsigned)(oy + 1) << 2 | (unsigned)(oz + 1) << 4);
-    uint32_t j = cl->head[idx];
-    sc->cand[sc->k] = j;
-    sc->code[sc->k] = code;
-    sc->k += (uint32_t)((j != none) & (j != i));
-    const rg_particle *P = sc->s->p;
-    j = P[j].next; /* the sentinel's next is itself */
-    while (j != none) {
-        if (sc->k + 28 > RG_BATCH)
-            scan_test(sc);
-        sc->cand[sc->k] = j;
-        sc->code[sc->k] = code;
-        sc->k += (uint32_t)(j != i);
-        j = P[j].next;
-    }
-}
-
-/* All 27 cells around i. */
-static inline void scan_full(rg_scan *sc)
-{
-#pragma GCC unroll 3
-    for (int oz = -1; oz <= 1; oz++)
-#pragma GCC unroll 3
-        for (int oy = -1; oy <= 1; oy++)
-#pragma GCC unroll 3
-            for (int ox = -1; ox <= 1; ox++)
-                scan_cell(sc, ox, oy, oz);
-    scan_test(sc);
-}
-
-/* The 9 cells at offset o in dimension d: the layer that a crossing has just made adjacent. */
-static inline void scan_layer(rg_scan *sc, int d, int o)
-{
-#pragma GCC unroll 3
-    for (int a = -1; a <= 1; a++)
-#pragma GCC unroll 3
-        for (int b = -1; b <= 1; b++) {
-            if (d == 0)
-                scan_cell(sc, o, a, b);
-            else if (d == 1)
-                scan_cell(sc, a, o, b);
-            else
-                scan_cell(sc, a, b, o);
-        }
-    scan_test(sc);
-}
+#include "scan.h"
 
 /*
  * Time at which particle i leaves its cell, and through which face.  The face is the dimension of
@@ -216,6 +32,7 @@ static void predict_crossing(rg_sim *s, uint32_t i)
     rg_unpack_cell(rg_cell_of(pr), c);
     double gap = 1.0, speed = 0.0; /* the earliest so far: gap / speed (speed 0: none) */
     int face = 0;
+#pragma GCC unroll 3
     for (int d = 0; d < 3; d++) {
         double v = pi->v[d];
         int up = v > 0.0;
@@ -286,6 +103,21 @@ static inline void entered_cell(const rg_sim *s, const rg_prediction *pr, uint32
 }
 
 /*
+ * Whether particle i's collision prediction, a partner or none, stands after a crossing.  Every
+ * pair of spheres in adjacent cells was tested with the velocities both have now: a pair is
+ * tested whenever either sphere changes velocity (its scan of 27 cells) and whenever the two
+ * become adjacent (the scan of the new layer by the one that crossed).  So i's earliest collision
+ * among the cells that stay adjacent is the one it keeps, unless that partner has collided since:
+ * then the tests that lost to it are lost too, and i needs a full scan.  "No collision" stands
+ * like any other prediction (a partner on course that found i preferred an earlier event; when
+ * it comes, that sphere scans again).
+ */
+static inline int prediction_stands(const rg_sim *s, const rg_prediction *pr)
+{
+    return pr->partner == RG_NONE || s->p[pr->partner].ncoll == pr->partner_ncoll;
+}
+
+/*
  * Move particle i across the face of its cell predicted by predict_crossing, at time t.  The
  * crossed coordinate is set exactly onto the face (wrapped through the periodic boundary), so
  * round-off never lets a particle drift away from the cell it is filed under.
@@ -310,8 +142,7 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
     rg_cells_insert(cl, s->p, i, rg_cell_index(m, c));
     predict_crossing(s, i);
 
-    int valid = pr->partner != RG_NONE && s->p[pr->partner].ncoll == pr->partner_ncoll;
-    if (!valid) {
+    if (!prediction_stands(s, pr)) {
         predict_collision(s, i, t);
     } else {
         /* only the layer of cells that has just become adjacent */
@@ -403,9 +234,9 @@ void rg_engine_file(rg_sim *s, uint32_t i)
  * and keeps the entries it visited in a ring.  As an entry ages in the ring it gets, by the kind
  * of event its prediction says is next:
  *   age 0: its two records;
- *   age 1: crossing: the cell heads of the cell it leaves, of the cell it enters and of the cells
- *          its scan will read there (the layer beyond, or all 27 when it has no partner), and its
- *          partner's record (the validity check); collision: the partner's records and queue
+ *   age 1: crossing: the cell heads of the cell it leaves, of the cell it enters and of the
+ *          layer beyond that its scan will read, and its partner's record (the check whether
+ *          its prediction stands); collision: the partner's records and queue
  *          node, and the 27 cell heads around it;
  *   age 2: crossing: the first particle of each of those cells (the 27 around the cell entered
  *          when the partner turned out stale: their heads); collision: the first particle of
@@ -470,11 +301,7 @@ static void ahead_stage(const rg_sim *s, uint32_t k, int age)
     uint32_t c[3];
     if (pr->t_cross <= pr->t_coll) {
         /* a crossing scans the layer beyond the cell it enters while its collision prediction
-           is valid, else the 27 cells around that cell (cross_cell) */
-        uint32_t partner = pr->partner;
-        int fresh = partner == RG_NONE;
-        if (age == 3 && fresh)
-            return; /* its 27 cells were fetched at age 2 */
+           stands, else the 27 cells around that cell (cross_cell) */
         int d, o;
         uint32_t old[3];
         rg_unpack_cell(rg_cell_of(pr), old);
@@ -482,24 +309,19 @@ static void ahead_stage(const rg_sim *s, uint32_t k, int age)
         if (age == 1) {
             RG_PREFETCH(&s->cells.head[rg_cell_index(s->cells.m, old)]);
             RG_PREFETCH(&s->cells.head[rg_cell_index(s->cells.m, c)]);
-            if (fresh)
-                fetch_block(s, c, 0);
-            else {
-                RG_PREFETCH(&s->p[partner]);
-                fetch_layer(s, c, d, o, 0);
-            }
+            if (pr->partner != RG_NONE)
+                RG_PREFETCH(&s->p[pr->partner]);
+            fetch_layer(s, c, d, o, 0);
             return;
         }
-        int valid = !fresh && s->p[partner].ncoll == pr->partner_ncoll;
+        int stands = prediction_stands(s, pr);
         if (age == 2) {
             RG_PREFETCH(&s->p[s->cells.head[rg_cell_index(s->cells.m, old)]]);
-            if (fresh)
-                fetch_block(s, c, 1);
-            else if (valid)
+            if (stands)
                 fetch_layer(s, c, d, o, 1);
             else
                 fetch_block(s, c, 0);
-        } else if (!fresh && !valid) {
+        } else if (!stands) {
             fetch_block(s, c, 1);
         }
         return;

@@ -189,6 +189,14 @@ static inline void rg_sim_collide(rg_sim *s, const double n[3], double t, double
 #define RG_NOINLINE
 #endif
 
+/* Always inline a small function whose arguments are constants at every call (the compiler's
+   size heuristics would otherwise keep it out of line and the constants with it). */
+#if defined(__GNUC__)
+#define RG_INLINE inline __attribute__((always_inline))
+#else
+#define RG_INLINE inline
+#endif
+
 /* count + budget, saturated; a budget of 0 is no limit */
 static inline uint64_t rg_budget_target(uint64_t count, uint64_t budget)
 {

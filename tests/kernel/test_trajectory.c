@@ -2,7 +2,7 @@
  * test_trajectory.c -- the kernel's trajectories against a stored fixture, bit for bit.
  *
  * tests/kernel/data/trajectories.txt was written by this program (RG_FIXTURE_WRITE=path) with
- * kernel 0.2.0 at commit fd6ff50, before equilibration became its own budgeted call.  For each
+ * kernel 0.3.0 (since a cell crossing keeps a prediction of no collision, issue 16).  For each
  * case (smooth, Coulomb friction, constant beta with the rough t_c rule, cohesion with the
  * roughness floor, no equilibration) it holds T, R, the collision and event counters and a digest
  * of the full state (positions, velocities, angular velocities: FNV-1a 64 over their bytes, as
@@ -247,6 +247,11 @@ static void test_fixture(void)
 
 int main(void)
 {
+#if defined(__AVX2__)
+    printf("scan: AVX2 (candidates in vector lanes)\n");
+#else
+    printf("scan: scalar\n");
+#endif
     if (getenv("RG_FIXTURE_WRITE") != NULL)
         RUN(test_write_fixture);
     RUN(test_fixture);

@@ -254,7 +254,7 @@ FIXTURE = Path(__file__).parents[1] / "kernel/data/trajectories.txt"
 
 def _fixture():
     """The cases of tests/kernel/data/trajectories.txt (format: tests/kernel/test_trajectory.c),
-    written by kernel 0.2.0 before equilibration became a budgeted call."""
+    written by kernel 0.3.0."""
     names = ("n_particles", "volume_fraction", "q", "eps", "mu", "beta0", "beta_min", "cohesion",
              "t_c", "tc_mode", "equilibration", "seed")
     cases: dict[str, tuple[dict, list]] = {}
