@@ -29,7 +29,7 @@ SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 CTEST_HDR  := $(wildcard tests/kernel/*.h)
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-scalar test-python check bench bench-n1e7 validate clean fuzz fuzz-kernel fuzz-quick \
+.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-scalar test-python check bench bench-n1e7 bench-ab validate clean fuzz fuzz-kernel fuzz-quick \
         fuzz-api soak
 .DELETE_ON_ERROR:
 
@@ -41,6 +41,7 @@ help:
 	@echo "make fuzz      the fuzzers for FUZZ_SECONDS (600) each; make fuzz-kernel: the kernel's alone"
 	@echo "make bench     benchmarks (kernel, theory, service), one JSON line per workload"
 	@echo "make bench-n1e7  the kernel at N = 10^7 (minutes): collision rate, peak RSS"
+	@echo "make bench-ab AB_LIBS=\"a.so b.so\"  builds of the kernel alternated in one thread: speed ratios despite the drift"
 	@echo "make validate  slow physics validations (more seeds, the paper's N, later times)"
 	@echo "make fuzz-api  the HTTP API's fuzz of make test, ten times the cases, for FUZZ_SECONDS"
 	@echo "make soak      kill -9 of workers and server mid-sweep, then 20 clients for 60 s (minutes)"
@@ -133,6 +134,10 @@ $(BUILD)/san-tests/%: tests/kernel/%.c $(CTEST_HDR) $(SAN_OBJ)
 $(BUILD)/rg-bench: kernel/bench/bench.c $(BUILD)/libroughgas.a
 	@echo "  CC      $@"
 	@$(CC) $(CFLAGS_KERNEL) $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
+
+$(BUILD)/rg-interleave: kernel/bench/interleave.c kernel/include/roughgas.h
+	@echo "  CC      $@"
+	@$(CC) $(CFLAGS_KERNEL) $< -o $@ -ldl
 
 $(BUILD)/rg-run: kernel/bench/run.c $(BUILD)/libroughgas.a
 	@echo "  CC      $@"
@@ -229,6 +234,13 @@ bench: $(BUILD)/rg-bench venv
 # N = 10^7 in at most 2 GB: minutes of setup and run, so only on demand (collision rate, peak RSS)
 bench-n1e7: $(BUILD)/rg-bench
 	$(BUILD)/rg-bench n1e7
+
+# two or more builds of the kernel alternated in short slices in one thread, the first the
+# reference: make bench-ab AB_LIBS="other/build/libroughgas.so build/libroughgas.so"
+# [AB_ARGS="-n 97556 -p 40 -e 4"] (kernel/bench/interleave.c)
+bench-ab: $(BUILD)/rg-interleave kernel
+	@test -n "$(AB_LIBS)" || { echo 'bench-ab: set AB_LIBS="a/libroughgas.so b/libroughgas.so"'; exit 2; }
+	$(BUILD)/rg-interleave $(AB_ARGS) $(AB_LIBS)
 
 validate: $(CTESTS) venv
 	RG_VALIDATE=1 bash tests/kernel/run-all.sh $(CTESTS)

@@ -41,7 +41,10 @@ class Mode:
     n_particles: int
     replicas: int              # figures 2, 3, 8/9
     grid_replicas: int         # figures 4 and 6 (phase grid)
-    curve_replicas: int        # figures 7 and 10
+    curve_replicas: int        # figure 7
+    #: figure 10: its late slopes of R scatter by 0.3 between replicas at N = 3250 (clustering),
+    #: so a verdict on 4 replicas (a_R < -1.5) turns on the draw; 16 make its error 0.07
+    floor_replicas: int
     per_decade: int            # samples per decade of tau (from tau_min = 0.01)
     tau: dict[str, float]      # tau_max per figure
     grid_eps: tuple[float, ...]
@@ -61,7 +64,8 @@ class Mode:
 
 
 FULL = Mode(
-    name="full", n_particles=3250, replicas=8, grid_replicas=3, curve_replicas=4, per_decade=20,
+    name="full", n_particles=3250, replicas=8, grid_replicas=3, curve_replicas=4,
+    floor_replicas=16, per_decade=20,
     tau={"fig2": 1e5, "fig3": 1e6, "grid": 1e7, "fig7": 1e9, "fig8": 1e6, "fig10": 1e8},
     grid_eps=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95),
     grid_mu=(0.03, 0.1, 0.2, 0.3, 0.45, 0.6, 0.8, 1.2),
@@ -73,7 +77,8 @@ FULL = Mode(
           "fig8": (1_000_000, 3)}, spinner_taus=(1e4, 1e5, 1e6))
 
 QUICK = Mode(
-    name="quick", n_particles=400, replicas=2, grid_replicas=2, curve_replicas=2, per_decade=6,
+    name="quick", n_particles=400, replicas=2, grid_replicas=2, curve_replicas=2,
+    floor_replicas=2, per_decade=6,
     tau={"fig2": 1e3, "fig3": 1e3, "grid": 1e3, "fig7": 1e3, "fig8": 1e3, "fig10": 1e4},
     grid_eps=(0.3, 0.7, 0.95), grid_mu=(0.05, 0.2, 0.8), ratio_mu=(0.05, 0.8, math.inf),
     crossover_mu=(0.0, 0.05, 0.2, math.inf), beta_mins=(-1.0, -0.9, 0.5),
@@ -154,7 +159,7 @@ def sweeps(mode: Mode) -> dict[str, dict[str, Any]]:
                        histogram_taus=list(mode.histogram_taus), histogram_bins=60,
                        snapshot_taus=sorted(set(mode.snapshot_taus) | set(mode.spinner_taus)))
     out["fig10"] = dict(**SMOOTH, beta_min=list(mode.beta_mins),
-                        **common(mode, "fig10", mode.curve_replicas))
+                        **common(mode, "fig10", mode.floor_replicas))
     for n in mode.sizes:  # figure 8 at other N (does the rotation persist in small boxes?)
         kw = dict(out["fig8"])
         kw["n_particles"] = n

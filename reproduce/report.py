@@ -135,7 +135,8 @@ in the database (the service deduplicates identical jobs) and only redraws.
 * N = {m.n_particles} particles, volume fraction φ = (π/6) a³ N/V = {figures.PHI} (the paper's
   "ρ = 0.101", NOTES.md), q = {figures.Q}, t_c = 1e-5 (the t_c model against inelastic collapse).
 * Replicas (independent seeds, derived from sweep seed {figures.SEED} by the service): {m.replicas}
-  for figures 2, 3, 8 and 9, {m.curve_replicas} per curve of figures 7 and 10, {m.grid_replicas}
+  for figures 2, 3, 8 and 9, {m.curve_replicas} per curve of figure 7 and {m.floor_replicas} of
+  figure 10, {m.grid_replicas}
   per point of the (ε, μ) grid of figures 4 and 6.
 * Runs end at τ = {m.tau['fig2']:g} (figure 2), {m.tau['fig3']:g} (3), {m.tau['grid']:g}
   (grid of 4 and 6), {m.tau['fig7']:g} (7), {m.tau['fig8']:g} (8, 9), {m.tau['fig10']:g} (10),
