@@ -258,11 +258,9 @@ static RG_INLINE rg_gather gather_begin(const rg_scan *sc)
  * return their new count.  A scan visits at most 27 cells, so keeping 27 free slots whenever a
  * list walk appends lets the first particle of each cell be appended without a check.
  */
-static RG_INLINE uint32_t scan_cell(rg_scan *sc, const rg_gather *g, uint32_t k, int ox, int oy,
-                                    int oz)
+static RG_INLINE uint32_t scan_cell(rg_scan *sc, const rg_gather *g, uint32_t k, uint32_t idx,
+                                    uint8_t code)
 {
-    uint32_t idx = g->part[0][ox + 1] + g->part[1][oy + 1] + g->part[2][oz + 1];
-    uint8_t code = (uint8_t)((unsigned)(ox + 1) | (unsigned)(oy + 1) << 2 | (unsigned)(oz + 1) << 4);
     uint32_t j = g->head[idx];
     sc->cand[k] = j;
     sc->code[k] = code;
@@ -293,27 +291,30 @@ static inline void scan_full(rg_scan *sc)
         for (int oy = -1; oy <= 1; oy++)
 #pragma GCC unroll 3
             for (int ox = -1; ox <= 1; ox++)
-                k = scan_cell(sc, &g, k, ox, oy, oz);
+                k = scan_cell(sc, &g, k,
+                              g.part[0][ox + 1] + g.part[1][oy + 1] + g.part[2][oz + 1],
+                              (uint8_t)((unsigned)(ox + 1) | (unsigned)(oy + 1) << 2 |
+                                        (unsigned)(oz + 1) << 4));
     sc->k = k;
     scan_test(sc);
 }
 
-/* The 9 cells at offset o in dimension d: the layer that a crossing has just made adjacent. */
+/* The 9 cells at offset o in dimension d: the layer that a crossing has just made adjacent,
+   walked over the other two dimensions e < f (one code path for all d: which face a crossing
+   takes is unpredictable). */
 static inline void scan_layer(rg_scan *sc, int d, int o)
 {
     const rg_gather g = gather_begin(sc);
+    const unsigned e = d == 0 ? 1u : 0u, f = d == 2 ? 1u : 2u;
+    const uint32_t idx0 = g.part[d][o + 1];
+    const unsigned code0 = (unsigned)(o + 1) << (2 * d);
     uint32_t k = 0;
 #pragma GCC unroll 3
-    for (int a = -1; a <= 1; a++)
+    for (unsigned a = 0; a < 3; a++)
 #pragma GCC unroll 3
-        for (int b = -1; b <= 1; b++) {
-            if (d == 0)
-                k = scan_cell(sc, &g, k, o, a, b);
-            else if (d == 1)
-                k = scan_cell(sc, &g, k, a, o, b);
-            else
-                k = scan_cell(sc, &g, k, a, b, o);
-        }
+        for (unsigned b = 0; b < 3; b++)
+            k = scan_cell(sc, &g, k, idx0 + g.part[e][a] + g.part[f][b],
+                          (uint8_t)(code0 | a << (2 * e) | b << (2 * f)));
     sc->k = k;
     scan_test(sc);
 }
