@@ -29,7 +29,7 @@ SANTESTS   := $(patsubst tests/kernel/%.c,$(BUILD)/san-tests/%,$(CTEST_SRC))
 CTEST_HDR  := $(wildcard tests/kernel/*.h)
 GSL_HDR    := /usr/include/gsl/gsl_rng.h
 
-.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-scalar test-python check bench bench-n1e7 bench-ab validate clean fuzz fuzz-kernel fuzz-quick \
+.PHONY: reproduce reproduce-quick docker help deps browser kernel venv run run-kernel test test-kernel test-scalar test-bench-ab test-python check bench bench-n1e7 bench-ab validate clean fuzz fuzz-kernel fuzz-quick \
         fuzz-api soak
 .DELETE_ON_ERROR:
 
@@ -152,10 +152,16 @@ run: venv
 run-kernel: $(BUILD)/rg-run
 	$(BUILD)/rg-run
 
-test: test-kernel test-scalar fuzz-quick test-python
+test: test-kernel test-scalar test-bench-ab fuzz-quick test-python
 
 test-kernel: $(CTESTS)
 	@bash tests/kernel/run-all.sh $(CTESTS)
+
+# make bench-ab's driver on a small workload (the build against itself): it builds and runs
+test-bench-ab: $(BUILD)/rg-interleave kernel
+	@$(BUILD)/rg-interleave -n 500 -p 20 -e 10 -s 1 -c 500 $(BUILD)/libroughgas.so \
+	  $(BUILD)/libroughgas.so > $(BUILD)/bench-ab.txt && cat $(BUILD)/bench-ab.txt && \
+	  test "$$(grep -c 'speed vs first' $(BUILD)/bench-ab.txt)" = 2
 
 # the scan's scalar path (the sanitizer build has no AVX2) against the same trajectory fixture
 # as the vector path of test-kernel: the two agree bit for bit (kernel/src/scan.h)
