@@ -5,11 +5,12 @@
  * slices of a few milliseconds alternated in one thread see the same interference, and the
  * median of the per-slice time ratios resolves about 1 %.
  *
- * Usage: rg-interleave [-n N] [-p COLLISIONS_PER_PARTICLE] [-e EQUILIBRATION] [-s SEEDS]
+ * Usage: rg-interleave [-d] [-n N] [-p COLLISIONS_PER_PARTICLE] [-e EQUILIBRATION] [-s SEEDS]
  *                      [-c SLICE_COLLISIONS] LIB.so LIB.so ...
  * Each library is a build of libroughgas.so (dlopen'ed with RTLD_LOCAL, so builds of the same
  * symbols stay apart).  The workload is smooth2916's (phi 0.1, eps 0.9, smooth), N and the
- * collisions per particle adjustable (sb1e5: -n 97556 -p 40 -e 4).  Each seed runs every build
+ * collisions per particle adjustable (sb1e5: -n 97556 -p 40 -e 4); -d runs dsmc1e4's instead
+ * (DSMC, soda-lime glass at phi 0.101: -d -n 10000 -p 400 -e 0).  Each seed runs every build
  * from its own equilibrated state, SLICE collisions at a time in rotated order; the thread's CPU
  * time of each slice is recorded.  Printed per build: collisions per CPU second over all slices,
  * and the quartiles of (first build's slice time) / (its slice time): > 1 is faster.
@@ -77,10 +78,11 @@ int main(int argc, char **argv)
 {
     unsigned n = 2916;
     double per_particle = 300.0, equilibration = 200.0;
-    int seeds = 3, opt;
+    int seeds = 3, dsmc = 0, opt;
     long slice = 20000;
-    while ((opt = getopt(argc, argv, "n:p:e:s:c:")) != -1) {
+    while ((opt = getopt(argc, argv, "dn:p:e:s:c:")) != -1) {
         switch (opt) {
+        case 'd': dsmc = 1; break;
         case 'n': n = (unsigned)strtoul(optarg, NULL, 10); break;
         case 'p': per_particle = strtod(optarg, NULL); break;
         case 'e': equilibration = strtod(optarg, NULL); break;
@@ -91,7 +93,7 @@ int main(int argc, char **argv)
     }
     int nb = argc - optind;
     if (nb < 2 || nb > MAX_LIBS || n < 8 || seeds < 1 || slice < 1 || per_particle <= 0.0) {
-        fprintf(stderr, "usage: rg-interleave [-n N] [-p per_particle] [-e equilibration] "
+        fprintf(stderr, "usage: rg-interleave [-d] [-n N] [-p per_particle] [-e equilibration] "
                         "[-s seeds] [-c slice] LIB.so LIB.so ... (2 to %d)\n", MAX_LIBS);
         return 2;
     }
@@ -113,10 +115,11 @@ int main(int argc, char **argv)
             rg_params p;
             b[k].params_default(&p);
             p.n_particles = n;
-            p.volume_fraction = 0.1;
-            p.eps = 0.9;
-            p.mu = 0.0;
-            p.beta0 = 0.5;
+            p.volume_fraction = dsmc ? 0.101 : 0.1;
+            p.eps = dsmc ? 0.97 : 0.9;
+            p.mu = dsmc ? 0.092 : 0.0;
+            p.beta0 = dsmc ? 0.44 : 0.5;
+            p.method = dsmc ? RG_METHOD_DSMC : RG_METHOD_EDMD;
             p.equilibration = equilibration;
             p.seed = (uint64_t)seed;
             if (b[k].create(&sim[k], &p) != RG_OK || b[k].equilibrate(sim[k], NULL) != RG_OK) {
