@@ -131,11 +131,11 @@ $(BUILD)/san-tests/%: tests/kernel/%.c $(CTEST_HDR) $(SAN_OBJ)
 	@$(CC) $(WARN) $(SAN) -D_POSIX_C_SOURCE=200809L -Ikernel/include -Ikernel/src -Itests/kernel \
 	  $< -o $@ $(SAN_OBJ) $(LIBS)
 
-$(BUILD)/rg-bench: kernel/bench/bench.c $(BUILD)/libroughgas.a
+$(BUILD)/rg-bench: kernel/bench/bench.c kernel/bench/workloads.h $(BUILD)/libroughgas.a
 	@echo "  CC      $@"
 	@$(CC) $(CFLAGS_KERNEL) $< -o $@ $(BUILD)/libroughgas.a $(LIBS)
 
-$(BUILD)/rg-interleave: kernel/bench/interleave.c kernel/include/roughgas.h
+$(BUILD)/rg-interleave: kernel/bench/interleave.c kernel/bench/workloads.h kernel/include/roughgas.h
 	@echo "  CC      $@"
 	@$(CC) $(CFLAGS_KERNEL) $< -o $@ -ldl
 
@@ -243,7 +243,7 @@ bench-n1e7: $(BUILD)/rg-bench
 
 # two or more builds of the kernel alternated in short slices in one thread, the first the
 # reference: make bench-ab AB_LIBS="other/build/libroughgas.so build/libroughgas.so"
-# [AB_ARGS="-n 97556 -p 40 -e 4"] (kernel/bench/interleave.c)
+# [AB_ARGS="-w sb1e5"] (a workload of rg-bench, smooth2916 by default; kernel/bench/interleave.c)
 bench-ab: $(BUILD)/rg-interleave kernel
 	@test -n "$(AB_LIBS)" || { echo 'bench-ab: set AB_LIBS="a/libroughgas.so b/libroughgas.so"'; exit 2; }
 	$(BUILD)/rg-interleave $(AB_ARGS) $(AB_LIBS)

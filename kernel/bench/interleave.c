@@ -5,13 +5,13 @@
  * slices of a few milliseconds alternated in one thread see the same interference, and the
  * median of the per-slice time ratios resolves about 1 %.
  *
- * Usage: rg-interleave [-d] [-n N] [-p COLLISIONS_PER_PARTICLE] [-e EQUILIBRATION] [-s SEEDS]
- *                      [-c SLICE_COLLISIONS] LIB.so LIB.so ...
+ * Usage: rg-interleave [-w WORKLOAD] [-n N] [-p COLLISIONS_PER_PARTICLE] [-e EQUILIBRATION]
+ *                      [-s SEEDS] [-c SLICE_COLLISIONS] LIB.so LIB.so ...
  * Each library is a build of libroughgas.so (dlopen'ed with RTLD_LOCAL, so builds of the same
- * symbols stay apart).  The workload is smooth2916's (phi 0.1, eps 0.9, smooth), N and the
- * collisions per particle adjustable (sb1e5: -n 97556 -p 40 -e 4); -d runs dsmc1e4's instead
- * (DSMC, soda-lime glass at phi 0.101: -d -n 10000 -p 400 -e 0).  Each seed runs every build
- * from its own equilibrated state, SLICE collisions at a time in rotated order; the thread's CPU
+ * symbols stay apart).  The workload is one of rg-bench's (workloads.h; smooth2916 unless -w
+ * names another), its N, collisions per particle, equilibration and seeds adjustable.  Each seed
+ * runs every build from its own equilibrated state, SLICE collisions at a time in rotated order;
+ * the thread's CPU
  * time of each slice is recorded.  Printed per build: collisions per CPU second over all slices,
  * and the quartiles of (first build's slice time) / (its slice time): > 1 is faster.
  */
@@ -23,6 +23,7 @@
 #include <unistd.h>
 
 #include "roughgas.h"
+#include "workloads.h"
 
 #define MAX_LIBS 8
 
@@ -76,30 +77,42 @@ static int load(build *b, const char *path)
 
 int main(int argc, char **argv)
 {
-    unsigned n = 2916;
-    double per_particle = 300.0, equilibration = 200.0;
-    int seeds = 3, dsmc = 0, opt;
+    workload w = *find_workload("smooth2916");
     long slice = 20000;
-    while ((opt = getopt(argc, argv, "dn:p:e:s:c:")) != -1) {
+    int opt;
+    while ((opt = getopt(argc, argv, "w:n:p:e:s:c:")) != -1) {
         switch (opt) {
-        case 'd': dsmc = 1; break;
-        case 'n': n = (unsigned)strtoul(optarg, NULL, 10); break;
-        case 'p': per_particle = strtod(optarg, NULL); break;
-        case 'e': equilibration = strtod(optarg, NULL); break;
-        case 's': seeds = atoi(optarg); break;
+        case 'w': {
+            const workload *named = find_workload(optarg);
+            if (named == NULL) {
+                fprintf(stderr, "rg-interleave: no workload %s (kernel/bench/workloads.h)\n",
+                        optarg);
+                return 2;
+            }
+            w = *named;
+            break;
+        }
+        case 'n': w.n = (uint32_t)strtoul(optarg, NULL, 10); break;
+        case 'p': w.per_particle = strtod(optarg, NULL); break;
+        case 'e': w.equilibration = strtod(optarg, NULL); break;
+        case 's': w.seeds = atoi(optarg); break;
         case 'c': slice = atol(optarg); break;
         default: return 2;
         }
     }
     int nb = argc - optind;
-    if (nb < 2 || nb > MAX_LIBS || n < 8 || seeds < 1 || slice < 1 || per_particle <= 0.0) {
-        fprintf(stderr, "usage: rg-interleave [-d] [-n N] [-p per_particle] [-e equilibration] "
-                        "[-s seeds] [-c slice] LIB.so LIB.so ... (2 to %d)\n", MAX_LIBS);
+    if (nb < 2 || nb > MAX_LIBS || w.n < 8 || w.seeds < 1 || slice < 1 ||
+        !(w.per_particle > 0.0)) {
+        fprintf(stderr, "usage: rg-interleave [-w workload] [-n N] [-p per_particle] "
+                        "[-e equilibration] [-s seeds] [-c slice] LIB.so LIB.so ... (2 to %d; "
+                        "a workload run to a tau needs -p)\n", MAX_LIBS);
         return 2;
     }
+    const uint32_t n = w.n;
+    const int seeds = w.seeds;
     build b[MAX_LIBS];
     memset(b, 0, sizeof b);
-    const long per_seed = (long)(per_particle * n / 2.0);
+    const long per_seed = (long)(w.per_particle * n / 2.0);
     const long max_slices = seeds * (per_seed / slice + 1);
     for (int k = 0; k < nb; k++) {
         if (load(&b[k], argv[optind + k]))
@@ -114,14 +127,7 @@ int main(int argc, char **argv)
         for (int k = 0; k < nb; k++) {
             rg_params p;
             b[k].params_default(&p);
-            p.n_particles = n;
-            p.volume_fraction = dsmc ? 0.101 : 0.1;
-            p.eps = dsmc ? 0.97 : 0.9;
-            p.mu = dsmc ? 0.092 : 0.0;
-            p.beta0 = dsmc ? 0.44 : 0.5;
-            p.method = dsmc ? RG_METHOD_DSMC : RG_METHOD_EDMD;
-            p.equilibration = equilibration;
-            p.seed = (uint64_t)seed;
+            workload_params(&w, (uint64_t)seed, &p);
             if (b[k].create(&sim[k], &p) != RG_OK || b[k].equilibrate(sim[k], NULL) != RG_OK) {
                 fprintf(stderr, "rg-interleave: %s: %s\n", b[k].path, b[k].errmsg(sim[k]));
                 return 1;
@@ -147,8 +153,8 @@ int main(int argc, char **argv)
         for (int k = 0; k < nb; k++)
             b[k].free(sim[k]);
     }
-    printf("N %u, %g collisions per particle, %d seeds, %ld slices of %ld collisions\n", n,
-           per_particle, seeds, nslices, slice);
+    printf("%s: N %u, %g collisions per particle, %d seeds, %ld slices of %ld collisions\n",
+           w.name, n, w.per_particle, seeds, nslices, slice);
     for (int k = 0; k < nb; k++) {
         qsort(b[k].ratios, (size_t)nslices, sizeof(double), by_value);
         printf("%-44s %9.0f collisions/CPU s   speed vs first: median %.3f (quartiles %.3f to "

@@ -68,16 +68,21 @@ static inline void schedule(rg_sim *s, uint32_t i)
         rg_queue_push(&s->queue, i, event_key(&s->pred[i]));
 }
 
+/* File the outcome of a scan as the collision prediction pr, with the partner's counter. */
+static inline void file_scan(const rg_sim *s, rg_prediction *pr, const rg_scan *sc)
+{
+    pr->t_coll = sc->best;
+    pr->partner = sc->partner;
+    pr->partner_ncoll = sc->partner == RG_NONE ? 0 : s->p[sc->partner].ncoll;
+}
+
 /* A fresh collision prediction for particle i over all 27 cells around it. */
 static void predict_collision(rg_sim *s, uint32_t i, double now)
 {
-    rg_prediction *pr = &s->pred[i];
     rg_scan sc;
     scan_begin(&sc, s, i, now, INFINITY, RG_NONE);
     scan_full(&sc);
-    pr->t_coll = sc.best;
-    pr->partner = sc.partner;
-    pr->partner_ncoll = sc.partner == RG_NONE ? 0 : s->p[sc.partner].ncoll;
+    file_scan(s, &s->pred[i], &sc);
 }
 
 static inline void advance(rg_particle *p, double t)
@@ -145,15 +150,14 @@ static void cross_cell(rg_sim *s, uint32_t i, double t)
     if (!prediction_stands(s, pr)) {
         predict_collision(s, i, t);
     } else {
-        /* only the layer of cells that has just become adjacent */
+        /* only the layer of cells that has just become adjacent, against the standing
+           prediction; kept as it was unless another sphere there comes earlier (the partner
+           itself, moved into the layer, is tested again only to round-off) */
         rg_scan sc;
         scan_begin(&sc, s, i, t, pr->t_coll, pr->partner);
         scan_layer(&sc, d, o);
-        if (sc.partner != pr->partner) {
-            pr->t_coll = sc.best;
-            pr->partner = sc.partner;
-            pr->partner_ncoll = s->p[sc.partner].ncoll;
-        }
+        if (sc.partner != pr->partner)
+            file_scan(s, pr, &sc);
     }
     schedule(s, i);
 }

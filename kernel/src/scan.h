@@ -56,7 +56,8 @@ typedef struct rg_scan {
     double t[RG_BATCH + RG_LANES];     /* its collision time */
 } rg_scan;
 
-/* nc[d][o + 1] = the cell coordinate at offset o (-1, 0, 1) from c[d], periodic in m cells */
+/* nc[d][o + 1] = the cell coordinate at offset o (-1, 0, 1) from c[d], periodic in m cells (the
+   scan's cells, and the engine's prefetches of them) */
 static inline void neighbour_coords(uint32_t m, const uint32_t c[3], uint32_t nc[3][3])
 {
     for (int d = 0; d < 3; d++) {
@@ -81,20 +82,21 @@ static inline void scan_begin(rg_scan *sc, const rg_sim *s, uint32_t i, double n
     sc->partner = partner;
     sc->k = 0;
     double dt = now - pi->t;
-    uint32_t c[3];
+    uint32_t c[3], nc[3][3];
     rg_unpack_cell(rg_cell_of(&s->pred[i]), c);
+    neighbour_coords(m, c, nc);
     uint32_t stride = 1;
 #pragma GCC unroll 3
     for (int d = 0; d < 3; d++) {
         double x = pi->x[d] + pi->v[d] * dt;
-        int first = c[d] == 0, last = c[d] + 1 == m;
         sc->vi[d] = pi->v[d];
-        sc->base[d][0] = (first ? -box : 0.0) - x;
+        /* the neighbours across the box's faces are periodic images */
+        sc->base[d][0] = (c[d] == 0 ? -box : 0.0) - x;
         sc->base[d][1] = -x;
-        sc->base[d][2] = (last ? box : 0.0) - x;
-        sc->part[d][0] = (first ? m - 1 : c[d] - 1) * stride;
-        sc->part[d][1] = c[d] * stride;
-        sc->part[d][2] = (last ? 0 : c[d] + 1) * stride;
+        sc->base[d][2] = (c[d] + 1 == m ? box : 0.0) - x;
+#pragma GCC unroll 3
+        for (int o = 0; o < 3; o++)
+            sc->part[d][o] = nc[d][o] * stride;
         stride *= m;
     }
 }
